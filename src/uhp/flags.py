@@ -1,0 +1,55 @@
+"""Per-sample flags (spec §8): a bit mask whose members name the cause of a bad sample."""
+
+from __future__ import annotations
+
+import enum
+
+import numpy as np
+
+__all__ = ["INVALIDATING", "Flag", "describe_flags", "flag_counts"]
+
+
+class Flag(enum.IntFlag):
+    """Why a sample's estimates are missing or suspect (``0`` = good).
+
+    Members
+    -------
+    NON_FINITE_INPUT
+        An input (``q_m``, ``n_SA``, ``n_SB``) is NaN or infinite.
+    SPRING_OVER_RANGE
+        A spring elongation, measured or computed, is beyond its stroke ``|n| > n_max``.
+    OUTSIDE_WORKSPACE
+        ``P_Tr`` is off the sphere, beyond the workspace disc, or the four-bar cannot close
+        (which is also where it is singular: parameter validation guarantees closure, away
+        from the singularity, everywhere inside the disc).
+    NOT_CONVERGED
+        The forward drive solve (Newton) did not converge.
+    SLACK_CABLE
+        A cable tension ``T = T0 + k n`` is not positive: the cable is slack and the linear
+        spring model overstates its force.  Estimates are kept; this flag warns only.
+    """
+
+    NON_FINITE_INPUT = 1
+    SPRING_OVER_RANGE = 2
+    OUTSIDE_WORKSPACE = 4
+    NOT_CONVERGED = 8
+    SLACK_CABLE = 16
+
+
+#: Flags for which a row's estimates are replaced by NaN.
+INVALIDATING = (
+    Flag.NON_FINITE_INPUT | Flag.SPRING_OVER_RANGE | Flag.OUTSIDE_WORKSPACE | Flag.NOT_CONVERGED
+)
+
+
+def flag_counts(flags: np.ndarray) -> dict[Flag, int]:
+    """Number of samples carrying each flag (a sample may carry several)."""
+    flags = np.asarray(flags)
+    return {f: int(np.count_nonzero(flags & f)) for f in Flag}
+
+
+def describe_flags(value: int) -> str:
+    """Human-readable names of the bits set in ``value`` (``"OK"`` for 0)."""
+    if value == 0:
+        return "OK"
+    return "|".join(f.name for f in Flag if value & f and f.name)

@@ -1,0 +1,492 @@
+"""The UHP parameter set (spec §5): frozen dataclasses, TOML load/dump and validation.
+
+The parameter set is the *model* in Pinocchio's sense: immutable data that every algorithm takes
+as its first argument.  It is loaded from a TOML file with the layout of spec §5
+(``[drive]``, ``[motor]``, ``[pantograph]``, plus an optional ``[workspace]`` table whose
+defaults are the paper's Section 5 figures).  :func:`load_params` validates everything and
+refuses a bad file with a :class:`ParameterError` that names the parameter and the reason.
+
+All values are SI: m, rad, N, N/m, kg, kg·m², N·m, s.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from collections.abc import Mapping
+from dataclasses import dataclass, fields
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+__all__ = [
+    "DriveParams",
+    "MotorParams",
+    "PantographParams",
+    "ParameterError",
+    "Params",
+    "WorkspaceParams",
+    "derived_quantities",
+    "dump_params",
+    "load_params",
+    "nominal",
+    "nominal_d1_zero",
+    "params_from_dict",
+    "params_to_dict",
+]
+
+
+class ParameterError(ValueError):
+    """A parameter file or value is invalid.
+
+    Attributes
+    ----------
+    name : str
+        Dotted name of the offending parameter, e.g. ``"drive.r_p1"``.
+    reason : str
+        Why it is refused.
+    """
+
+    def __init__(self, name: str, reason: str) -> None:
+        self.name = name
+        self.reason = reason
+        super().__init__(f"{name}: {reason}")
+
+
+@dataclass(frozen=True)
+class DriveParams:
+    """SEA drive geometry and springs (spec §2).
+
+    Attributes
+    ----------
+    l1 : float
+        Horizontal distance from ``P0`` to the actuated-pulley centres [m].
+    l2 : float
+        Horizontal distance from ``P0`` to the idler-pulley centres [m].
+    r_p1 : float
+        Actuated pulley (drum) radius [m].
+    r_p2 : float
+        Idler pulley radius [m].
+    k_S : tuple of 4 floats
+        Spring stiffnesses ``(k_A, k_B, k_C, k_D)`` [N/m].
+    n_max : float
+        Spring stroke: a spring is over range when ``|n| > n_max`` [m].
+    T0 : float
+        Cable pretension at rest [N]; ``T0 = 0`` reproduces the paper's printed form.
+    """
+
+    l1: float
+    l2: float
+    r_p1: float
+    r_p2: float
+    k_S: tuple[float, float, float, float]
+    n_max: float
+    T0: float
+
+
+@dataclass(frozen=True)
+class MotorParams:
+    """Motor, gearhead and drum, referred to the drum (Eq 19, spec §2).
+
+    Attributes
+    ----------
+    J_rotor : float
+        Rotor inertia [kg·m²].
+    N_gear : float
+        Gear ratio (motor turns per drum turn) [-].
+    eta_gear : float
+        Gearhead efficiency, in ``(0, 1]`` [-].
+    k_t : float
+        Motor torque constant [N·m/A].
+    I_m : float
+        Total inertia at the drum, ``N²(J_rotor + J_gear) + J_drum`` [kg·m²].
+    B_m : float
+        Viscous friction at the drum [N·m·s/rad].
+    F_c : float
+        Coulomb friction at the drum [N·m].
+    c_f : float
+        Slope of the ``tanh`` friction model (the paper's ``beta_j``) [s/rad].
+    """
+
+    J_rotor: float
+    N_gear: float
+    eta_gear: float
+    k_t: float
+    I_m: float
+    B_m: float
+    F_c: float
+    c_f: float
+
+
+@dataclass(frozen=True)
+class PantographParams:
+    """Pantograph geometry and bodies (spec §3, §5).
+
+    Attributes
+    ----------
+    l3, l4, d1, l6, l7, l8, l9, l10 : float
+        Lengths of spec §3 [m]: ``l3`` ``P_Tr``–``P_E``; ``l4`` ``P_E`` to the slider base;
+        ``d1`` slider extension (locked); ``l6`` slider base (+d1) to ``P_G``; ``l7`` slider
+        base (+d1) to ``P_Cn``; ``l8`` transverse bar ``P_H``–``P_G``; ``l9`` parallel bar
+        ``P_I``–``P_H``; ``l10`` ``P_E`` to ``P_I`` along ``+y``.
+    g : float
+        Gravitational acceleration [m/s²].
+    m : tuple of 5 floats
+        Masses of E1..E5 [kg].
+    lcm : tuple of 5 floats
+        Centre-of-mass distances of E1..E5 as described in spec §5 [m].
+    I_E : tuple of 5 (axial, in-plane, normal) triples
+        Principal inertias about each body's centre of mass [kg·m²].
+    """
+
+    l3: float
+    l4: float
+    d1: float
+    l6: float
+    l7: float
+    l8: float
+    l9: float
+    l10: float
+    g: float
+    m: tuple[float, float, float, float, float]
+    lcm: tuple[float, float, float, float, float]
+    I_E: tuple[tuple[float, float, float], ...]
+
+
+@dataclass(frozen=True)
+class WorkspaceParams:
+    """Workspace and force range (paper Section 5; optional table, these are the defaults).
+
+    Attributes
+    ----------
+    r_Cn : float
+        Radius of the horizontal disc the contact point ``P_Cn`` may move in [m].
+    K_Cn_max : float
+        Largest contact impedance for safe operation [N/m]; with ``r_Cn`` it sets the contact
+        force range ``|F_Cn| <= K_Cn_max·r_Cn``.
+    """
+
+    r_Cn: float = 0.150
+    K_Cn_max: float = 400.0
+
+
+@dataclass(frozen=True)
+class Params:
+    """The complete, validated UHP parameter set. Build it with :func:`load_params`,
+    :func:`params_from_dict`, :func:`nominal` or :func:`dataclasses.replace` followed by
+    :meth:`validated`."""
+
+    drive: DriveParams
+    motor: MotorParams
+    pantograph: PantographParams
+    workspace: WorkspaceParams = WorkspaceParams()
+
+    # Derived quantities (spec §3, §5). Properties, so they can never disagree with the data.
+    @property
+    def L_G(self) -> float:
+        """``P_E`` to ``P_G`` along the actuated bar, ``l4 + d1 + l6`` [m]."""
+        pp = self.pantograph
+        return pp.l4 + pp.d1 + pp.l6
+
+    @property
+    def L_C(self) -> float:
+        """``P_E`` to ``P_Cn`` along the actuated bar, ``l4 + d1 + l7`` [m] (Eq 29)."""
+        pp = self.pantograph
+        return pp.l4 + pp.d1 + pp.l7
+
+    @property
+    def c(self) -> float:
+        """Pantograph ratio ``c = L_C / l3`` [-]: ``P_Cn = -c·P_Tr + (0, 0, l3 + L_C)``."""
+        return self.L_C / self.pantograph.l3
+
+    @property
+    def r_Tr_max(self) -> float:
+        """Workspace radius at ``P_Tr`` (horizontal), ``r_Cn / c`` [m]."""
+        return self.workspace.r_Cn / self.c
+
+    @property
+    def F_Cn_max(self) -> float:
+        """Contact force range ``K_Cn_max · r_Cn`` [N]."""
+        return self.workspace.K_Cn_max * self.workspace.r_Cn
+
+    @property
+    def F_Tr_max(self) -> float:
+        """Transmission force range ``c · F_Cn_max`` [N]."""
+        return self.c * self.F_Cn_max
+
+    def validated(self) -> Params:
+        """Return ``self`` after checking every constraint; raise :class:`ParameterError`."""
+        _validate(self)
+        return self
+
+
+# ---------------------------------------------------------------------------------------------
+# validation
+
+
+def _check(cond: bool, name: str, reason: str) -> None:
+    if not cond:
+        raise ParameterError(name, reason)
+
+
+def _validate(p: Params) -> None:
+    d, mo, pp, ws = p.drive, p.motor, p.pantograph, p.workspace
+    for sec, obj in (("drive", d), ("motor", mo), ("pantograph", pp), ("workspace", ws)):
+        for f in fields(obj):
+            v = getattr(obj, f.name)
+            flat = _flatten(v)
+            _check(
+                all(math.isfinite(x) for x in flat), f"{sec}.{f.name}", f"must be finite, got {v!r}"
+            )
+
+    for name in ("l1", "l2", "r_p1", "r_p2", "n_max"):
+        v = getattr(d, name)
+        _check(v > 0, f"drive.{name}", f"length must be positive, got {v!r} m")
+    for i, k in enumerate(d.k_S):
+        _check(k > 0, f"drive.k_S[{i}]", f"spring stiffness must be positive, got {k!r} N/m")
+    _check(d.T0 >= 0, "drive.T0", f"pretension cannot be negative, got {d.T0!r} N")
+    for name in ("l3", "l4", "l6", "l7", "l8", "l9", "l10"):
+        v = getattr(pp, name)
+        _check(v > 0, f"pantograph.{name}", f"length must be positive, got {v!r} m")
+    _check(pp.d1 >= 0, "pantograph.d1", f"slider extension cannot be negative, got {pp.d1!r} m")
+    _check(pp.g >= 0, "pantograph.g", f"gravity cannot be negative, got {pp.g!r} m/s^2")
+    for i, mi in enumerate(pp.m):
+        _check(mi >= 0, f"pantograph.m[{i}]", f"mass of E{i + 1} cannot be negative, got {mi!r} kg")
+    for i, inertia in enumerate(pp.I_E):
+        _check(
+            all(v > 0 for v in inertia),
+            f"pantograph.I_E[{i}]",
+            f"inertia of E{i + 1} is not positive definite: principal values {inertia!r} kg m^2",
+        )
+        a, b, c = inertia
+        _check(
+            a + b >= c and b + c >= a and a + c >= b,
+            f"pantograph.I_E[{i}]",
+            f"principal inertias of E{i + 1} {inertia!r} violate the triangle inequality "
+            "(no rigid body has them)",
+        )
+    for name in ("J_rotor", "N_gear", "k_t", "I_m", "c_f"):
+        v = getattr(mo, name)
+        _check(v > 0, f"motor.{name}", f"must be positive, got {v!r}")
+    _check(
+        0 < mo.eta_gear <= 1, "motor.eta_gear", f"efficiency must be in (0, 1], got {mo.eta_gear!r}"
+    )
+    for name in ("B_m", "F_c"):
+        v = getattr(mo, name)
+        _check(v >= 0, f"motor.{name}", f"friction cannot be negative, got {v!r}")
+    rotor_at_drum = mo.N_gear**2 * mo.J_rotor
+    _check(
+        mo.I_m >= rotor_at_drum,
+        "motor.I_m",
+        f"drum inertia {mo.I_m!r} kg m^2 is below the rotor alone referred to the drum, "
+        f"N_gear^2 * J_rotor = {rotor_at_drum:.4g} kg m^2",
+    )
+    _check(ws.r_Cn > 0, "workspace.r_Cn", f"workspace radius must be positive, got {ws.r_Cn!r} m")
+    _check(ws.K_Cn_max > 0, "workspace.K_Cn_max", f"must be positive, got {ws.K_Cn_max!r} N/m")
+
+    # Geometry that must hold over the whole workspace.
+    r_tr = p.r_Tr_max
+    _check(
+        r_tr < pp.l3,
+        "workspace.r_Cn",
+        f"workspace radius {ws.r_Cn} m needs P_Tr at {r_tr:.4g} m from the axis, beyond the "
+        f"sphere of radius l3 = {pp.l3} m",
+    )
+    # Tangent points exist only outside the pulleys; the workspace edge is the closest approach
+    # (the in-plane distance to a pulley centre is at least l - r_Tr_max).
+    for lname, rname in (("l1", "r_p1"), ("l2", "r_p2")):
+        ldist, rad = getattr(d, lname), getattr(d, rname)
+        _check(
+            rad < ldist,
+            f"drive.{rname}",
+            f"pulley radius {rad} m is not smaller than its distance {lname} = {ldist} m",
+        )
+        _check(
+            rad < ldist - r_tr,
+            f"drive.{rname}",
+            f"pulley radius {rad} m reaches into the workspace: {lname} - r_Tr_max = "
+            f"{ldist - r_tr:.4g} m",
+        )
+    # The four-bar closes iff |l9 - l8| < |P_G - P_I| < l8 + l9.  |P_G - P_I|^2 =
+    # L_G^2 + l10^2 - 2 L_G l10 sin(phi1) is monotonic in sin(phi1), so the two extreme phi1 of
+    # the workspace (|y_Tr| <= r_Tr_max) decide for every pose in between.
+    s_max = r_tr / pp.l3
+    for s in (-s_max, s_max):
+        dist = math.sqrt(p.L_G**2 + pp.l10**2 - 2.0 * p.L_G * pp.l10 * s)
+        phi1_deg = math.degrees(math.asin(s))
+        _check(
+            abs(pp.l9 - pp.l8) < dist < pp.l8 + pp.l9,
+            "pantograph.l8",
+            f"the four-bar cannot close at phi1 = {phi1_deg:.2f} deg inside the workspace: "
+            f"|P_G - P_I| = {dist:.4g} m is outside (|l9 - l8|, l8 + l9) = "
+            f"({abs(pp.l9 - pp.l8):.4g}, {pp.l8 + pp.l9:.4g}) m",
+        )
+
+
+def _flatten(v: Any) -> list[float]:
+    if isinstance(v, tuple):
+        out: list[float] = []
+        for x in v:
+            out.extend(_flatten(x))
+        return out
+    return [v]
+
+
+# ---------------------------------------------------------------------------------------------
+# dict / TOML conversion
+
+_SECTIONS: dict[str, type] = {
+    "drive": DriveParams,
+    "motor": MotorParams,
+    "pantograph": PantographParams,
+    "workspace": WorkspaceParams,
+}
+_SHAPES: dict[str, tuple[int, ...]] = {
+    "drive.k_S": (4,),
+    "pantograph.m": (5,),
+    "pantograph.lcm": (5,),
+    "pantograph.I_E": (5, 3),
+}
+_OPTIONAL_SECTIONS = {"workspace"}
+
+
+def _as_number(name: str, v: Any) -> float:
+    if isinstance(v, bool) or not isinstance(v, int | float):
+        raise ParameterError(name, f"must be a number, got {v!r}")
+    return float(v)
+
+
+def _as_array(name: str, v: Any, shape: tuple[int, ...]) -> tuple:
+    if not isinstance(v, list | tuple) or len(v) != shape[0]:
+        raise ParameterError(name, f"must be a list of {shape[0]} values, got {v!r}")
+    if len(shape) == 1:
+        return tuple(_as_number(f"{name}[{i}]", x) for i, x in enumerate(v))
+    return tuple(_as_array(f"{name}[{i}]", x, shape[1:]) for i, x in enumerate(v))
+
+
+def params_from_dict(data: Mapping[str, Any]) -> Params:
+    """Build and validate a :class:`Params` from a nested mapping with the TOML layout.
+
+    Raises
+    ------
+    ParameterError
+        On an unknown or missing section or key, a value of the wrong type or shape, or a
+        violated constraint; the message names the parameter.
+    """
+    for sec in data:
+        if sec not in _SECTIONS:
+            raise ParameterError(sec, f"unknown section (expected one of {sorted(_SECTIONS)})")
+    built: dict[str, Any] = {}
+    for sec, cls in _SECTIONS.items():
+        if sec not in data:
+            if sec in _OPTIONAL_SECTIONS:
+                built[sec] = cls()
+                continue
+            raise ParameterError(sec, "missing section")
+        table = data[sec]
+        if not isinstance(table, Mapping):
+            raise ParameterError(sec, "must be a table")
+        names = [f.name for f in fields(cls)]
+        for key in table:
+            if key not in names:
+                raise ParameterError(f"{sec}.{key}", f"unknown key (expected one of {names})")
+        kwargs: dict[str, Any] = {}
+        for f in fields(cls):
+            full = f"{sec}.{f.name}"
+            if f.name not in table:
+                if sec in _OPTIONAL_SECTIONS:
+                    continue  # dataclass default
+                raise ParameterError(full, "missing key")
+            v = table[f.name]
+            kwargs[f.name] = (
+                _as_array(full, v, _SHAPES[full]) if full in _SHAPES else _as_number(full, v)
+            )
+        built[sec] = cls(**kwargs)
+    return Params(**built).validated()
+
+
+def params_to_dict(p: Params) -> dict[str, dict[str, Any]]:
+    """The parameter set as a nested dict with the TOML layout (tuples become lists)."""
+
+    def conv(v: Any) -> Any:
+        return [conv(x) for x in v] if isinstance(v, tuple) else v
+
+    return {
+        sec: {f.name: conv(getattr(getattr(p, sec), f.name)) for f in fields(getattr(p, sec))}
+        for sec in _SECTIONS
+    }
+
+
+def load_params(path: str | Path) -> Params:
+    """Load and validate a parameter file (TOML, spec §5 layout).
+
+    Raises
+    ------
+    ParameterError
+        The file cannot be read or parsed (``name`` is the path), or a parameter is invalid.
+    """
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise ParameterError(str(path), f"cannot read file: {exc.strerror or exc}") from exc
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ParameterError(str(path), f"not valid TOML: {exc}") from exc
+    return params_from_dict(data)
+
+
+def _toml_value(v: Any) -> str:
+    if isinstance(v, list):
+        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+    return repr(float(v))
+
+
+def dump_params(p: Params) -> str:
+    """The parameter set as TOML text that :func:`load_params` reads back to an equal set."""
+    lines: list[str] = []
+    for sec, table in params_to_dict(p).items():
+        lines.append(f"[{sec}]")
+        lines.extend(f"{k} = {_toml_value(v)}" for k, v in table.items())
+        lines.append("")
+    return "\n".join(lines)
+
+
+def _load_packaged(name: str) -> Params:
+    text = resources.files("uhp.data").joinpath(name).read_text(encoding="utf-8")
+    return params_from_dict(tomllib.loads(text))
+
+
+def nominal() -> Params:
+    """The nominal parameter set of spec §5 (shipped as ``uhp/data/nominal.toml``)."""
+    return _load_packaged("nominal.toml")
+
+
+def nominal_d1_zero() -> Params:
+    """The ``d1 = 0`` variant of spec §5 (``l7 = 0.34`` keeps ``c = 3.2``): a parallelogram."""
+    return _load_packaged("nominal_d1_zero.toml")
+
+
+def derived_quantities(p: Params) -> dict[str, tuple[float, str, str]]:
+    """Quantities derived from the parameter set, for display: ``name -> (value, unit, what)``."""
+    pp, d = p.pantograph, p.drive
+    tilt = math.asin(p.r_Tr_max / pp.l3)
+    return {
+        "c": (p.c, "-", "Pantograph ratio L_C / l3 (P_Cn = -c P_Tr + const)"),
+        "L_G": (p.L_G, "m", "P_E to P_G, l4 + d1 + l6"),
+        "L_C": (p.L_C, "m", "P_E to P_Cn, l4 + d1 + l7"),
+        "r_Cn_max": (p.workspace.r_Cn, "m", "workspace radius at P_Cn"),
+        "r_Tr_max": (p.r_Tr_max, "m", "workspace radius at P_Tr"),
+        "tilt_max": (tilt, "rad", "largest bar tilt in the workspace"),
+        "z_Tr_max": (pp.l3 * (1.0 - math.cos(tilt)), "m", "largest z_Tr in the workspace"),
+        "F_S_max": (max(d.k_S) * d.n_max, "N", "spring force range +-k n_max"),
+        "T_min": (d.T0 - max(d.k_S) * d.n_max, "N", "lowest tension inside the stroke"),
+        "F_Cn_max": (p.F_Cn_max, "N", "contact force range K_Cn_max r_Cn"),
+        "F_Tr_max": (p.F_Tr_max, "N", "transmission force range c F_Cn_max"),
+        "tau_m_per_A": (
+            p.motor.N_gear * p.motor.eta_gear * p.motor.k_t,
+            "N m/A",
+            "drum torque per motor ampere N eta k_t",
+        ),
+    }
