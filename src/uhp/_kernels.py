@@ -217,10 +217,13 @@ def kinematic_chain(
     Tt = np.empty(4)
     for i in range(N):
         f = 0
-        if abs(nA[i]) > n_max or abs(nB[i]) > n_max:
+        if abs(nA[i]) > n_max or abs(nB[i]) > n_max:  # NaN compares False; inf is excluded below
             f |= _SPRING_OVER_RANGE
         x, y, z, fs, _ = _solve_one(q1[i], q2[i], nA[i], nB[i], l1, r1, l3, step_tol, max_iter)
-        f |= fs
+        if fs == _NON_FINITE_INPUT:
+            f = fs
+        else:
+            f |= fs
         if fs != 0:
             flags[i] = f
             _nan_row(i, P, nS, T, F, tau, ang, PH, PC)

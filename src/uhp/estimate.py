@@ -87,7 +87,7 @@ def estimate_kinematics(
     )  # fmt: skip
 
     def sh(x: np.ndarray) -> np.ndarray:
-        return x.reshape(*shape, *x.shape[1:])
+        return x.reshape((*shape, *x.shape[1:]))
 
     return KinematicEstimate(
         P_Tr=sh(P),

@@ -1,0 +1,59 @@
+"""Shared fixtures and Hypothesis strategies: poses drawn from the whole workspace."""
+
+from __future__ import annotations
+
+import os
+import sys
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, settings
+from hypothesis import strategies as st
+
+sys.path.insert(0, os.path.dirname(__file__))
+
+from uhp.params import Params, nominal, nominal_d1_zero
+
+settings.register_profile(
+    "uhp", max_examples=200, deadline=None, suppress_health_check=[HealthCheck.too_slow]
+)
+settings.load_profile("uhp")
+
+NOMINAL = nominal()
+D1_ZERO = nominal_d1_zero()
+
+
+@pytest.fixture(params=["nominal", "d1_zero"])
+def params(request) -> Params:
+    return NOMINAL if request.param == "nominal" else D1_ZERO
+
+
+def on_sphere(p: Params, xy: np.ndarray) -> np.ndarray:
+    """``P_Tr`` on the lower hemisphere (Eq 9) above horizontal position ``xy`` (..., 2)."""
+    xy = np.asarray(xy, float)
+    l3 = p.pantograph.l3
+    z = l3 - np.sqrt(l3 * l3 - np.sum(xy * xy, axis=-1))
+    return np.concatenate([xy, z[..., None]], axis=-1)
+
+
+def workspace_xy(rho: float, theta: float, p: Params = NOMINAL) -> np.ndarray:
+    """Horizontal position of ``P_Tr`` at fraction ``rho`` of the workspace radius."""
+    r = p.r_Tr_max * np.sqrt(rho)
+    return np.array([r * np.cos(theta), r * np.sin(theta)])
+
+
+def random_workspace(p: Params, n: int, seed: int = 0, q_max: float = 2.5):
+    """``n`` poses uniform over the workspace disc and drum angles in ``±q_max`` rad."""
+    rng = np.random.default_rng(seed)
+    r = p.r_Tr_max * np.sqrt(rng.uniform(0.0, 1.0, n))
+    th = rng.uniform(0.0, 2.0 * np.pi, n)
+    P = on_sphere(p, np.stack([r * np.cos(th), r * np.sin(th)], axis=-1))
+    q = rng.uniform(-q_max, q_max, (n, 2))
+    return P, q
+
+
+# Hypothesis: a pose anywhere in the workspace disc (area-uniform radius fraction) and drum
+# angles over the range that keeps the springs near their stroke (|r_p1 q| <= 35 mm).
+fractions = st.floats(0.0, 1.0)
+angles = st.floats(0.0, 2.0 * np.pi)
+drum = st.floats(-3.5, 3.5)

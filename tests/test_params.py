@@ -1,0 +1,143 @@
+"""Parameter set: loading, round trip, derived quantities, and every validation error."""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+import math
+
+import pytest
+
+from conftest import D1_ZERO, NOMINAL
+from uhp.params import (
+    ParameterError,
+    derived_quantities,
+    dump_params,
+    load_params,
+    params_from_dict,
+    params_to_dict,
+)
+
+
+def test_nominal_values_and_derived():
+    p = NOMINAL
+    assert p.drive.k_S == (4000.0, 4000.0, 4000.0, 4000.0)
+    assert p.pantograph.I_E[0] == (9.0e-5, 1.25e-2, 1.25e-2)
+    assert p.c == pytest.approx(3.2, rel=1e-12)
+    # spec §5 "Derived": 150 mm at P_Cn <-> 46.9 mm at P_Tr, tilt <= 13.6 deg, z_Tr <= 5.6 mm
+    d = derived_quantities(p)
+    assert d["r_Tr_max"][0] == pytest.approx(0.0469, abs=5e-5)
+    assert math.degrees(d["tilt_max"][0]) == pytest.approx(13.6, abs=0.05)
+    assert d["z_Tr_max"][0] == pytest.approx(0.0056, abs=5e-5)
+    assert d["F_Cn_max"][0] == pytest.approx(60.0)
+    assert d["F_Tr_max"][0] == pytest.approx(192.0)
+    assert d["F_S_max"][0] == pytest.approx(120.0)
+
+
+def test_d1_zero_variant_keeps_c_and_is_a_parallelogram():
+    pp = D1_ZERO.pantograph
+    assert pp.d1 == 0.0
+    assert D1_ZERO.c == pytest.approx(3.2, rel=1e-12)
+    assert pp.l9 == pytest.approx(pp.l4 + pp.l6) and pp.l8 == pytest.approx(pp.l10)
+
+
+def test_params_are_immutable():
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        NOMINAL.drive.l1 = 1.0  # type: ignore[misc]
+
+
+@pytest.mark.parametrize("p", [NOMINAL, D1_ZERO])
+def test_toml_round_trip(tmp_path, p):
+    f = tmp_path / "p.toml"
+    f.write_text(dump_params(p))
+    assert load_params(f) == p
+
+
+def test_workspace_table_is_optional():
+    d = params_to_dict(NOMINAL)
+    del d["workspace"]
+    assert params_from_dict(d) == NOMINAL
+
+
+def _modified(path: str, value) -> dict:
+    d = copy.deepcopy(params_to_dict(NOMINAL))
+    sec, key = path.split(".")
+    if value is _DELETE:
+        del d[sec][key]
+    else:
+        d[sec][key] = value
+    return d
+
+
+_DELETE = object()
+
+
+@pytest.mark.parametrize(
+    ("path", "value", "name", "words"),
+    [
+        ("drive.l1", 0.0, "drive.l1", "positive"),
+        ("pantograph.l8", -0.25, "pantograph.l8", "positive"),
+        ("drive.n_max", -0.01, "drive.n_max", "positive"),
+        ("drive.r_p1", 0.30, "drive.r_p1", "not smaller than its distance"),
+        ("drive.r_p2", 0.19, "drive.r_p2", "reaches into the workspace"),
+        ("pantograph.l8", 0.05, "pantograph.l8", "cannot close"),
+        ("pantograph.l9", 0.95, "pantograph.l8", "cannot close"),
+        ("pantograph.m", [0.6, -0.5, 0.7, 0.3, 0.45], "pantograph.m[1]", "negative"),
+        (
+            "pantograph.I_E",
+            [[9e-5, 1.25e-2, 1.25e-2], [7.5e-5, 0.0, 9.4e-4]] + [[1e-4, 1e-3, 1e-3]] * 3,
+            "pantograph.I_E[1]",
+            "not positive definite",
+        ),
+        (
+            "pantograph.I_E",
+            [[1e-5, 1e-5, 1e-2]] + [[1e-4, 1e-3, 1e-3]] * 4,
+            "pantograph.I_E[0]",
+            "triangle inequality",
+        ),
+        ("drive.k_S", [4000.0, 0.0, 4000.0, 4000.0], "drive.k_S[1]", "positive"),
+        ("drive.k_S", [4000.0, 4000.0, 4000.0], "drive.k_S", "list of 4"),
+        ("drive.T0", -1.0, "drive.T0", "negative"),
+        ("drive.l2", "0.2", "drive.l2", "number"),
+        ("drive.l2", float("nan"), "drive.l2", "finite"),
+        ("motor.eta_gear", 1.2, "motor.eta_gear", "(0, 1]"),
+        ("motor.I_m", 1e-3, "motor.I_m", "below the rotor"),
+        ("motor.B_m", -0.1, "motor.B_m", "negative"),
+        ("pantograph.d1", -0.01, "pantograph.d1", "negative"),
+        ("workspace.r_Cn", 0.7, "workspace.r_Cn", "beyond the sphere"),
+        ("drive.l7", 0.3, "drive.l7", "unknown key"),
+        ("motor.k_t", _DELETE, "motor.k_t", "missing key"),
+    ],
+)
+def test_validation_names_parameter_and_reason(path, value, name, words):
+    with pytest.raises(ParameterError) as exc:
+        params_from_dict(_modified(path, value))
+    assert exc.value.name == name
+    assert words in exc.value.reason
+    assert str(exc.value).startswith(name)
+
+
+def test_unknown_and_missing_sections():
+    d = params_to_dict(NOMINAL)
+    d["sensors"] = {}
+    with pytest.raises(ParameterError, match="sensors: unknown section"):
+        params_from_dict(d)
+    d = params_to_dict(NOMINAL)
+    del d["motor"]
+    with pytest.raises(ParameterError, match="motor: missing section"):
+        params_from_dict(d)
+
+
+def test_unreadable_and_malformed_files(tmp_path):
+    with pytest.raises(ParameterError, match="cannot read"):
+        load_params(tmp_path / "absent.toml")
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[drive\nl1 = ")
+    with pytest.raises(ParameterError, match="not valid TOML"):
+        load_params(bad)
+
+
+def test_replace_then_validate():
+    p = dataclasses.replace(NOMINAL, drive=dataclasses.replace(NOMINAL.drive, r_p1=0.5))
+    with pytest.raises(ParameterError, match="drive.r_p1"):
+        p.validated()
