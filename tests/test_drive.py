@@ -244,7 +244,7 @@ def test_unreachable_pose_is_flagged_and_raises_naming_the_sample():
     assert sol.flags[0] == 0
     assert sol.flags[1] == Flag.OUTSIDE_WORKSPACE
     assert np.all(np.isnan(sol.P_Tr[1]))
-    with pytest.raises(drive.DriveSolveError, match="sample 1.*OUTSIDE_WORKSPACE"):
+    with pytest.raises(drive.DriveSolveError, match=r"sample 1.*OUTSIDE_WORKSPACE"):
         drive.solve_transmission_point(p, q, [0.0, 0.029], [0.0, 0.0])
 
 

@@ -139,5 +139,5 @@ def test_unreadable_and_malformed_files(tmp_path):
 
 def test_replace_then_validate():
     p = dataclasses.replace(NOMINAL, drive=dataclasses.replace(NOMINAL.drive, r_p1=0.5))
-    with pytest.raises(ParameterError, match="drive.r_p1"):
+    with pytest.raises(ParameterError, match=r"drive\.r_p1"):
         p.validated()
