@@ -88,6 +88,20 @@ def test_contact_point_and_inverse_round_trip():
         assert np.max(np.abs(pg.contact_from_transmission(p, P_back) - C)) <= 1e-12
 
 
+@given(fractions, angles)
+def test_contact_round_trip_anywhere_in_workspace(rho, th):
+    """P_Cn -> P_Tr -> P_Cn, starting from a contact point drawn over the whole disc."""
+    for p in (NOMINAL, D1_ZERO):
+        xy = workspace_xy(rho, th, p) * -p.c  # horizontal handle position inside r_Cn
+        P, flags = pg.transmission_from_contact_xy(p, xy)
+        assert flags == 0
+        C = pg.contact_from_transmission(p, P)
+        np.testing.assert_allclose(C[:2], xy, atol=1e-15)
+        P2, flags = pg.transmission_from_contact(p, C)
+        assert flags == 0 and np.max(np.abs(P2 - P)) <= 1e-12
+        assert np.max(np.abs(pg.contact_from_transmission(p, P2) - C)) <= 1e-12
+
+
 def test_inverse_flags_unreachable_contact_points():
     p = NOMINAL
     C = pg.contact_from_transmission(p, np.zeros(3)) + [0.0, 0.0, 0.01]  # 1 cm above its sphere

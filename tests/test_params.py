@@ -10,6 +10,7 @@ import pytest
 
 from conftest import D1_ZERO, NOMINAL
 from uhp.params import (
+    PARAM_UNITS,
     ParameterError,
     derived_quantities,
     dump_params,
@@ -141,3 +142,8 @@ def test_replace_then_validate():
     p = dataclasses.replace(NOMINAL, drive=dataclasses.replace(NOMINAL.drive, r_p1=0.5))
     with pytest.raises(ParameterError, match=r"drive\.r_p1"):
         p.validated()
+
+
+def test_every_parameter_has_a_unit():
+    names = {f"{sec}.{k}" for sec, table in params_to_dict(NOMINAL).items() for k in table}
+    assert names == set(PARAM_UNITS)

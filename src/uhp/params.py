@@ -20,6 +20,7 @@ from pathlib import Path
 from typing import Any
 
 __all__ = [
+    "PARAM_UNITS",
     "DriveParams",
     "MotorParams",
     "PantographParams",
@@ -218,6 +219,21 @@ class Params:
         """Return ``self`` after checking every constraint; raise :class:`ParameterError`."""
         _validate(self)
         return self
+
+
+#: SI unit of every parameter, by dotted name (for display and documentation).
+PARAM_UNITS: dict[str, str] = {
+    "drive.l1": "m", "drive.l2": "m", "drive.r_p1": "m", "drive.r_p2": "m",
+    "drive.k_S": "N/m", "drive.n_max": "m", "drive.T0": "N",
+    "motor.J_rotor": "kg m^2", "motor.N_gear": "-", "motor.eta_gear": "-",
+    "motor.k_t": "N m/A", "motor.I_m": "kg m^2", "motor.B_m": "N m s/rad",
+    "motor.F_c": "N m", "motor.c_f": "s/rad",
+    "pantograph.l3": "m", "pantograph.l4": "m", "pantograph.d1": "m", "pantograph.l6": "m",
+    "pantograph.l7": "m", "pantograph.l8": "m", "pantograph.l9": "m", "pantograph.l10": "m",
+    "pantograph.g": "m/s^2", "pantograph.m": "kg", "pantograph.lcm": "m",
+    "pantograph.I_E": "kg m^2",
+    "workspace.r_Cn": "m", "workspace.K_Cn_max": "N/m",
+}  # fmt: skip
 
 
 # ---------------------------------------------------------------------------------------------
