@@ -17,7 +17,7 @@ P0 = np.zeros(3)
 
 
 def with_T0(p, T0):
-    return dataclasses.replace(p, drive=dataclasses.replace(p.drive, T0=T0)).validated()
+    return dataclasses.replace(p, drive=dataclasses.replace(p.drive, T0=T0))
 
 
 # ----------------------------------------------------------------------------- round trips

@@ -93,7 +93,7 @@ def test_slack_without_over_range_keeps_estimates():
     """T0 = 0: any compressed spring is slack; the row is kept and flagged."""
     import dataclasses
 
-    p = dataclasses.replace(NOMINAL, drive=dataclasses.replace(NOMINAL.drive, T0=0.0)).validated()
+    p = dataclasses.replace(NOMINAL, drive=dataclasses.replace(NOMINAL.drive, T0=0.0))
     est = estimate_kinematics(p, [0.1, 0.0], 0.001, 0.0)  # T_C < 0
     assert est.flags == Flag.SLACK_CABLE
     assert np.all(np.isfinite(est.F_Tr))

@@ -138,10 +138,15 @@ def test_unreadable_and_malformed_files(tmp_path):
         load_params(bad)
 
 
-def test_replace_then_validate():
-    p = dataclasses.replace(NOMINAL, drive=dataclasses.replace(NOMINAL.drive, r_p1=0.5))
+def test_replace_is_validated():
     with pytest.raises(ParameterError, match=r"drive\.r_p1"):
-        p.validated()
+        dataclasses.replace(NOMINAL, drive=dataclasses.replace(NOMINAL.drive, r_p1=0.5))
+
+
+def test_sequences_are_frozen_to_tuples():
+    d = dataclasses.replace(NOMINAL.drive, k_S=[1000.0, 2000.0, 3000.0, 4000.0])
+    assert d.k_S == (1000.0, 2000.0, 3000.0, 4000.0)
+    assert hash(dataclasses.replace(NOMINAL, drive=d)) != hash(NOMINAL)
 
 
 def test_every_parameter_has_a_unit():

@@ -163,7 +163,10 @@ def spring_elongations(p: Params, P_Tr: np.ndarray, q_m: np.ndarray) -> np.ndarr
     n_S : ndarray, shape (..., 4)
         ``(n_SA, n_SB, n_SC, n_SD)`` [m], tension-positive.
     """
-    g = cable_geometry(p, P_Tr)
+    return _elongations(p, cable_geometry(p, P_Tr), q_m)
+
+
+def _elongations(p: Params, g: CableGeometry, q_m: np.ndarray) -> np.ndarray:
     ct = _cables(p)
     return g.length + ct.r * g.wrap - ct.L0 + np.asarray(q_m, dtype=float) @ _B_q(p).T
 
@@ -200,7 +203,10 @@ def transmission_force_span(p: Params, P_Tr: np.ndarray, T: np.ndarray) -> np.nd
     Every cable pulls ``P_Tr`` towards its own tangent point.  This is what the estimators
     use.  Shape (..., 3).
     """
-    g = cable_geometry(p, P_Tr)
+    return _span_force(cable_geometry(p, P_Tr), T)
+
+
+def _span_force(g: CableGeometry, T: np.ndarray) -> np.ndarray:
     lhat = g.l / g.length[..., None]
     return -np.einsum("...i,...ij->...j", np.asarray(T, dtype=float), lhat)
 
@@ -211,8 +217,11 @@ def transmission_force_gradient(p: Params, P_Tr: np.ndarray, T: np.ndarray) -> n
     Exact energy gradient (simulators use it: it conserves energy).  It differs from the span
     form only through the out-of-plane part of the spans; see spec §2.  Shape (..., 3).
     """
-    G = spring_jacobian(p, P_Tr)
-    return -np.einsum("...i,...ij->...j", np.asarray(T, dtype=float), G)
+    return _gradient_force(cable_geometry(p, P_Tr), T)
+
+
+def _gradient_force(g: CableGeometry, T: np.ndarray) -> np.ndarray:
+    return -np.einsum("...i,...ij->...j", np.asarray(T, dtype=float), g.grad)
 
 
 def spring_torques(p: Params, T: np.ndarray) -> np.ndarray:
@@ -359,12 +368,12 @@ def drive_state(
     form : {"span", "gradient"}
         Which transmission force: span form (estimators) or energy gradient (simulators).
     """
-    n = spring_elongations(p, P_Tr, q_m)
+    g = cable_geometry(p, P_Tr)  # once: elongations and force share it
+    n = _elongations(p, g, q_m)
     T, flags = tensions(p, n)
-    flags = flags | np.where(
-        np.any(np.abs(n) > p.drive.n_max, axis=-1), int(Flag.SPRING_OVER_RANGE), 0
-    )
-    F = (transmission_force_span if form == "span" else transmission_force_gradient)(p, P_Tr, T)
+    over = np.any(np.abs(n) > p.drive.n_max, axis=-1)
+    flags = flags | np.where(over, int(Flag.SPRING_OVER_RANGE), 0)
+    F = _span_force(g, T) if form == "span" else _gradient_force(g, T)
     return DriveState(
         P_Tr=np.asarray(P_Tr, float), n_S=n, T=T, F_Tr=F, tau_S=spring_torques(p, T), flags=flags
     )

@@ -84,6 +84,9 @@ class DriveParams:
     n_max: float
     T0: float
 
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "k_S", _frozen(self.k_S))
+
 
 @dataclass(frozen=True)
 class MotorParams:
@@ -153,6 +156,10 @@ class PantographParams:
     lcm: tuple[float, float, float, float, float]
     I_E: tuple[tuple[float, float, float], ...]
 
+    def __post_init__(self) -> None:
+        for name in ("m", "lcm", "I_E"):
+            object.__setattr__(self, name, _frozen(getattr(self, name)))
+
 
 @dataclass(frozen=True)
 class WorkspaceParams:
@@ -173,14 +180,20 @@ class WorkspaceParams:
 
 @dataclass(frozen=True)
 class Params:
-    """The complete, validated UHP parameter set. Build it with :func:`load_params`,
-    :func:`params_from_dict`, :func:`nominal` or :func:`dataclasses.replace` followed by
-    :meth:`validated`."""
+    """The complete UHP parameter set, validated on construction.
+
+    Build it with :func:`load_params`, :func:`params_from_dict`, :func:`nominal`, or
+    :func:`dataclasses.replace` on an existing set; an invalid combination raises
+    :class:`ParameterError` at once, so no algorithm ever sees one.
+    """
 
     drive: DriveParams
     motor: MotorParams
     pantograph: PantographParams
     workspace: WorkspaceParams = WorkspaceParams()
+
+    def __post_init__(self) -> None:
+        _validate(self)
 
     # Derived quantities (spec §3, §5). Properties, so they can never disagree with the data.
     @property
@@ -216,8 +229,7 @@ class Params:
         return self.c * self.F_Cn_max
 
     def validated(self) -> Params:
-        """Return ``self`` after checking every constraint; raise :class:`ParameterError`."""
-        _validate(self)
+        """Return ``self`` (validation already ran on construction); kept for chaining."""
         return self
 
 
@@ -339,6 +351,13 @@ def _validate(p: Params) -> None:
         )
 
 
+def _frozen(v: Any) -> Any:
+    """Nested lists/arrays to nested tuples of float, so a parameter set stays immutable."""
+    if isinstance(v, str | bytes) or not hasattr(v, "__iter__"):
+        return v
+    return tuple(_frozen(x) for x in v)
+
+
 def _flatten(v: Any) -> list[float]:
     if isinstance(v, tuple):
         out: list[float] = []
@@ -418,7 +437,7 @@ def params_from_dict(data: Mapping[str, Any]) -> Params:
                 _as_array(full, v, _SHAPES[full]) if full in _SHAPES else _as_number(full, v)
             )
         built[sec] = cls(**kwargs)
-    return Params(**built).validated()
+    return Params(**built)
 
 
 def params_to_dict(p: Params) -> dict[str, dict[str, Any]]:
