@@ -1,0 +1,346 @@
+"""Log formats (spec §8): read and write sample logs, append the estimates.
+
+A log has one row per sample and one column per signal, named as in spec §8, in SI units:
+
+* inputs (required): ``t`` [s], ``q_m1``, ``q_m2`` [rad], ``n_SA``, ``n_SB`` [m];
+* inputs (optional): ``tau_m1``, ``tau_m2`` [N·m], ``incl_x``, ``incl_y`` [rad],
+  ``F_Cn_x``, ``F_Cn_y``, ``F_Cn_z`` [N];
+* estimates (written by :func:`estimate_log`): :data:`ESTIMATE_COLUMNS`;
+* anything else passes through untouched, in its place.
+
+Files are CSV (``.csv``) or Parquet (``.parquet``, ``.pq``), chosen by the extension.  Rows are
+never dropped, reordered or deduplicated: a bad sample stays in its row, with NaN estimates and
+a :class:`~uhp.flags.Flag` bit mask that names the cause.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from collections.abc import Iterator
+from contextlib import contextmanager
+from importlib import resources
+from pathlib import Path
+from typing import Literal
+
+import numpy as np
+import pandas as pd
+import pyarrow as pa
+
+from .estimate import KinematicEstimate, estimate_kinematics
+from .flags import Flag, flag_counts
+from .params import Params
+
+__all__ = [
+    "ESTIMATE_COLUMNS",
+    "EXAMPLE_LOG",
+    "OPTIONAL_COLUMNS",
+    "REQUIRED_COLUMNS",
+    "LogFormatError",
+    "ReplacedColumnsWarning",
+    "coerce_required",
+    "estimate_log",
+    "estimates_to_frame",
+    "example_log",
+    "log_format",
+    "read_log",
+    "write_log",
+]
+
+#: Input columns every log must have (spec §8).
+REQUIRED_COLUMNS: tuple[str, ...] = ("t", "q_m1", "q_m2", "n_SA", "n_SB")
+#: Input columns a log may have (spec §8); they pass through untouched.
+OPTIONAL_COLUMNS: tuple[str, ...] = (
+    "tau_m1", "tau_m2", "incl_x", "incl_y", "F_Cn_x", "F_Cn_y", "F_Cn_z",
+)  # fmt: skip
+
+_XYZ = ("x", "y", "z")
+#: Estimate columns written by :func:`estimate_log`, in this order (spec §8).  ``n_SA`` and
+#: ``n_SB`` are inputs, so only the computed lower springs ``n_SC``, ``n_SD`` are written.
+#: ``F_Cn_est_x/y/z`` need the dynamics and are not written yet.
+ESTIMATE_COLUMNS: tuple[str, ...] = (
+    *(f"P_Tr_{a}" for a in _XYZ),
+    "n_SC", "n_SD",
+    "T_A", "T_B", "T_C", "T_D",
+    *(f"F_Tr_{a}" for a in _XYZ),
+    "tau_S1", "tau_S2",
+    "alpha", "phi1", "phi2", "phi3",
+    *(f"P_H_{a}" for a in _XYZ),
+    *(f"P_Cn_{a}" for a in _XYZ),
+    "flag",
+)  # fmt: skip
+
+#: File name of the shipped synthetic example log (in the package data ``uhp/data``).
+EXAMPLE_LOG = "example_synthetic.csv"
+
+_FORMATS: dict[str, Literal["csv", "parquet"]] = {
+    ".csv": "csv",
+    ".parquet": "parquet",
+    ".pq": "parquet",
+}
+
+# pandas >= 3 parses floats exactly by default (and deprecates the option); older versions
+# need the round-trip parser, since their default "high" converter may miss the last bit.
+_CSV_READ_OPTIONS: dict[str, str] = (
+    {} if int(pd.__version__.split(".")[0]) >= 3 else {"float_precision": "round_trip"}
+)
+
+
+class LogFormatError(ValueError):
+    """A log cannot be read or written: unknown extension, unreadable or corrupt file, or a
+    missing required column.  The message is one line and names the file and the reason."""
+
+
+class ReplacedColumnsWarning(UserWarning):
+    """:func:`estimate_log` replaced input columns that carry the name of an estimate."""
+
+
+def log_format(path: str | Path) -> Literal["csv", "parquet"]:
+    """The log format chosen by the extension of ``path`` (case-insensitive).
+
+    Raises
+    ------
+    LogFormatError
+        The extension is none of ``.csv``, ``.parquet``, ``.pq``.
+    """
+    path = Path(path)
+    fmt = _FORMATS.get(path.suffix.lower())
+    if fmt is None:
+        known = ", ".join(_FORMATS)
+        raise LogFormatError(
+            f"{path}: unknown log format {path.suffix or '(no extension)'!r} (expected {known})"
+        )
+    return fmt
+
+
+def _one_line(exc: BaseException) -> str:
+    if isinstance(exc, OSError) and exc.strerror:
+        return exc.strerror  # the file name is in the caller's message already
+    text = " ".join(str(exc).split())
+    return text or type(exc).__name__
+
+
+def _as_float(x: object) -> float:
+    """Python's correctly rounded ``float()``, NaN for what is not a number."""
+    try:
+        return float(x)  # type: ignore[arg-type]
+    except (TypeError, ValueError):
+        return math.nan
+
+
+def coerce_required(df: pd.DataFrame) -> tuple[pd.DataFrame, dict[str, int]]:
+    """Make the required columns float64, non-numeric cells becoming NaN.
+
+    A cell that is not a number (text such as ``"ERR"``, an empty cell, ``None``) must neither
+    crash the estimator nor drop its row: it becomes NaN, which the estimator flags
+    ``NON_FINITE_INPUT`` (``t`` is not an estimator input and is not flagged).  Other columns
+    are left untouched.
+
+    Parameters
+    ----------
+    df : DataFrame
+        A log with every column of :data:`REQUIRED_COLUMNS`.
+
+    Returns
+    -------
+    df : DataFrame
+        A copy with float64 required columns (``df`` itself is not modified).
+    coerced : dict of str to int
+        Number of cells per required column that held something other than a number or a
+        missing value and became NaN; columns without such cells are omitted.
+    """
+    out = df.copy()
+    coerced: dict[str, int] = {}
+    for name in REQUIRED_COLUMNS:
+        col = out[name]
+        if pd.api.types.is_numeric_dtype(col.dtype):
+            values = col.to_numpy(dtype=float, na_value=np.nan)
+        else:
+            values = np.fromiter((_as_float(x) for x in col), dtype=float, count=len(col))
+            n_bad = int(np.count_nonzero(np.isnan(values) & col.notna().to_numpy()))
+            if n_bad:
+                coerced[name] = n_bad
+        out[name] = values
+    return out, coerced
+
+
+def _check_required(df: pd.DataFrame, source: str) -> None:
+    missing = [c for c in REQUIRED_COLUMNS if c not in df.columns]
+    if missing:
+        raise LogFormatError(
+            f"{source}: missing required column(s) {', '.join(missing)} "
+            f"(a log needs {', '.join(REQUIRED_COLUMNS)})"
+        )
+
+
+def read_log(path: str | Path) -> pd.DataFrame:
+    """Read a log (spec §8) from CSV or Parquet, by the extension of ``path``.
+
+    The required columns (:data:`REQUIRED_COLUMNS`) are made float64; a non-numeric cell in
+    them becomes NaN (see :func:`coerce_required`) and the number of such cells per column is
+    left in ``df.attrs["coerced"]``.  Every other column, known or not, passes through
+    untouched and in its place.  CSV cells that pandas reads as missing by default (empty,
+    ``NA``, ``NaN``, ...) are NaN.
+
+    Parameters
+    ----------
+    path : str or Path
+        ``.csv``, ``.parquet`` or ``.pq`` file.
+
+    Returns
+    -------
+    DataFrame
+        One row per sample, in file order, with a default ``RangeIndex`` (a stored Parquet
+        index that is not a plain range becomes leading column(s)).
+
+    Raises
+    ------
+    LogFormatError
+        Unknown extension, unreadable or corrupt file, or a missing required column.
+    """
+    path = Path(path)
+    fmt = log_format(path)
+    # pyarrow's messages for these name only the path: say what is wrong.
+    if not path.exists():
+        raise LogFormatError(f"{path}: cannot read as {fmt.upper()}: No such file")
+    if path.is_dir():
+        raise LogFormatError(f"{path}: cannot read as {fmt.upper()}: Is a directory")
+    try:
+        if fmt == "csv":
+            df = pd.read_csv(path, **_CSV_READ_OPTIONS)
+        else:
+            df = pd.read_parquet(path)
+    except (OSError, ValueError, pa.ArrowException) as exc:
+        # OSError: missing, a directory, unreadable; ValueError: the parsers' errors
+        # (pandas' ParserError and EmptyDataError, a bad encoding, pyarrow's ArrowInvalid).
+        raise LogFormatError(f"{path}: cannot read as {fmt.upper()}: {_one_line(exc)}") from exc
+    # A Parquet file may carry a stored index: it is data, so it becomes leading column(s).
+    df = df.reset_index(drop=isinstance(df.index, pd.RangeIndex))
+    _check_required(df, str(path))
+    df, coerced = coerce_required(df)
+    df.attrs["coerced"] = coerced
+    return df
+
+
+def write_log(df: pd.DataFrame, path: str | Path) -> None:
+    """Write a log to CSV or Parquet, by the extension of ``path``.
+
+    The index is not written.  CSV floats are written in their shortest exact form, so that
+    :func:`read_log` reads back the same bits; NaN is an empty cell; lines end in ``\\n`` on
+    every platform.
+
+    Raises
+    ------
+    LogFormatError
+        Unknown extension, or the frame cannot be stored in that format (e.g. a Parquet
+        column mixing numbers and text).
+    OSError
+        The file cannot be written (missing directory, permissions).
+    """
+    path = Path(path)
+    fmt = log_format(path)
+    if fmt == "csv":
+        df.to_csv(path, index=False, lineterminator="\n")
+        return
+    try:
+        df.to_parquet(path, index=False)
+    except (pa.ArrowInvalid, pa.ArrowTypeError, pa.ArrowNotImplementedError) as exc:
+        raise LogFormatError(f"{path}: cannot write as PARQUET: {_one_line(exc)}") from exc
+
+
+def estimates_to_frame(est: KinematicEstimate, index: pd.Index | None = None) -> pd.DataFrame:
+    """The estimates as columns named as in spec §8 (:data:`ESTIMATE_COLUMNS`).
+
+    Parameters
+    ----------
+    est : KinematicEstimate
+        From :func:`uhp.estimate.estimate_kinematics` over ``N`` samples (leading axes, if
+        several, are flattened in C order).
+    index : Index, optional
+        Row labels of the result (default ``RangeIndex(N)``).
+
+    Returns
+    -------
+    DataFrame
+        ``N`` rows: ``P_Tr_x/y/z`` [m], ``n_SC``, ``n_SD`` [m], ``T_A..T_D`` [N],
+        ``F_Tr_x/y/z`` [N] (span form), ``tau_S1``, ``tau_S2`` [N·m], ``alpha``, ``phi1``,
+        ``phi2``, ``phi3`` [rad], ``P_H_x/y/z`` [m], ``P_Cn_x/y/z`` [m], ``flag`` (int64,
+        :class:`~uhp.flags.Flag` bits, 0 = good).
+    """
+    flags = np.asarray(est.flags).reshape(-1)
+    n = flags.shape[0]
+
+    def cols(a: np.ndarray, k: int) -> np.ndarray:
+        return np.asarray(a, dtype=float).reshape(n, k)
+
+    blocks = [
+        cols(est.P_Tr, 3),
+        cols(est.n_S, 4)[:, 2:],
+        cols(est.T, 4),
+        cols(est.F_Tr, 3),
+        cols(est.tau_S, 2),
+        np.stack([cols(a, 1)[:, 0] for a in (est.alpha, est.phi1, est.phi2, est.phi3)], axis=1),
+        cols(est.P_H, 3),
+        cols(est.P_Cn, 3),
+    ]
+    values = np.concatenate(blocks, axis=1)
+    data: dict[str, np.ndarray] = dict(zip(ESTIMATE_COLUMNS[:-1], values.T, strict=True))
+    data["flag"] = flags.astype(np.int64)
+    return pd.DataFrame(data, index=index if index is not None else pd.RangeIndex(n))
+
+
+def estimate_log(p: Params, df: pd.DataFrame) -> tuple[pd.DataFrame, dict[Flag, int]]:
+    """Run :func:`~uhp.estimate.estimate_kinematics` over a log and append the estimates.
+
+    The estimator sees ``q_m1``, ``q_m2``, ``n_SA``, ``n_SB`` (non-numeric cells as NaN, see
+    :func:`coerce_required`).  The contact-force estimates ``F_Cn_est_x/y/z`` of spec §8 need
+    the Pantograph dynamics and are **not written yet**.
+
+    Parameters
+    ----------
+    p : Params
+    df : DataFrame
+        A log with the :data:`REQUIRED_COLUMNS`.
+
+    Returns
+    -------
+    out : DataFrame
+        Every column of ``df`` in its order and with its values, then the
+        :data:`ESTIMATE_COLUMNS`; same rows, same order, same index.  An input column with the
+        name of an estimate (e.g. a log that was estimated before) is replaced by the new
+        estimate, with a :class:`ReplacedColumnsWarning` that names it.
+    counts : dict of Flag to int
+        Number of rows that carry each flag (a row may carry several).
+
+    Raises
+    ------
+    LogFormatError
+        A required column is missing.
+    """
+    _check_required(df, "log")
+    num, _ = coerce_required(df)
+    q_m = np.stack([num["q_m1"].to_numpy(), num["q_m2"].to_numpy()], axis=-1)
+    est = estimate_kinematics(p, q_m, num["n_SA"].to_numpy(), num["n_SB"].to_numpy())
+    replaced = [c for c in df.columns if c in ESTIMATE_COLUMNS]
+    if replaced:
+        warnings.warn(
+            f"replaced existing column(s) {', '.join(map(str, replaced))} with new estimates",
+            ReplacedColumnsWarning,
+            stacklevel=2,
+        )
+    base = df.drop(columns=replaced)
+    out = pd.concat([base, estimates_to_frame(est, index=base.index)], axis=1)
+    return out, flag_counts(est.flags)
+
+
+@contextmanager
+def example_log() -> Iterator[Path]:
+    """Path of the shipped synthetic example log (``uhp/data/example_synthetic.csv``).
+
+    A context manager, because an installed package may be a zip file: the path is valid
+    inside the ``with`` block.  The log is generated by ``scripts/make_example_log.py``: 10 s
+    at 100 Hz of the spec §7 kinematics drive at the springs' static equilibrium, followed by
+    a few deliberately bad rows whose ``note`` says what is wrong with them.
+    """
+    with resources.as_file(resources.files("uhp.data").joinpath(EXAMPLE_LOG)) as path:
+        yield Path(path)
