@@ -1,0 +1,271 @@
+"""The ``uhp`` command (thin: it parses arguments and calls the library).
+
+Verbs::
+
+    uhp params show [FILE] [--d1-zero]   every parameter with its unit, and derived quantities
+    uhp params check FILE                validate a parameter file: "ok" or the reason
+    uhp estimate LOG -o OUT [--params FILE]
+    uhp estimate --example -o OUT        estimate every sample of a log (spec §8)
+
+Bad input ends with one line ``uhp: error: ...`` on stderr and a non-zero exit status (1; 2 for
+a malformed command line), never a traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import warnings
+from collections.abc import Sequence
+from dataclasses import fields
+from importlib import metadata
+from pathlib import Path
+
+from . import io as uhp_io
+from .flags import Flag
+from .params import ParameterError, Params, derived_quantities, load_params, nominal
+from .params import nominal_d1_zero as _nominal_d1_zero
+
+__all__ = ["PARAMETER_UNITS", "build_parser", "main"]
+
+PROG = "uhp"
+
+#: SI unit of every parameter, by dotted name (``-`` for dimensionless).
+PARAMETER_UNITS: dict[str, str] = {
+    "drive.l1": "m",
+    "drive.l2": "m",
+    "drive.r_p1": "m",
+    "drive.r_p2": "m",
+    "drive.k_S": "N/m",
+    "drive.n_max": "m",
+    "drive.T0": "N",
+    "motor.J_rotor": "kg m^2",
+    "motor.N_gear": "-",
+    "motor.eta_gear": "-",
+    "motor.k_t": "N m/A",
+    "motor.I_m": "kg m^2",
+    "motor.B_m": "N m s/rad",
+    "motor.F_c": "N m",
+    "motor.c_f": "s/rad",
+    **{f"pantograph.{n}": "m" for n in ("l3", "l4", "d1", "l6", "l7", "l8", "l9", "l10")},
+    "pantograph.g": "m/s^2",
+    "pantograph.m": "kg",
+    "pantograph.lcm": "m",
+    "pantograph.I_E": "kg m^2",
+    "workspace.r_Cn": "m",
+    "workspace.K_Cn_max": "N/m",
+}
+
+_SECTIONS = ("drive", "motor", "pantograph", "workspace")
+
+
+class _Formatter(argparse.RawDescriptionHelpFormatter):
+    """Keep the hand-formatted examples of the epilogs."""
+
+
+def _version() -> str:
+    try:
+        return metadata.version("uhp")
+    except metadata.PackageNotFoundError:  # running from a source tree that is not installed
+        return "unknown"
+
+
+def _fmt_value(v: object) -> str:
+    if isinstance(v, tuple):
+        return "[" + ", ".join(_fmt_value(x) for x in v) + "]"
+    return repr(v)
+
+
+def _print_params(p: Params, source: str) -> None:
+    print(f"parameters: {source}")
+    for sec in _SECTIONS:
+        obj = getattr(p, sec)
+        print(f"[{sec}]")
+        for f in fields(obj):
+            unit = PARAMETER_UNITS.get(f"{sec}.{f.name}", "?")
+            print(f"  {f.name:<9} = {_fmt_value(getattr(obj, f.name)):<24} [{unit}]")
+    print("derived quantities:")
+    for name, (value, unit, what) in derived_quantities(p).items():
+        print(f"  {name:<11} = {value:<10.6g} [{unit}]  {what}")
+
+
+class _BadInput(Exception):
+    """Bad input, reported by :func:`main` as one line ``uhp: error: <message>``."""
+
+
+def _load(path: Path | None, d1_zero: bool = False) -> tuple[Params, str]:
+    if path is not None:
+        try:
+            return load_params(path), str(path)
+        except ParameterError as exc:
+            # Name the file, unless the error already is about the file itself.
+            msg = str(exc) if exc.name == str(path) else f"{path}: {exc}"
+            raise _BadInput(msg) from exc
+    if d1_zero:
+        return _nominal_d1_zero(), "built-in nominal, d1 = 0 variant (spec §5)"
+    return nominal(), "built-in nominal (spec §5)"
+
+
+def _cmd_params_show(args: argparse.Namespace) -> int:
+    p, source = _load(args.file, args.d1_zero)
+    _print_params(p, source)
+    return 0
+
+
+def _cmd_params_check(args: argparse.Namespace) -> int:
+    _load(args.file)  # a bad file is reported by main
+    print("ok")
+    return 0
+
+
+def _summary(n_in: int, out_rows: int, counts: dict[Flag, int], n_flagged: int) -> list[str]:
+    lines = [
+        f"rows read: {n_in}, rows written: {out_rows}",
+        f"rows flagged: {n_flagged} ({n_in - n_flagged} good)",
+    ]
+    width = max(len(f.name or "") for f in Flag)
+    lines += [f"  {f.name:<{width}}  {counts[f]}" for f in Flag]
+    return lines
+
+
+def _cmd_estimate(args: argparse.Namespace) -> int:
+    uhp_io.log_format(args.output)  # refuse a bad output name before doing any work
+    p, p_source = _load(args.params)
+    if args.example:
+        with uhp_io.example_log() as path:
+            df = uhp_io.read_log(path)
+        source = f"shipped synthetic example ({uhp_io.EXAMPLE_LOG})"
+    else:
+        df = uhp_io.read_log(args.log)
+        source = str(args.log)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", uhp_io.ReplacedColumnsWarning)
+        out, counts = uhp_io.estimate_log(p, df)
+    try:
+        uhp_io.write_log(out, args.output)
+    except OSError as exc:
+        raise _BadInput(f"{args.output}: cannot write: {exc.strerror or exc}") from exc
+
+    print(f"input: {source}")
+    print(f"parameters: {p_source}")
+    n_flagged = int((out["flag"].to_numpy() != 0).sum())
+    for line in _summary(len(df), len(out), counts, n_flagged):
+        print(line)
+    for col, n in df.attrs.get("coerced", {}).items():
+        print(f"note: {n} non-numeric cell(s) in {col} read as NaN (flagged NON_FINITE_INPUT)")
+    for w in caught:
+        print(f"note: {w.message}")
+    print("note: F_Cn_est_x/y/z are not written yet (they need the Pantograph dynamics)")
+    print(f"output: {args.output}")
+    return 0
+
+
+_EPILOG_MAIN = """\
+examples:
+  uhp params show
+  uhp estimate --example -o example_estimates.csv
+  uhp <verb> --help
+"""
+
+_EPILOG_SHOW = """\
+example:
+  uhp params show                 the built-in nominal set of spec §5
+  uhp params show --d1-zero       the shipped d1 = 0 variant
+  uhp params show my_robot.toml   a parameter file (TOML, spec §5 layout)
+"""
+
+_EPILOG_CHECK = """\
+example:
+  uhp params check my_robot.toml  prints "ok", or the offending parameter and why (exit 1)
+"""
+
+_EPILOG_ESTIMATE = """\
+Reads a log (CSV or Parquet, spec §8 columns t, q_m1, q_m2, n_SA, n_SB; other columns pass
+through), estimates P_Tr, n_SC, n_SD, T_A..T_D, F_Tr, tau_S, alpha, phi1..3, P_H, P_Cn and a
+per-row flag, and writes the log with these columns appended (format by the extension of OUT:
+.csv, .parquet, .pq).  Bad rows are kept, with NaN estimates and a flag naming the cause.
+
+examples:
+  uhp estimate --example -o example_estimates.csv
+  uhp estimate run1.parquet -o run1_estimates.parquet --params my_robot.toml
+"""
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of the ``uhp`` command."""
+    parser = argparse.ArgumentParser(
+        prog=PROG,
+        description="Universal Haptic Pantograph (ARM mode) model: parameters and estimators.",
+        epilog=_EPILOG_MAIN,
+        formatter_class=_Formatter,
+    )
+    parser.add_argument("--version", action="version", version=f"%(prog)s {_version()}")
+    verbs = parser.add_subparsers(dest="verb", required=True, metavar="VERB")
+
+    params = verbs.add_parser(
+        "params", help="show or check a parameter set", description="Show or check a "
+        "parameter set (TOML, spec §5).", formatter_class=_Formatter, epilog=_EPILOG_SHOW
+    )  # fmt: skip
+    params_verbs = params.add_subparsers(dest="action", required=True, metavar="ACTION")
+    show = params_verbs.add_parser(
+        "show",
+        help="print every parameter with its unit, and the derived quantities",
+        description="Print every parameter with its unit, and the derived quantities.",
+        epilog=_EPILOG_SHOW,
+        formatter_class=_Formatter,
+    )
+    src = show.add_mutually_exclusive_group()
+    src.add_argument("file", nargs="?", type=Path, metavar="FILE", help="parameter file (TOML)")
+    src.add_argument("--d1-zero", action="store_true", help="the shipped d1 = 0 variant")
+    show.set_defaults(func=_cmd_params_show)
+    check = params_verbs.add_parser(
+        "check",
+        help="validate a parameter file",
+        description="Validate a parameter file: print 'ok', or the reason and exit 1.",
+        epilog=_EPILOG_CHECK,
+        formatter_class=_Formatter,
+    )
+    check.add_argument("file", type=Path, metavar="FILE", help="parameter file (TOML)")
+    check.set_defaults(func=_cmd_params_check)
+
+    est = verbs.add_parser(
+        "estimate",
+        help="estimate every sample of a log",
+        description="Estimate the kinematics and drive forces of every sample of a log.",
+        epilog=_EPILOG_ESTIMATE,
+        formatter_class=_Formatter,
+    )
+    inp = est.add_mutually_exclusive_group(required=True)
+    inp.add_argument("log", nargs="?", type=Path, metavar="LOG", help="input log (.csv/.parquet)")
+    inp.add_argument("--example", action="store_true", help="use the shipped synthetic log")
+    est.add_argument("-o", "--output", type=Path, required=True, metavar="OUT", help="output log")
+    est.add_argument("--params", type=Path, metavar="FILE", help="parameter file (TOML)")
+    est.set_defaults(func=_cmd_estimate)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the ``uhp`` command; return the exit status (0 ok, 1 bad input, 2 bad usage)."""
+    parser = build_parser()
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exc:  # --help, --version, usage errors: argparse has printed them
+        return exc.code if isinstance(exc.code, int) else 2
+    try:
+        return args.func(args)
+    except BrokenPipeError:  # e.g. `uhp params show | head`: the reader left, not an error
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())  # no second error when Python flushes at exit
+        return 0
+    except (_BadInput, uhp_io.LogFormatError, OSError) as exc:
+        if isinstance(exc, OSError) and exc.filename is not None:
+            msg = f"{exc.filename}: {exc.strerror or exc}"
+        else:
+            msg = str(exc)
+        print(f"{PROG}: error: {' '.join(msg.split())}", file=sys.stderr)
+        return 1
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())
