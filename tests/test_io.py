@@ -296,6 +296,18 @@ def test_non_numeric_cells_become_nan_and_are_flagged(p, tmp_path):
     assert list(out["flag"]) == [0, Flag.NON_FINITE_INPUT, Flag.NON_FINITE_INPUT, 0, 0]
 
 
+def test_estimate_log_coerces_a_text_column_it_is_given(p, good):
+    df = good.iloc[:4].copy()
+    df["q_m2"] = pd.Series([repr(v) for v in df["q_m2"]], dtype=object)
+    df.loc[2, "q_m2"] = "ERR"
+    out, counts = uhp_io.estimate_log(p, df)
+    assert list(out["flag"]) == [0, 0, Flag.NON_FINITE_INPUT, 0]
+    assert counts[Flag.NON_FINITE_INPUT] == 1
+    assert list(out["q_m2"]) == list(df["q_m2"])  # the input column itself is left as given
+    ref, _ = uhp_io.estimate_log(p, good.iloc[:4])
+    np.testing.assert_array_equal(out.loc[[0, 1, 3], "P_Tr_x"], ref.loc[[0, 1, 3], "P_Tr_x"])
+
+
 def test_estimate_log_keeps_a_duplicate_index(p, good):
     df = good.iloc[:4].copy()
     df.index = pd.Index([7, 7, 3, -1])

@@ -168,6 +168,12 @@ examples:
   uhp <verb> --help
 """
 
+_EPILOG_PARAMS = """\
+examples:
+  uhp params show                 the built-in nominal set of spec §5, with units
+  uhp params check my_robot.toml  "ok", or the offending parameter and why (exit 1)
+"""
+
 _EPILOG_SHOW = """\
 example:
   uhp params show                 the built-in nominal set of spec §5
@@ -205,7 +211,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     params = verbs.add_parser(
         "params", help="show or check a parameter set", description="Show or check a "
-        "parameter set (TOML, spec §5).", formatter_class=_Formatter, epilog=_EPILOG_SHOW
+        "parameter set (TOML, spec §5).", formatter_class=_Formatter, epilog=_EPILOG_PARAMS
     )  # fmt: skip
     params_verbs = params.add_subparsers(dest="action", required=True, metavar="ACTION")
     show = params_verbs.add_parser(

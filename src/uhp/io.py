@@ -152,16 +152,18 @@ def coerce_required(df: pd.DataFrame) -> tuple[pd.DataFrame, dict[str, int]]:
     out = df.copy()
     coerced: dict[str, int] = {}
     for name in REQUIRED_COLUMNS:
-        col = out[name]
-        if pd.api.types.is_numeric_dtype(col.dtype):
-            values = col.to_numpy(dtype=float, na_value=np.nan)
-        else:
-            values = np.fromiter((_as_float(x) for x in col), dtype=float, count=len(col))
-            n_bad = int(np.count_nonzero(np.isnan(values) & col.notna().to_numpy()))
-            if n_bad:
-                coerced[name] = n_bad
-        out[name] = values
+        out[name], n_bad = _float_column(df[name])
+        if n_bad:
+            coerced[name] = n_bad
     return out, coerced
+
+
+def _float_column(col: pd.Series) -> tuple[np.ndarray, int]:
+    """``col`` as float64 and the number of its non-missing cells that are not numbers."""
+    if pd.api.types.is_numeric_dtype(col.dtype):
+        return col.to_numpy(dtype=float, na_value=np.nan), 0
+    values = np.fromiter((_as_float(x) for x in col), dtype=float, count=len(col))
+    return values, int(np.count_nonzero(np.isnan(values) & col.notna().to_numpy()))
 
 
 def _check_required(df: pd.DataFrame, source: str) -> None:
@@ -318,9 +320,8 @@ def estimate_log(p: Params, df: pd.DataFrame) -> tuple[pd.DataFrame, dict[Flag, 
         A required column is missing.
     """
     _check_required(df, "log")
-    num, _ = coerce_required(df)
-    q_m = np.stack([num["q_m1"].to_numpy(), num["q_m2"].to_numpy()], axis=-1)
-    est = estimate_kinematics(p, q_m, num["n_SA"].to_numpy(), num["n_SB"].to_numpy())
+    q_m1, q_m2, n_SA, n_SB = (_float_column(df[c])[0] for c in ("q_m1", "q_m2", "n_SA", "n_SB"))
+    est = estimate_kinematics(p, np.stack([q_m1, q_m2], axis=-1), n_SA, n_SB)
     replaced = [c for c in df.columns if c in ESTIMATE_COLUMNS]
     if replaced:
         warnings.warn(
