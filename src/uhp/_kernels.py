@@ -4,19 +4,57 @@ Each formula is written once, as plain arithmetic on NumPy-compatible values: ca
 arrays it broadcasts (the public API in :mod:`uhp.drive` and :mod:`uhp.pantograph`), and
 compiled with :func:`numba.njit` it serves the per-sample loops below, which NumPy cannot make
 fast enough (an iterative solve with per-sample convergence).  No formula is duplicated.
+
+The formulas call :func:`atan2` by name.  For NumPy it is :func:`numpy.arctan2`; the compiled
+copies (:func:`_compiled`) bind it to :func:`_atan2_fast`, which is exact to rounding and four
+times cheaper for the small angles that dominate here (wraps, tilts), and falls back to the
+library function elsewhere.
 """
 
 from __future__ import annotations
+
+import types
 
 import numba
 import numpy as np
 
 MAX_ITER = 30
-STEP_TOL = 1e-9  # m, see _solve_one
+SOLVE_TOL = 1e-14  # m: predicted position error after the last Newton step, see _solve_one
 # Flag bits (mirrors uhp.flags.Flag; plain ints because Numba kernels cannot see enums).
 _NON_FINITE_INPUT = 1
 _OUTSIDE_WORKSPACE = 4
 _NOT_CONVERGED = 8
+
+
+atan2 = np.arctan2
+
+# Taylor coefficients of atan(t) = t Σ (-1)^k t^(2k) / (2k + 1), k = 0..12.  For |t| <= 1/4 the
+# first omitted term is t^27 / 27 < 2.1e-18, below half an ulp of atan(t): the series is exact
+# to rounding there.
+_ATAN_COEF = tuple((-1.0) ** k / (2 * k + 1) for k in range(13))
+_ATAN_T_MAX = 0.25
+
+
+@numba.njit(cache=True)
+def _atan2_fast(y, x):
+    """``atan2(y, x)``: a series for ``x > 0, |y| <= x/4``, the library function otherwise."""
+    if x > 0.0 and abs(y) <= _ATAN_T_MAX * x:
+        t = y / x
+        t2 = t * t
+        acc = _ATAN_COEF[12]
+        for k in range(11, -1, -1):
+            acc = acc * t2 + _ATAN_COEF[k]
+        return t * acc
+    return np.arctan2(y, x)
+
+
+def _compiled(func):
+    """A Numba-compiled copy of ``func`` whose ``atan2`` is :func:`_atan2_fast`."""
+    g = dict(func.__globals__)
+    g["atan2"] = _atan2_fast
+    clone = types.FunctionType(func.__code__, g, func.__name__, func.__defaults__)
+    clone.__qualname__ = func.__qualname__
+    return numba.njit(cache=True)(clone)
 
 
 def cable(s, z, u, s_c, r, sigma):
@@ -42,7 +80,7 @@ def cable(s, z, u, s_c, r, sigma):
     L = np.sqrt(rho * rho + u * u)
     ct = (dz * r + sigma * ds * rho) * inv_D2  # cos(theta)
     st = (ds * r - sigma * dz * rho) * inv_D2  # sin(theta)
-    wrap = sigma * np.arctan2(st, ct)
+    wrap = sigma * atan2(st, ct)
     ts = s_c + r * st
     tz = r * ct - r
     # d L/d d = d/L; d(r·wrap)/d d = sigma r (d_z, -d_s)/D² - r² d/(D² rho)
@@ -53,17 +91,18 @@ def cable(s, z, u, s_c, r, sigma):
     return L, wrap, ts, tz, gs, gz, gu
 
 
-_cable = numba.njit(cache=True)(cable)
+_cable = _compiled(cable)
 
 
 @numba.njit(cache=True)
-def _solve_one(q1, q2, nA, nB, l1, r1, l3, step_tol, max_iter):
+def _solve_one(q1, q2, nA, nB, l1, r1, l3, tol, max_iter):
     """Newton solve of ``n_A = n_SA``, ``n_B = n_SB`` on the sphere (Eqs 5-9) for one sample.
 
-    Returns ``(x, y, z, flag, iterations)``.  Convergence is declared when a full Newton step
-    is below ``step_tol``: the error after a step of size ``e`` is about ``C e²`` with
-    ``C`` of the order of the curvature of the span lengths and of the sphere (~10 1/m here),
-    so a last step of 1e-9 m leaves an error far below 1e-15 m.
+    Returns ``(x, y, z, flag, iterations)``.  Newton converges quadratically: after a full
+    step ``s_k`` the error is about ``C s_k²``, and ``C ≈ s_k / s_(k-1)²`` is measured from the
+    last two steps (about 3 1/m for the nominal robot).  The solve stops when four times that
+    prediction is below ``tol``, so it needs no extra iteration just to see a tiny step; in the
+    nominal workspace that is two iterations for most samples and three for the rest.
     """
     if not (np.isfinite(q1) and np.isfinite(q2) and np.isfinite(nA) and np.isfinite(nB)):
         return np.nan, np.nan, np.nan, _NON_FINITE_INPUT, 0
@@ -79,6 +118,7 @@ def _solve_one(q1, q2, nA, nB, l1, r1, l3, step_tol, max_iter):
         x *= sc
         y *= sc
     it = 0
+    s_prev = np.inf
     while it < max_iter:
         it += 1
         h = np.sqrt(l3sq - x * x - y * y)
@@ -102,22 +142,29 @@ def _solve_one(q1, q2, nA, nB, l1, r1, l3, step_tol, max_iter):
             lam *= 0.5
         x -= lam * dx
         y -= lam * dy
-        if lam == 1.0 and abs(dx) + abs(dy) < step_tol:
-            return x, y, l3 - np.sqrt(l3sq - x * x - y * y), 0, it
+        step = abs(dx) + abs(dy)
+        if lam == 1.0:
+            # (s_prev is infinite after the first or a damped step: no estimate of C yet)
+            predicted = 4.0 * step**3 / (s_prev * s_prev) if s_prev < 1.0 else np.inf
+            if step <= tol or (step < 1e-6 and predicted <= tol):
+                return x, y, l3 - np.sqrt(l3sq - x * x - y * y), 0, it
+            s_prev = step
+        else:
+            s_prev = np.inf
     # Pressed against the sphere's rim: the data ask for a pose off the sphere.
     flag = _OUTSIDE_WORKSPACE if x * x + y * y > 0.99 * l3sq else _NOT_CONVERGED
     return np.nan, np.nan, np.nan, flag, it
 
 
 @numba.njit(cache=True)
-def solve_drive(q1, q2, nA, nB, l1, r1, l3, step_tol, max_iter):
+def solve_drive(q1, q2, nA, nB, l1, r1, l3, tol, max_iter):
     """:func:`_solve_one` over arrays of samples."""
     N = q1.shape[0]
     P = np.empty((N, 3))
     flags = np.zeros(N, dtype=np.int64)
     its = np.zeros(N, dtype=np.int64)
     for k in range(N):
-        x, y, z, f, i = _solve_one(q1[k], q2[k], nA[k], nB[k], l1, r1, l3, step_tol, max_iter)
+        x, y, z, f, i = _solve_one(q1[k], q2[k], nA[k], nB[k], l1, r1, l3, tol, max_iter)
         P[k, 0] = x
         P[k, 1] = y
         P[k, 2] = z
@@ -127,7 +174,12 @@ def solve_drive(q1, q2, nA, nB, l1, r1, l3, step_tol, max_iter):
 
 
 def fourbar(phi1, L_G, l8, l9, l10):
-    """In-plane four-bar (spec §3, Eqs 30-33, 36-37 corrected), elementwise in ``phi1``.
+    """In-plane four-bar of :func:`fourbar_sc` at the actuated-bar angle ``phi1``."""
+    return fourbar_sc(np.sin(phi1), np.cos(phi1), L_G, l8, l9, l10)
+
+
+def fourbar_sc(s1, c1, L_G, l8, l9, l10):
+    """In-plane four-bar (spec §3, Eqs 30-33, 36-37 corrected), from ``sin phi1, cos phi1``.
 
     ``P_G = L_G (sin phi1, cos phi1)`` and ``P_I = (l10, 0)`` in plane coordinates ``(y, w)``;
     ``P_H`` is the intersection of ``|H - G| = l8`` and ``|H - I| = l9`` on the side of the line
@@ -135,13 +187,17 @@ def fourbar(phi1, L_G, l8, l9, l10):
     ``cross(u, E - G) = -l10 w_G / |I - G| < 0`` for every ``|phi1| < pi/2``, so the far branch
     is always ``H = G + a u + h (-u_w, u_y)``.  ``h`` is NaN where the four-bar cannot close.
 
+    ``phi3`` is Eq 37, ``atan((w_G - w_H)/(y_G - y_H))``, written as ``atan2(w_H - w_G, y_H -
+    y_G)``: the same angle while ``y_H > y_G`` (the transverse bar points towards ``+y`` from
+    ``P_G``, as it does in ARM mode), and continuous beyond.
+
     Returns
     -------
     yG, wG, yH, wH, phi2, phi3, h2
         ``h2 = h²`` is positive exactly where the four-bar closes.
     """
-    yG = L_G * np.sin(phi1)
-    wG = L_G * np.cos(phi1)
+    yG = L_G * s1
+    wG = L_G * c1
     dy = l10 - yG
     dw = -wG
     d2 = dy * dy + dw * dw
@@ -153,8 +209,8 @@ def fourbar(phi1, L_G, l8, l9, l10):
     uw = dw / d
     yH = yG + a * uy - h * uw
     wH = wG + a * uw + h * uy
-    phi2 = np.arctan2(yH - l10, wH)  # Eq 36 with -l10 (erratum 11)
-    phi3 = np.arctan2(wH - wG, yH - yG)  # Eq 37 = atan((w_G - w_H)/(y_G - y_H)), y_H > y_G
+    phi2 = atan2(yH - l10, wH)  # Eq 36 with -l10 (erratum 11)
+    phi3 = atan2(wH - wG, yH - yG)  # Eq 37
     return yG, wG, yH, wH, phi2, phi3, h2
 
 
@@ -170,7 +226,7 @@ def fourbar_rates(phi1, phi2, phi3, L_G, l8, l9):
     return L_G * np.cos(phi1 + phi3) / (l9 * c23), L_G * np.sin(phi1 - phi2) / (l8 * c23)
 
 
-_fourbar = numba.njit(cache=True)(fourbar)
+_fourbar_sc = _compiled(fourbar_sc)
 _SPRING_OVER_RANGE = 2
 _SLACK_CABLE = 16
 _INVALIDATING = _NON_FINITE_INPUT | _SPRING_OVER_RANGE | _OUTSIDE_WORKSPACE | _NOT_CONVERGED
@@ -186,7 +242,7 @@ def _nan_row(i, *arrays):
 def kinematic_chain(
     q1, q2, nA, nB,
     l1, l2, r1, r2, k, n_max, T0,
-    l3, L_G, L_C, l8, l9, l10, r_Tr_max, step_tol, max_iter,
+    l3, L_G, L_C, l8, l9, l10, r_Tr_max, tol, max_iter,
 ):  # fmt: skip
     """Fused sensor-to-estimate chain of :func:`uhp.estimate.estimate_kinematics`, per sample.
 
@@ -219,7 +275,7 @@ def kinematic_chain(
         f = 0
         if abs(nA[i]) > n_max or abs(nB[i]) > n_max:  # NaN compares False; inf is excluded below
             f |= _SPRING_OVER_RANGE
-        x, y, z, fs, _ = _solve_one(q1[i], q2[i], nA[i], nB[i], l1, r1, l3, step_tol, max_iter)
+        x, y, z, fs, _ = _solve_one(q1[i], q2[i], nA[i], nB[i], l1, r1, l3, tol, max_iter)
         if fs == _NON_FINITE_INPUT:
             f = fs
         else:
@@ -256,9 +312,13 @@ def kinematic_chain(
                 Fx -= a * x
                 Fy -= a * (y - ts)
             Fz -= a * (z - tz)
-        alpha = np.arctan2(-x, l3 - z)
-        phi1 = np.arctan2(-y, np.sqrt(x * x + (l3 - z) * (l3 - z)))
-        _, _, yH, wH, phi2, phi3, h2 = _fourbar(phi1, L_G, l8, l9, l10)
+        # Eqs 34-35; the bar direction gives sin/cos of alpha and phi1 without trigonometry.
+        rho = np.sqrt(x * x + (l3 - z) * (l3 - z))
+        alpha = _atan2_fast(-x, l3 - z)
+        phi1 = _atan2_fast(-y, rho)
+        sa = -x / rho
+        ca = (l3 - z) / rho
+        _, _, yH, wH, phi2, phi3, h2 = _fourbar_sc(-y / l3, rho / l3, L_G, l8, l9, l10)
         if not h2 > 0.0:
             f |= _OUTSIDE_WORKSPACE
         flags[i] = f
@@ -280,9 +340,9 @@ def kinematic_chain(
         ang[i, 1] = phi1
         ang[i, 2] = phi2
         ang[i, 3] = phi3
-        PH[i, 0] = wH * np.sin(alpha)
+        PH[i, 0] = wH * sa
         PH[i, 1] = yH
-        PH[i, 2] = l3 + wH * np.cos(alpha)
+        PH[i, 2] = l3 + wH * ca
         PC[i, 0] = -c * x
         PC[i, 1] = -c * y
         PC[i, 2] = -c * z + l3 + L_C

@@ -282,7 +282,7 @@ def solve_transmission_point(
     n_SB: np.ndarray,
     *,
     errors: Literal["raise", "flag"] = "raise",
-    step_tol: float = K.STEP_TOL,
+    tol: float = K.SOLVE_TOL,
     max_iter: int = K.MAX_ITER,
 ) -> DriveSolution:
     """Forward drive kinematics ``(q_m1, q_m2, n_SA, n_SB) -> P_Tr`` (Eqs 5-9, spec §2).
@@ -303,9 +303,9 @@ def solve_transmission_point(
     errors : {"raise", "flag"}
         ``"raise"``: raise :class:`DriveSolveError` naming the first failed sample.
         ``"flag"``: return NaN and flags for failed samples.
-    step_tol : float
-        Convergence threshold on the last full Newton step [m]; the error left after it is of
-        the order of ``10 step_tol²``.
+    tol : float
+        Convergence threshold [m] on the position error predicted from the quadratic
+        convergence of the last two Newton steps.
     max_iter : int
         Iteration limit; a sample that needs more is ``NOT_CONVERGED``.
 
@@ -328,7 +328,7 @@ def solve_transmission_point(
         d.l1,
         d.r_p1,
         p.pantograph.l3,
-        step_tol,
+        tol,
         max_iter,
     )
     P = P.reshape(*shape, 3)

@@ -83,7 +83,7 @@ def estimate_kinematics(
         np.ascontiguousarray(np.broadcast_to(a, shape).ravel()),
         np.ascontiguousarray(np.broadcast_to(b, shape).ravel()),
         d.l1, d.l2, d.r_p1, d.r_p2, np.asarray(d.k_S, dtype=float), d.n_max, d.T0,
-        pp.l3, p.L_G, p.L_C, pp.l8, pp.l9, pp.l10, p.r_Tr_max, K.STEP_TOL, K.MAX_ITER,
+        pp.l3, p.L_G, p.L_C, pp.l8, pp.l9, pp.l10, p.r_Tr_max, K.SOLVE_TOL, K.MAX_ITER,
     )  # fmt: skip
 
     def sh(x: np.ndarray) -> np.ndarray:
