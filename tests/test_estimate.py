@@ -32,8 +32,14 @@ def test_fused_chain_equals_composition_of_model_functions():
         est = estimate_kinematics(p, q, n[:, 0], n[:, 1])
         assert np.all(est.flags == 0)
         ref = _composed(p, q, n[:, 0], n[:, 1])
+        # The two paths solve independently to ~1e-15 m; every field is then held to what
+        # that position difference can cause: lengths 1e-13 m, angles 1e-12 rad, tensions
+        # and forces k·1e-13 m ≈ 1e-9 N, torques r_p1 times that.
+        atol = {"T": 1e-9, "F_Tr": 1e-9, "tau_S": 1e-11}
         for name in FIELDS:
-            np.testing.assert_allclose(getattr(est, name), ref[name], rtol=1e-12, atol=1e-13)
+            np.testing.assert_allclose(
+                getattr(est, name), ref[name], rtol=1e-12, atol=atol.get(name, 1e-13), err_msg=name
+            )
         np.testing.assert_allclose(est.n_S, n, atol=1e-14)  # measured springs reproduced
         np.testing.assert_allclose(est.P_Tr, P, atol=1e-12)
 

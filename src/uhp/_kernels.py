@@ -5,10 +5,14 @@ arrays it broadcasts (the public API in :mod:`uhp.drive` and :mod:`uhp.pantograp
 compiled with :func:`numba.njit` it serves the per-sample loops below, which NumPy cannot make
 fast enough (an iterative solve with per-sample convergence).  No formula is duplicated.
 
-The formulas call :func:`atan2` by name.  For NumPy it is :func:`numpy.arctan2`; the compiled
-copies (:func:`_compiled`) bind it to :func:`_atan2_fast`, which is exact to rounding and four
-times cheaper for the small angles that dominate here (wraps, tilts), and falls back to the
-library function elsewhere.
+The formulas call :func:`atan2` (and each other) by name.  For NumPy, ``atan2`` is
+:func:`numpy.arctan2`.  The compiled copies (:func:`_compiled`) come in two variants:
+
+* exact scalar (``_cable``, ...): ``atan2`` is :func:`_atan2_fast`, exact to rounding, four
+  times cheaper than the library for the small angles that dominate here (wraps, tilts);
+* SIMD (``_cable_v``, ...): ``atan2`` is :func:`_atan2_series`, branch-free so that LLVM
+  vectorises the loops over samples; it returns NaN outside its range, and every row whose
+  fast result is not finite and unflagged is recomputed by the exact scalar path.
 """
 
 from __future__ import annotations
@@ -28,32 +32,66 @@ _NOT_CONVERGED = 8
 
 atan2 = np.arctan2
 
-# Taylor coefficients of atan(t) = t Σ (-1)^k t^(2k) / (2k + 1), k = 0..12.  For |t| <= 1/4 the
-# first omitted term is t^27 / 27 < 2.1e-18, below half an ulp of atan(t): the series is exact
-# to rounding there.
-_ATAN_COEF = tuple((-1.0) ** k / (2 * k + 1) for k in range(13))
-_ATAN_T_MAX = 0.25
+# Taylor coefficients of atan(t) = t Σ (-1)^k t^(2k) / (2k + 1), k = 0..15.  For |t| <= 0.3
+# (17 degrees, beyond every small angle of the nominal workspace: the largest is phi2 at 15
+# degrees) the first omitted term is t^33 / 33 < 2e-19, far below half an ulp of atan(t): the
+# series is exact to rounding there.
+_ATAN_COEF = tuple((-1.0) ** k / (2 * k + 1) for k in range(16))
+_ATAN_T_MAX = 0.3
 
 
 @numba.njit(cache=True)
 def _atan2_fast(y, x):
-    """``atan2(y, x)``: a series for ``x > 0, |y| <= x/4``, the library function otherwise."""
+    """``atan2(y, x)``: a series for ``x > 0, |y| <= 0.3 x``, the library function otherwise."""
     if x > 0.0 and abs(y) <= _ATAN_T_MAX * x:
         t = y / x
         t2 = t * t
-        acc = _ATAN_COEF[12]
-        for k in range(11, -1, -1):
+        acc = _ATAN_COEF[15]
+        for k in range(14, -1, -1):
             acc = acc * t2 + _ATAN_COEF[k]
         return t * acc
     return np.arctan2(y, x)
 
 
-def _compiled(func):
-    """A Numba-compiled copy of ``func`` whose ``atan2`` is :func:`_atan2_fast`."""
+@numba.njit(cache=True, inline="always", error_model="numpy")
+def _atan2_series(y, x):
+    """Branch-free ``atan2`` for ``x > 0, |y| <= 0.3 x``; NaN elsewhere (caller falls back)."""
+    t = y / x
+    t2 = t * t
+    c = _ATAN_COEF
+    acc = c[15]
+    acc = acc * t2 + c[14]
+    acc = acc * t2 + c[13]
+    acc = acc * t2 + c[12]
+    acc = acc * t2 + c[11]
+    acc = acc * t2 + c[10]
+    acc = acc * t2 + c[9]
+    acc = acc * t2 + c[8]
+    acc = acc * t2 + c[7]
+    acc = acc * t2 + c[6]
+    acc = acc * t2 + c[5]
+    acc = acc * t2 + c[4]
+    acc = acc * t2 + c[3]
+    acc = acc * t2 + c[2]
+    acc = acc * t2 + c[1]
+    acc = acc * t2 + c[0]
+    ok = x > 0.0 and abs(y) <= _ATAN_T_MAX * x
+    return t * acc if ok else np.nan
+
+
+def _compiled(func, simd: bool = False, **bindings):
+    """A Numba-compiled copy of ``func`` with some of its global names rebound.
+
+    ``simd=True`` inlines it and uses the NumPy error model (no zero-division branches), so
+    that loops calling it can be vectorised.
+    """
     g = dict(func.__globals__)
-    g["atan2"] = _atan2_fast
+    g["atan2"] = _atan2_series if simd else _atan2_fast
+    g.update(bindings)
     clone = types.FunctionType(func.__code__, g, func.__name__, func.__defaults__)
-    clone.__qualname__ = func.__qualname__
+    clone.__qualname__ = func.__qualname__ + ("_simd" if simd else "")
+    if simd:
+        return numba.njit(cache=True, inline="always", error_model="numpy")(clone)
     return numba.njit(cache=True)(clone)
 
 
@@ -92,6 +130,41 @@ def cable(s, z, u, s_c, r, sigma):
 
 
 _cable = _compiled(cable)
+_cable_v = _compiled(cable, simd=True)
+
+
+def newton_step(x, y, q1, q2, nA, nB, l1, r1, l3):
+    """One Newton step of the forward drive solve (Eqs 5-9), from the iterate ``(x, y)``.
+
+    Residuals ``n_A(P_Tr, q_m) - n_SA`` and ``n_B(P_Tr, q_m) - n_SB`` with
+    ``z = l3 - sqrt(l3² - x² - y²)`` (Eq 9), and the analytic Jacobian through the chain rule
+    ``dz/dx = x/h``, ``dz/dy = y/h``.  Returns the step ``(dx, dy)`` to subtract.
+    """
+    h = np.sqrt(l3 * l3 - x * x - y * y)
+    z = l3 - h
+    LA, wA, _, _, gsA, gzA, guA = cable(x, z, y, -l1, r1, 1.0)
+    LB, wB, _, _, gsB, gzB, guB = cable(y, z, x, l1, r1, -1.0)
+    fA = LA + r1 * wA + r1 * q1 - l1 - nA
+    fB = LB + r1 * wB + r1 * q2 - l1 - nB
+    J11 = gsA + gzA * x / h
+    J12 = guA + gzA * y / h
+    J21 = guB + gzB * x / h
+    J22 = gsB + gzB * y / h
+    det = J11 * J22 - J12 * J21
+    return (J22 * fA - J12 * fB) / det, (J11 * fB - J21 * fA) / det
+
+
+def initial_guess(q1, q2, nA, nB, l1, r1):
+    """Linear guess of spec §2 with the second-order span correction of the other axis."""
+    x0 = nA - r1 * q1
+    y0 = r1 * q2 - nB
+    return x0 - 0.5 * y0 * y0 / l1, y0 + 0.5 * x0 * x0 / l1
+
+
+_newton_step = _compiled(newton_step, cable=_cable)
+_newton_step_v = _compiled(newton_step, simd=True, cable=_cable_v)
+_initial_guess = _compiled(initial_guess)
+_initial_guess_v = _compiled(initial_guess, simd=True)
 
 
 @numba.njit(cache=True)
@@ -107,11 +180,7 @@ def _solve_one(q1, q2, nA, nB, l1, r1, l3, tol, max_iter):
     if not (np.isfinite(q1) and np.isfinite(q2) and np.isfinite(nA) and np.isfinite(nB)):
         return np.nan, np.nan, np.nan, _NON_FINITE_INPUT, 0
     l3sq = l3 * l3
-    # Linear guess (spec §2) with the second-order span-length correction of the other axis.
-    x0 = nA - r1 * q1
-    y0 = r1 * q2 - nB
-    x = x0 - 0.5 * y0 * y0 / l1
-    y = y0 + 0.5 * x0 * x0 / l1
+    x, y = _initial_guess(q1, q2, nA, nB, l1, r1)
     rr0 = x * x + y * y
     if rr0 >= 0.25 * l3sq:  # keep the guess well inside the sphere
         sc = 0.5 * l3 / np.sqrt(rr0)
@@ -121,20 +190,7 @@ def _solve_one(q1, q2, nA, nB, l1, r1, l3, tol, max_iter):
     s_prev = np.inf
     while it < max_iter:
         it += 1
-        h = np.sqrt(l3sq - x * x - y * y)
-        z = l3 - h
-        LA, wA, _, _, gsA, gzA, guA = _cable(x, z, y, -l1, r1, 1.0)
-        LB, wB, _, _, gsB, gzB, guB = _cable(y, z, x, l1, r1, -1.0)
-        fA = LA + r1 * wA + r1 * q1 - l1 - nA
-        fB = LB + r1 * wB + r1 * q2 - l1 - nB
-        # chain rule through z(x, y) on the sphere: dz/dx = x/h, dz/dy = y/h
-        J11 = gsA + gzA * x / h
-        J12 = guA + gzA * y / h
-        J21 = guB + gzB * x / h
-        J22 = gsB + gzB * y / h
-        det = J11 * J22 - J12 * J21
-        dx = (J22 * fA - J12 * fB) / det
-        dy = (J11 * fB - J21 * fA) / det
+        dx, dy = _newton_step(x, y, q1, q2, nA, nB, l1, r1, l3)
         if not (np.isfinite(dx) and np.isfinite(dy)):
             break
         lam = 1.0
@@ -156,20 +212,60 @@ def _solve_one(q1, q2, nA, nB, l1, r1, l3, tol, max_iter):
     return np.nan, np.nan, np.nan, flag, it
 
 
+_FAST_STEPS = 3  # Newton steps of the SIMD pass (two reach 1e-11 m, the third rounding)
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _solve_fast(q1, q2, nA, nB, l1, r1, l3, tol, X, Y, Z, ok):
+    """SIMD pass of the forward solve: three undamped Newton steps for every sample.
+
+    ``ok`` marks the samples that the convergence test of :func:`_solve_one` accepts after the
+    third step; the others (non-finite, off the sphere, slow) go to the scalar solve.
+    """
+    for i in range(q1.shape[0]):
+        a, b, c, d = q1[i], q2[i], nA[i], nB[i]
+        x, y = _initial_guess_v(a, b, c, d, l1, r1)
+        dx, dy = _newton_step_v(x, y, a, b, c, d, l1, r1, l3)
+        x -= dx
+        y -= dy
+        dx, dy = _newton_step_v(x, y, a, b, c, d, l1, r1, l3)
+        x -= dx
+        y -= dy
+        s2 = abs(dx) + abs(dy)
+        dx, dy = _newton_step_v(x, y, a, b, c, d, l1, r1, l3)
+        x -= dx
+        y -= dy
+        s3 = abs(dx) + abs(dy)
+        z = l3 - np.sqrt(l3 * l3 - x * x - y * y)
+        conv = (s3 <= tol) | ((s3 < 1e-6) & (s2 < 1.0) & (4.0 * s3 * s3 * s3 <= tol * s2 * s2))
+        X[i] = x
+        Y[i] = y
+        Z[i] = z
+        ok[i] = conv & np.isfinite(z)
+
+
 @numba.njit(cache=True)
 def solve_drive(q1, q2, nA, nB, l1, r1, l3, tol, max_iter):
-    """:func:`_solve_one` over arrays of samples."""
+    """Forward solve over arrays: the SIMD pass, then :func:`_solve_one` where it declines."""
     N = q1.shape[0]
+    X = np.empty(N)
+    Y = np.empty(N)
+    Z = np.empty(N)
+    ok = np.empty(N, dtype=np.bool_)
+    _solve_fast(q1, q2, nA, nB, l1, r1, l3, tol, X, Y, Z, ok)
+    if max_iter < _FAST_STEPS:  # the caller allows fewer steps than the fast pass takes
+        ok[:] = False
     P = np.empty((N, 3))
     flags = np.zeros(N, dtype=np.int64)
-    its = np.zeros(N, dtype=np.int64)
+    its = np.full(N, _FAST_STEPS, dtype=np.int64)
     for k in range(N):
-        x, y, z, f, i = _solve_one(q1[k], q2[k], nA[k], nB[k], l1, r1, l3, tol, max_iter)
-        P[k, 0] = x
-        P[k, 1] = y
-        P[k, 2] = z
-        flags[k] = f
-        its[k] = i
+        if not ok[k]:
+            X[k], Y[k], Z[k], flags[k], its[k] = _solve_one(
+                q1[k], q2[k], nA[k], nB[k], l1, r1, l3, tol, max_iter
+            )
+        P[k, 0] = X[k]
+        P[k, 1] = Y[k]
+        P[k, 2] = Z[k]
     return P, flags, its
 
 
@@ -227,123 +323,191 @@ def fourbar_rates(phi1, phi2, phi3, L_G, l8, l9):
 
 
 _fourbar_sc = _compiled(fourbar_sc)
+_fourbar_sc_v = _compiled(fourbar_sc, simd=True)
 _SPRING_OVER_RANGE = 2
 _SLACK_CABLE = 16
 _INVALIDATING = _NON_FINITE_INPUT | _SPRING_OVER_RANGE | _OUTSIDE_WORKSPACE | _NOT_CONVERGED
+N_OUT = 26  # rows of kinematic_chain's output block: 11 drive, 12 Pantograph, 3 of P_Tr
+
+
+def drive_row(x, y, z, q1, q2, c):
+    """Drive estimates at a solved ``P_Tr = (x, y, z)`` for drum angles ``(q1, q2)``.
+
+    ``c`` holds the constants of :func:`chain_constants`.  Four cables (spec §2, Eqs 3, 15
+    corrected), tensions ``T0 + k n``, span-form ``F_Tr = -Σ T_i l̂_i`` (Eqs 24-27 corrected),
+    and the row's flag bits (spring over range, slack cable) as a float, which keeps the result
+    a homogeneous tuple.
+    """
+    l1, l2, r1, r2, kA, kB, kC, kD, n_max, T0 = (
+        c[0],
+        c[1],
+        c[2],
+        c[3],
+        c[4],
+        c[5],
+        c[6],
+        c[7],
+        c[8],
+        c[9],
+    )
+    LA, wA, tA, zA, _, _, _ = cable(x, z, y, -l1, r1, 1.0)
+    LB, wB, tB, zB, _, _, _ = cable(y, z, x, l1, r1, -1.0)
+    LC, wC, tC, zC, _, _, _ = cable(x, z, y, l2, r2, -1.0)
+    LD, wD, tD, zD, _, _, _ = cable(y, z, x, -l2, r2, 1.0)
+    nA = LA + r1 * wA + r1 * q1 - l1
+    nB = LB + r1 * wB + r1 * q2 - l1
+    nC = LC + r2 * wC - r1 * q1 - l2
+    nD = LD + r2 * wD - r1 * q2 - l2
+    TA = T0 + kA * nA
+    TB = T0 + kB * nB
+    TC = T0 + kC * nC
+    TD = T0 + kD * nD
+    aA, aB, aC, aD = TA / LA, TB / LB, TC / LC, TD / LD
+    # l_i = P_Tr - P_i, with P_i = (t, 0, z_i) for A, C and (0, t, z_i) for B, D
+    Fx = -(aA * (x - tA) + aB * x + aC * (x - tC) + aD * x)
+    Fy = -(aA * y + aB * (y - tB) + aC * y + aD * (y - tD))
+    Fz = -(aA * (z - zA) + aB * (z - zB) + aC * (z - zC) + aD * (z - zD))
+    over = (abs(nA) > n_max) | (abs(nB) > n_max) | (abs(nC) > n_max) | (abs(nD) > n_max)
+    slack = (TA <= 0.0) | (TB <= 0.0) | (TC <= 0.0) | (TD <= 0.0)
+    bits = float(_SPRING_OVER_RANGE * over | _SLACK_CABLE * slack)
+    return nA, nB, nC, nD, TA, TB, TC, TD, Fx, Fy, Fz, bits
+
+
+def pantograph_row(x, y, z, c):
+    """Pantograph estimates at ``P_Tr = (x, y, z)``.
+
+    ``alpha``, ``phi1`` (Eqs 34-35, from the bar direction, so that their sines and cosines need
+    no trigonometry), the four-bar and ``P_H`` (Eqs 30-38), ``P_Cn`` (Eq 29), and the flag bit
+    ``OUTSIDE_WORKSPACE`` (beyond the disc, or no closure) as a float.
+    """
+    l3, L_G, L_C, l8, l9, l10, r_max = c[10], c[11], c[12], c[13], c[14], c[15], c[16]
+    rho = np.sqrt(x * x + (l3 - z) * (l3 - z))
+    alpha = atan2(-x, l3 - z)
+    phi1 = atan2(-y, rho)
+    _, _, yH, wH, phi2, phi3, h2 = fourbar_sc(-y / l3, rho / l3, L_G, l8, l9, l10)
+    cc = L_C / l3
+    outside = (x * x + y * y > (r_max * (1.0 + 1e-12)) ** 2) | ~(h2 > 0.0)
+    return (
+        alpha, phi1, phi2, phi3, -wH * x / rho, yH, l3 + wH * (l3 - z) / rho,
+        -cc * x, -cc * y, l3 + L_C - cc * z, float(_OUTSIDE_WORKSPACE * outside),
+    )  # fmt: skip
+
+
+_drive_row = _compiled(drive_row, cable=_cable)
+_drive_row_v = _compiled(drive_row, simd=True, cable=_cable_v)
+_pantograph_row = _compiled(pantograph_row, fourbar_sc=_fourbar_sc)
+_pantograph_row_v = _compiled(pantograph_row, simd=True, fourbar_sc=_fourbar_sc_v)
+
+
+def chain_constants(l1, l2, r1, r2, k, n_max, T0, l3, L_G, L_C, l8, l9, l10, r_Tr_max):
+    """The constants tuple of :func:`drive_row` and :func:`pantograph_row`, in their order."""
+    return (
+        float(l1), float(l2), float(r1), float(r2), float(k[0]), float(k[1]), float(k[2]),
+        float(k[3]), float(n_max), float(T0), float(l3), float(L_G), float(L_C), float(l8),
+        float(l9), float(l10), float(r_Tr_max),
+    )  # fmt: skip
+
+
+# The SIMD passes take each output row as its own argument: LLVM vectorises a loop only while
+# it can check the arrays for overlap cheaply, which holds up to about a dozen of them, so the
+# chain is split into a drive pass (12 outputs), a Pantograph pass (11) and the torques (2).
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _drive_pass(q1, q2, X, Y, Z, o0, o1, o2, o3, o4, o5, o6, o7, o8, o9, o10, bits, c):
+    for i in range(q1.shape[0]):
+        r = _drive_row_v(X[i], Y[i], Z[i], q1[i], q2[i], c)
+        o0[i], o1[i], o2[i], o3[i], o4[i], o5[i] = r[0], r[1], r[2], r[3], r[4], r[5]
+        o6[i], o7[i], o8[i], o9[i], o10[i], bits[i] = r[6], r[7], r[8], r[9], r[10], r[11]
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _pantograph_pass(X, Y, Z, o0, o1, o2, o3, o4, o5, o6, o7, o8, o9, bits, c):
+    for i in range(X.shape[0]):
+        r = _pantograph_row_v(X[i], Y[i], Z[i], c)
+        o0[i], o1[i], o2[i], o3[i], o4[i], o5[i] = r[0], r[1], r[2], r[3], r[4], r[5]
+        o6[i], o7[i], o8[i], o9[i], bits[i] = r[6], r[7], r[8], r[9], r[10]
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _torque_pass(TA, TB, TC, TD, tau1, tau2, r1):
+    """``tau_S1 = r_p1 (T_A - T_C)``, ``tau_S2 = r_p1 (T_B - T_D)`` (Eqs 20-23 corrected)."""
+    for i in range(TA.shape[0]):
+        tau1[i] = r1 * (TA[i] - TC[i])
+        tau2[i] = r1 * (TB[i] - TD[i])
 
 
 @numba.njit(cache=True)
-def _nan_row(i, *arrays):
-    for a in arrays:
-        a[i, :] = np.nan
+def kinematic_chain(q1, q2, nA, nB, c, tol, max_iter):
+    """Fused sensor-to-estimate chain of :func:`uhp.estimate.estimate_kinematics`.
 
+    The forward solve (:func:`_solve_fast`, then :func:`_solve_one` where it declines),
+    :func:`drive_row` and :func:`pantograph_row` for every sample, in SIMD passes over the
+    samples.  Rows that a fast pass declines (bad input, any flag, an angle beyond the series)
+    are recomputed by the exact scalar path; rows with an invalidating flag are NaN.
 
-@numba.njit(cache=True)
-def kinematic_chain(
-    q1, q2, nA, nB,
-    l1, l2, r1, r2, k, n_max, T0,
-    l3, L_G, L_C, l8, l9, l10, r_Tr_max, tol, max_iter,
-):  # fmt: skip
-    """Fused sensor-to-estimate chain of :func:`uhp.estimate.estimate_kinematics`, per sample.
-
-    The same formulas as the NumPy API (:func:`cable`, :func:`fourbar`, :func:`_solve_one`),
-    composed in one pass so that no intermediate array is written: ``P_Tr`` (Eqs 5-9), the four
-    cables (spec §2), tensions, span-form ``F_Tr``, ``tau_S``, ``alpha``/``phi1`` (Eqs 34-35),
-    the four-bar and ``P_H`` (Eqs 30-38), ``P_Cn`` (Eq 29).  Rows with an invalidating flag are
-    NaN.
+    Returns
+    -------
+    OUT : (N_OUT, N) array
+        Rows 0-10 are :func:`drive_row`'s estimates, 11-20 :func:`pantograph_row`'s, 21-22
+        ``tau_S``, 23-25 ``P_Tr``.
+    flags : (N,) int64
     """
     N = q1.shape[0]
-    P = np.empty((N, 3))
-    nS = np.empty((N, 4))
-    T = np.empty((N, 4))
-    F = np.empty((N, 3))
-    tau = np.empty((N, 2))
-    ang = np.empty((N, 4))
-    PH = np.empty((N, 3))
-    PC = np.empty((N, 3))
+    OUT = np.empty((N_OUT, N))
+    ok = np.empty(N, dtype=np.bool_)
+    bits_d = np.empty(N)
+    bits_p = np.empty(N)
+    l1, r1, l3, n_max = c[0], c[2], c[10], c[8]
+    X, Y, Z = OUT[23], OUT[24], OUT[25]
+    _solve_fast(q1, q2, nA, nB, l1, r1, l3, tol, X, Y, Z, ok)
+    if max_iter < _FAST_STEPS:  # the caller allows fewer steps than the fast pass takes
+        ok[:] = False
+    o = OUT
+    _drive_pass(
+        q1,
+        q2,
+        X,
+        Y,
+        Z,
+        o[0],
+        o[1],
+        o[2],
+        o[3],
+        o[4],
+        o[5],
+        o[6],
+        o[7],
+        o[8],
+        o[9],
+        o[10],
+        bits_d,
+        c,
+    )
+    _pantograph_pass(
+        X, Y, Z, o[11], o[12], o[13], o[14], o[15], o[16], o[17], o[18], o[19], o[20], bits_p, c
+    )
+    _torque_pass(o[4], o[5], o[6], o[7], o[21], o[22], r1)
     flags = np.zeros(N, dtype=np.int64)
-    c = L_C / l3
-    # cable table (spec §2): in-plane axis is x for A, C and y for B, D
-    s_c = (-l1, l1, l2, -l2)
-    rad = (r1, r1, r2, r2)
-    sig = (1.0, -1.0, -1.0, 1.0)
-    s_m = (1.0, 1.0, -1.0, -1.0)
-    L0 = (l1, l1, l2, l2)
-    nt = np.empty(4)
-    Tt = np.empty(4)
     for i in range(N):
-        f = 0
-        if abs(nA[i]) > n_max or abs(nB[i]) > n_max:  # NaN compares False; inf is excluded below
-            f |= _SPRING_OVER_RANGE
-        x, y, z, fs, _ = _solve_one(q1[i], q2[i], nA[i], nB[i], l1, r1, l3, tol, max_iter)
-        if fs == _NON_FINITE_INPUT:
-            f = fs
-        else:
-            f |= fs
-        if fs != 0:
-            flags[i] = f
-            _nan_row(i, P, nS, T, F, tau, ang, PH, PC)
+        check = o[0, i] + o[1, i] + o[2, i] + o[3, i] + o[11, i] + o[12, i] + o[13, i] + o[14, i]
+        if ok[i] and bits_d[i] == 0.0 and bits_p[i] == 0.0 and np.isfinite(check + o[15, i]):
             continue
-        if x * x + y * y > (r_Tr_max * (1.0 + 1e-12)) ** 2:
-            f |= _OUTSIDE_WORKSPACE
-        Fx = 0.0
-        Fy = 0.0
-        Fz = 0.0
-        for j in range(4):
-            xz = j == 0 or j == 2
-            s = x if xz else y
-            u = y if xz else x
-            L, w, ts, tz, _, _, _ = _cable(s, z, u, s_c[j], rad[j], sig[j])
-            qj = q1[i] if xz else q2[i]
-            n = L + rad[j] * w + s_m[j] * r1 * qj - L0[j]
-            t = T0 + k[j] * n
-            nt[j] = n
-            Tt[j] = t
-            if abs(n) > n_max:
-                f |= _SPRING_OVER_RANGE
-            if t <= 0.0:
-                f |= _SLACK_CABLE
-            # span form: -T l̂ with l = P_Tr - P_i, P_i = (ts, 0, tz) or (0, ts, tz)
-            a = t / L
-            if xz:
-                Fx -= a * (x - ts)
-                Fy -= a * y
-            else:
-                Fx -= a * x
-                Fy -= a * (y - ts)
-            Fz -= a * (z - tz)
-        # Eqs 34-35; the bar direction gives sin/cos of alpha and phi1 without trigonometry.
-        rho = np.sqrt(x * x + (l3 - z) * (l3 - z))
-        alpha = _atan2_fast(-x, l3 - z)
-        phi1 = _atan2_fast(-y, rho)
-        sa = -x / rho
-        ca = (l3 - z) / rho
-        _, _, yH, wH, phi2, phi3, h2 = _fourbar_sc(-y / l3, rho / l3, L_G, l8, l9, l10)
-        if not h2 > 0.0:
-            f |= _OUTSIDE_WORKSPACE
+        x, y, z, f, _ = _solve_one(q1[i], q2[i], nA[i], nB[i], l1, r1, l3, tol, max_iter)
+        X[i], Y[i], Z[i] = x, y, z
+        if f == 0:
+            rd = _drive_row(x, y, z, q1[i], q2[i], c)
+            rp = _pantograph_row(x, y, z, c)
+            for j in range(11):
+                o[j, i] = rd[j]
+            for j in range(10):
+                o[11 + j, i] = rp[j]
+            o[21, i] = r1 * (rd[4] - rd[6])
+            o[22, i] = r1 * (rd[5] - rd[7])
+            f = int(rd[11]) | int(rp[10])
+        elif f != _NON_FINITE_INPUT and (abs(nA[i]) > n_max or abs(nB[i]) > n_max):
+            f |= _SPRING_OVER_RANGE
         flags[i] = f
         if f & _INVALIDATING:
-            _nan_row(i, P, nS, T, F, tau, ang, PH, PC)
-            continue
-        P[i, 0] = x
-        P[i, 1] = y
-        P[i, 2] = z
-        for j in range(4):
-            nS[i, j] = nt[j]
-            T[i, j] = Tt[j]
-        F[i, 0] = Fx
-        F[i, 1] = Fy
-        F[i, 2] = Fz
-        tau[i, 0] = r1 * (Tt[0] - Tt[2])
-        tau[i, 1] = r1 * (Tt[1] - Tt[3])
-        ang[i, 0] = alpha
-        ang[i, 1] = phi1
-        ang[i, 2] = phi2
-        ang[i, 3] = phi3
-        PH[i, 0] = wH * sa
-        PH[i, 1] = yH
-        PH[i, 2] = l3 + wH * ca
-        PC[i, 0] = -c * x
-        PC[i, 1] = -c * y
-        PC[i, 2] = -c * z + l3 + L_C
-    return P, nS, T, F, tau, ang, PH, PC, flags
+            o[:, i] = np.nan
+    return OUT, flags

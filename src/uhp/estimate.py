@@ -77,29 +77,37 @@ def estimate_kinematics(
     shape = np.broadcast_shapes(q.shape[:-1], a.shape)
     q = np.broadcast_to(q, (*shape, 2)).reshape(-1, 2)
     d, pp = p.drive, p.pantograph
-    P, nS, T, F, tau, ang, PH, PC, flags = K.kinematic_chain(
+    consts = K.chain_constants(
+        d.l1, d.l2, d.r_p1, d.r_p2, d.k_S, d.n_max, d.T0,
+        pp.l3, p.L_G, p.L_C, pp.l8, pp.l9, pp.l10, p.r_Tr_max,
+    )  # fmt: skip
+    OUT, flags = K.kinematic_chain(
         np.ascontiguousarray(q[:, 0]),
         np.ascontiguousarray(q[:, 1]),
         np.ascontiguousarray(np.broadcast_to(a, shape).ravel()),
         np.ascontiguousarray(np.broadcast_to(b, shape).ravel()),
-        d.l1, d.l2, d.r_p1, d.r_p2, np.asarray(d.k_S, dtype=float), d.n_max, d.T0,
-        pp.l3, p.L_G, p.L_C, pp.l8, pp.l9, pp.l10, p.r_Tr_max, K.SOLVE_TOL, K.MAX_ITER,
-    )  # fmt: skip
+        consts,
+        K.SOLVE_TOL,
+        K.MAX_ITER,
+    )
 
-    def sh(x: np.ndarray) -> np.ndarray:
-        return x.reshape((*shape, *x.shape[1:]))
+    def rows(start: int, stop: int | None = None) -> np.ndarray:
+        # Output rows of the kernel's (N_OUT, N) block as a (..., k) view (no copy).
+        if stop is None:
+            return OUT[start].reshape(shape)
+        return OUT[start:stop].T.reshape((*shape, stop - start))
 
     return KinematicEstimate(
-        P_Tr=sh(P),
-        n_S=sh(nS),
-        T=sh(T),
-        F_Tr=sh(F),
-        tau_S=sh(tau),
-        alpha=sh(ang[:, 0]),
-        phi1=sh(ang[:, 1]),
-        phi2=sh(ang[:, 2]),
-        phi3=sh(ang[:, 3]),
-        P_H=sh(PH),
-        P_Cn=sh(PC),
-        flags=sh(flags),
+        P_Tr=rows(23, 26),
+        n_S=rows(0, 4),
+        T=rows(4, 8),
+        F_Tr=rows(8, 11),
+        tau_S=rows(21, 23),
+        alpha=rows(11),
+        phi1=rows(12),
+        phi2=rows(13),
+        phi3=rows(14),
+        P_H=rows(15, 18),
+        P_Cn=rows(18, 21),
+        flags=flags.reshape(shape),
     )
