@@ -19,9 +19,9 @@ import sys
 import warnings
 from collections.abc import Sequence
 from dataclasses import fields
-from importlib import metadata
 from pathlib import Path
 
+from . import __version__
 from . import io as uhp_io
 from .flags import Flag
 from .params import ParameterError, Params, derived_quantities, load_params, nominal
@@ -62,13 +62,6 @@ _SECTIONS = ("drive", "motor", "pantograph", "workspace")
 
 class _Formatter(argparse.RawDescriptionHelpFormatter):
     """Keep the hand-formatted examples of the epilogs."""
-
-
-def _version() -> str:
-    try:
-        return metadata.version("uhp")
-    except metadata.PackageNotFoundError:  # running from a source tree that is not installed
-        return "unknown"
 
 
 def _fmt_value(v: object) -> str:
@@ -206,7 +199,7 @@ def build_parser() -> argparse.ArgumentParser:
         epilog=_EPILOG_MAIN,
         formatter_class=_Formatter,
     )
-    parser.add_argument("--version", action="version", version=f"%(prog)s {_version()}")
+    parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
     verbs = parser.add_subparsers(dest="verb", required=True, metavar="VERB")
 
     params = verbs.add_parser(
