@@ -16,7 +16,7 @@ Sampling (the defaults; see ``--help``):
   at fixed ``P_Tr`` and its error norm is convex, so the interval ends already give the largest
   error; the interior values only make the "where" column honest.
 
-Run ``python scripts/errata_table.py`` (about 1 s); ``docs/model.md`` carries its output.
+Run ``python scripts/errata_table.py`` (about 2 s); ``docs/model.md`` carries its output.
 """
 
 from __future__ import annotations
