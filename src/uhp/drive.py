@@ -342,7 +342,8 @@ def solve_transmission_point(
         raise DriveSolveError(
             f"forward drive solve failed at sample {idx if len(shape) != 1 else i}: "
             f"{describe_flags(int(flags.ravel()[i]))} (q_m = {q[i].tolist()}, "
-            f"n_SA = {a[i]!r}, n_SB = {b[i]!r}); {int(np.count_nonzero(flags))} sample(s) failed"
+            f"n_SA = {float(a[i])!r}, n_SB = {float(b[i])!r}); "
+            f"{int(np.count_nonzero(flags))} sample(s) failed"
         )
     return DriveSolution(P_Tr=P, flags=flags, iterations=its)
 
