@@ -336,11 +336,16 @@ def solve_transmission_point(
     its = its.reshape(shape)
     if errors == "raise" and np.any(flags):
         i = int(np.flatnonzero(flags.ravel())[0])
-        idx = np.unravel_index(i, shape) if shape else ()
+        if len(shape) == 1:
+            where = f"sample {i}"
+        elif shape:
+            where = f"sample {tuple(int(j) for j in np.unravel_index(i, shape))}"
+        else:
+            where = "the sample"
         from .flags import describe_flags
 
         raise DriveSolveError(
-            f"forward drive solve failed at sample {idx if len(shape) != 1 else i}: "
+            f"forward drive solve failed at {where}: "
             f"{describe_flags(int(flags.ravel()[i]))} (q_m = {q[i].tolist()}, "
             f"n_SA = {float(a[i])!r}, n_SB = {float(b[i])!r}); "
             f"{int(np.count_nonzero(flags))} sample(s) failed"
