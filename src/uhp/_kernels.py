@@ -511,3 +511,64 @@ def kinematic_chain(q1, q2, nA, nB, c, tol, max_iter):
         if f & _INVALIDATING:
             o[:, i] = np.nan
     return OUT, flags
+
+
+# ---------------------------------------------------------------------------------------------
+# Pantograph dynamics: four-bar derivatives and body kinematics (see uhp.dynamics)
+
+
+def fourbar_solve(phi2, phi3, b0, b1, l8, l9):
+    """``(phi2^(k), phi3^(k))`` from the k-th derivative of the loop closure, ``A u + b = 0``.
+
+    ``A = [[-l9 cos phi2, -l8 sin phi3], [l9 sin phi2, l8 cos phi3]]`` (the same for every
+    order), ``det A = -l8 l9 cos(phi2 + phi3)``.
+    """
+    c23 = np.cos(phi2 + phi3)
+    u2 = (np.cos(phi3) * b0 + np.sin(phi3) * b1) / (l9 * c23)
+    u3 = -(np.sin(phi2) * b0 + np.cos(phi2) * b1) / (l8 * c23)
+    return u2, u3
+
+
+def fourbar_second(phi1, phi2, phi3, d2, d3, L_G, l8, l9):
+    """``phi2''``, ``phi3''`` (d²/dphi1²) from the twice-differentiated closure.
+
+    ``b = L_G (-sin phi1, -cos phi1) - l8 phi3'² (cos phi3, sin phi3) + l9 phi2'² (sin phi2,
+    cos phi2)``.
+    """
+    b0 = -L_G * np.sin(phi1) - l8 * d3 * d3 * np.cos(phi3) + l9 * d2 * d2 * np.sin(phi2)
+    b1 = -L_G * np.cos(phi1) - l8 * d3 * d3 * np.sin(phi3) + l9 * d2 * d2 * np.cos(phi2)
+    return fourbar_solve(phi2, phi3, b0, b1, l8, l9)
+
+
+def body_kinematics(f, phi2, phi3, d2, d3, dd2, dd3, s1, s2, s3, L_G, l84, l10, lcm5):
+    """Plane coordinates ``(y, w)`` of the centres of mass of E1..E5, their bar angles ``psi``,
+    and first and second derivatives in ``phi1`` (see :mod:`uhp.dynamics`).
+
+    ``s1, s2, s3``: positions of the E1-E3 centres along the actuated bar from ``P_E``;
+    ``l84 = l8 - lcm4``: E4's centre from ``P_G``; ``lcm5``: E5's centre from ``P_I``.
+
+    Returns nine 5-tuples: ``y, w, y', w', y'', w'', psi, psi', psi''``.
+    """
+    sf, cf = np.sin(f), np.cos(f)
+    s2_, c2_ = np.sin(phi2), np.cos(phi2)
+    s3_, c3_ = np.sin(phi3), np.cos(phi3)
+    one = 1.0 + 0.0 * f
+    zero = 0.0 * f
+    y = (s1 * sf, s2 * sf, s3 * sf, L_G * sf + l84 * c3_, l10 + lcm5 * s2_)
+    w = (s1 * cf, s2 * cf, s3 * cf, L_G * cf + l84 * s3_, lcm5 * c2_)
+    dy = (s1 * cf, s2 * cf, s3 * cf, L_G * cf - l84 * s3_ * d3, lcm5 * c2_ * d2)
+    dw = (-s1 * sf, -s2 * sf, -s3 * sf, -L_G * sf + l84 * c3_ * d3, -lcm5 * s2_ * d2)
+    ddy = (
+        -s1 * sf, -s2 * sf, -s3 * sf,
+        -L_G * sf - l84 * (c3_ * d3 * d3 + s3_ * dd3),
+        lcm5 * (c2_ * dd2 - s2_ * d2 * d2),
+    )  # fmt: skip
+    ddw = (
+        -s1 * cf, -s2 * cf, -s3 * cf,
+        -L_G * cf + l84 * (c3_ * dd3 - s3_ * d3 * d3),
+        -lcm5 * (c2_ * d2 * d2 + s2_ * dd2),
+    )  # fmt: skip
+    psi = (f, f, f, 0.5 * np.pi - phi3, phi2)
+    dpsi = (one, one, one, -d3, d2)
+    ddpsi = (zero, zero, zero, -dd3, dd2)
+    return y, w, dy, dw, ddy, ddw, psi, dpsi, ddpsi

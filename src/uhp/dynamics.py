@@ -1,0 +1,301 @@
+"""Pantograph dynamics in ``q = (alpha, phi1)`` (paper Section 4.2, spec §3 "Dynamics").
+
+Lagrangian model ``M(q) q̈ + C(q, q̇) q̇ + G(q) = J_Trᵀ (F_Tr + J_xᵀ F_Cn)`` of the five bodies
+E1..E5, derived by hand from the plane-π kinematics of :mod:`uhp.pantograph`:
+
+* A point of π with plane coordinates ``(y, w)`` (functions of ``phi1`` only) moves with
+  ``v = ẏ e_y + ẇ e_w - w α̇ n`` (``n = e_w × e_y``), three orthogonal parts, so
+  ``|v|² = ẏ² + ẇ² + w² α̇²``.
+* A bar whose axis makes the in-plane angle ``psi`` with ``+w`` (towards ``+y``) turns with
+  ``ω = α̇ e_y + ψ̇ n``; in its principal frame (axis, in-plane normal, ``n``) that is
+  ``(α̇ sin psi, α̇ cos psi, ψ̇)``.  ``psi = phi1`` for E1-E3, ``phi2`` for E5 and
+  ``pi/2 - phi3`` for E4 (hence E4's rate ``-phi3'``, erratum 13).
+
+So the kinetic energy is ``½ M_alpha(phi1) α̇² + ½ M_phi(phi1) φ̇1²``: ``M`` is diagonal, with
+
+``M_alpha = Σ m_i w_i² + Σ (I_a,i sin² psi_i + I_b,i cos² psi_i)``,
+``M_phi = Σ m_i (y_i'² + w_i'²) + Σ I_n,i psi_i'²``  (``'`` = d/dphi1),
+
+and the potential is ``U_g = g cos(alpha) Σ m_i w_i`` (height ``l3 + w cos alpha``).  The four-bar
+enters through ``phi2(phi1)``, ``phi3(phi1)`` and their first two derivatives, from the loop
+closure (:func:`fourbar_derivatives`).
+
+Body centres of mass (spec §5), as plane coordinates: E1, E2, E3 on the actuated bar at
+``s (sin phi1, cos phi1)`` with ``s = -l3 + lcm1``, ``l4 + d1 - lcm2``, ``l4 + d1 + lcm3``;
+E4 at ``P_G + (l8 - lcm4)(cos phi3, sin phi3)`` (``lcm4`` from ``P_H`` towards ``P_G``); E5 at
+``P_I + lcm5 (sin phi2, cos phi2)``.
+
+Shapes: ``q``, ``q̇`` are ``(..., 2)``; ``M`` and ``C`` are ``(..., 2, 2)``; forces in the world
+frame are ``(..., 3)``.  SI units.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+
+from . import _kernels as K
+from . import pantograph as pg
+from .params import Params
+
+__all__ = [
+    "BodyKinematics",
+    "FourBarDerivatives",
+    "MassMatrixTerms",
+    "body_kinematics",
+    "coriolis",
+    "forward_dynamics",
+    "fourbar_derivatives",
+    "generalised_force",
+    "gravity",
+    "gravity_energy",
+    "inverse_dynamics",
+    "kinetic_energy",
+    "mass_matrix",
+    "mass_matrix_terms",
+    "tangential_contact_force",
+    "tangential_form",
+]
+
+
+class FourBarDerivatives(NamedTuple):
+    """``phi2``, ``phi3`` and their first two derivatives with respect to ``phi1``."""
+
+    phi2: np.ndarray
+    phi3: np.ndarray
+    d_phi2: np.ndarray
+    d_phi3: np.ndarray
+    dd_phi2: np.ndarray
+    dd_phi3: np.ndarray
+    flags: np.ndarray
+
+
+def fourbar_derivatives(p: Params, phi1: np.ndarray) -> FourBarDerivatives:
+    """Four-bar angles and their derivatives in ``phi1``, from the loop closure.
+
+    The closure ``L_G (sin phi1, cos phi1) + l8 (cos phi3, sin phi3) = (l10, 0) + l9 (sin phi2,
+    cos phi2)`` differentiated once gives :func:`uhp.pantograph.fourbar_rates`; once more,
+    ``A (phi2'', phi3'') = -b`` with the same matrix ``A = [[-l9 cos phi2, -l8 sin phi3],
+    [l9 sin phi2, l8 cos phi3]]`` and ``b = L_G (-sin phi1, -cos phi1) - l8 phi3'² (cos phi3,
+    sin phi3) + l9 phi2'² (sin phi2, cos phi2)``.
+    """
+    pp = p.pantograph
+    f = np.asarray(phi1, dtype=float)
+    fb = pg.fourbar(p, f)
+    d2, d3 = pg.fourbar_rates(p, f, fb.phi2, fb.phi3)
+    dd2, dd3 = K.fourbar_second(f, fb.phi2, fb.phi3, d2, d3, p.L_G, pp.l8, pp.l9)
+    return FourBarDerivatives(fb.phi2, fb.phi3, d2, d3, dd2, dd3, fb.flags)
+
+
+class BodyKinematics(NamedTuple):
+    """Plane coordinates of the five centres of mass and bar angles, with phi1-derivatives.
+
+    Arrays have a trailing axis of length 5 (E1..E5).
+    """
+
+    y: np.ndarray
+    w: np.ndarray
+    dy: np.ndarray
+    dw: np.ndarray
+    ddy: np.ndarray
+    ddw: np.ndarray
+    psi: np.ndarray
+    dpsi: np.ndarray
+    ddpsi: np.ndarray
+    flags: np.ndarray
+
+
+def body_kinematics(p: Params, phi1: np.ndarray) -> BodyKinematics:
+    """Centres of mass ``(y_i, w_i)`` of E1..E5 in plane π and bar angles ``psi_i``, with their
+    first and second derivatives in ``phi1`` (see the module docstring)."""
+    f = np.asarray(phi1, dtype=float)
+    fd = fourbar_derivatives(p, f)
+    out = K.body_kinematics(
+        f, fd.phi2, fd.phi3, fd.d_phi2, fd.d_phi3, fd.dd_phi2, fd.dd_phi3, *_body_consts(p)
+    )
+    return BodyKinematics(*(np.stack(a, axis=-1) for a in out), flags=fd.flags)
+
+
+def _body_consts(p: Params) -> tuple[float, ...]:
+    pp = p.pantograph
+    s1 = -pp.l3 + pp.lcm[0]
+    s2 = pp.l4 + pp.d1 - pp.lcm[1]
+    s3 = pp.l4 + pp.d1 + pp.lcm[2]
+    return (s1, s2, s3, p.L_G, pp.l8 - pp.lcm[3], pp.l10, pp.lcm[4])
+
+
+class MassMatrixTerms(NamedTuple):
+    """``M_alpha``, ``M_phi``, the mass moment ``S = Σ m_i w_i`` and their phi1-derivatives."""
+
+    M_alpha: np.ndarray
+    M_phi: np.ndarray
+    dM_alpha: np.ndarray
+    dM_phi: np.ndarray
+    S: np.ndarray
+    dS: np.ndarray
+    flags: np.ndarray
+
+
+def mass_matrix_terms(p: Params, phi1: np.ndarray) -> MassMatrixTerms:
+    """The scalar functions of ``phi1`` that make ``M``, ``C`` and ``G`` (module docstring)."""
+    pp = p.pantograph
+    b = body_kinematics(p, phi1)
+    m = np.asarray(pp.m)
+    I_E = np.asarray(pp.I_E)
+    Ia, Ib, In = I_E[:, 0], I_E[:, 1], I_E[:, 2]
+    s, c = np.sin(b.psi), np.cos(b.psi)
+    M_a = np.sum(m * b.w**2 + Ia * s**2 + Ib * c**2, axis=-1)
+    M_p = np.sum(m * (b.dy**2 + b.dw**2) + In * b.dpsi**2, axis=-1)
+    dM_a = np.sum(2 * m * b.w * b.dw + 2 * (Ia - Ib) * s * c * b.dpsi, axis=-1)
+    dM_p = np.sum(2 * m * (b.dy * b.ddy + b.dw * b.ddw) + 2 * In * b.dpsi * b.ddpsi, axis=-1)
+    S = np.sum(m * b.w, axis=-1)
+    dS = np.sum(m * b.dw, axis=-1)
+    return MassMatrixTerms(M_a, M_p, dM_a, dM_p, S, dS, b.flags)
+
+
+def mass_matrix(p: Params, q: np.ndarray) -> np.ndarray:
+    """``M(q) = diag(M_alpha(phi1), M_phi(phi1))`` [kg·m²], shape (..., 2, 2) (Eqs 42-49)."""
+    t = mass_matrix_terms(p, np.asarray(q, float)[..., 1])
+    M = np.zeros((*t.M_alpha.shape, 2, 2))
+    M[..., 0, 0] = t.M_alpha
+    M[..., 1, 1] = t.M_phi
+    return M
+
+
+def coriolis(p: Params, q: np.ndarray, q_dot: np.ndarray) -> np.ndarray:
+    """Christoffel-form ``C(q, q̇)`` [kg·m²/s], shape (..., 2, 2), with ``Ṁ - 2C`` skew.
+
+    ``C = [[½ M_alpha' φ̇1, ½ M_alpha' α̇], [-½ M_alpha' α̇, ½ M_phi' φ̇1]]``.
+    """
+    q, qd = np.asarray(q, float), np.asarray(q_dot, float)
+    t = mass_matrix_terms(p, q[..., 1])
+    ad, fd = qd[..., 0], qd[..., 1]
+    C = np.empty((*np.broadcast_shapes(t.M_alpha.shape, ad.shape), 2, 2))
+    C[..., 0, 0] = 0.5 * t.dM_alpha * fd
+    C[..., 0, 1] = 0.5 * t.dM_alpha * ad
+    C[..., 1, 0] = -0.5 * t.dM_alpha * ad
+    C[..., 1, 1] = 0.5 * t.dM_phi * fd
+    return C
+
+
+def gravity_energy(p: Params, q: np.ndarray) -> np.ndarray:
+    """Gravitational energy ``U_g = g cos(alpha) Σ m_i w_i`` [J], zero-referenced at ``z = l3``."""
+    q = np.asarray(q, float)
+    t = mass_matrix_terms(p, q[..., 1])
+    return p.pantograph.g * np.cos(q[..., 0]) * t.S
+
+
+def gravity(p: Params, q: np.ndarray) -> np.ndarray:
+    """``G(q) = ∂U_g/∂q = (-g sin(alpha) S, g cos(alpha) S')`` [N·m], shape (..., 2)."""
+    q = np.asarray(q, float)
+    t = mass_matrix_terms(p, q[..., 1])
+    g = p.pantograph.g
+    return np.stack([-g * np.sin(q[..., 0]) * t.S, g * np.cos(q[..., 0]) * t.dS], axis=-1)
+
+
+def kinetic_energy(p: Params, q: np.ndarray, q_dot: np.ndarray) -> np.ndarray:
+    """``½ q̇ᵀ M(q) q̇`` [J]."""
+    qd = np.asarray(q_dot, float)
+    t = mass_matrix_terms(p, np.asarray(q, float)[..., 1])
+    return 0.5 * (t.M_alpha * qd[..., 0] ** 2 + t.M_phi * qd[..., 1] ** 2)
+
+
+def generalised_force(
+    p: Params, q: np.ndarray, F_Tr: np.ndarray, F_Cn: np.ndarray | None = None
+) -> np.ndarray:
+    """``Q = J_Trᵀ (F_Tr + J_xᵀ F_Cn) = J_Trᵀ (F_Tr - c F_Cn)`` [N·m], shape (..., 2).
+
+    ``F_Tr`` is the drive's force on the bar at ``P_Tr``, ``F_Cn`` the user's force on the
+    handle at ``P_Cn`` (world frame, N).  Their components along the bar do no work.
+    """
+    q = np.asarray(q, float)
+    F = np.asarray(F_Tr, float)
+    if F_Cn is not None:
+        F = F - p.c * np.asarray(F_Cn, float)
+    J = pg.J_Tr(p, q[..., 0], q[..., 1])
+    return np.einsum("...ij,...i->...j", J, F)
+
+
+def forward_dynamics(
+    p: Params,
+    q: np.ndarray,
+    q_dot: np.ndarray,
+    F_Tr: np.ndarray,
+    F_Cn: np.ndarray | None = None,
+    Q_extra: np.ndarray | None = None,
+) -> np.ndarray:
+    """``q̈ = M⁻¹ (Q - C q̇ - G)`` [rad/s²], shape (..., 2); ``Q_extra`` adds joint torques."""
+    q, qd = np.asarray(q, float), np.asarray(q_dot, float)
+    t = mass_matrix_terms(p, q[..., 1])
+    Q = generalised_force(p, q, F_Tr, F_Cn)
+    if Q_extra is not None:
+        Q = Q + Q_extra
+    g = p.pantograph.g
+    ad, fd = qd[..., 0], qd[..., 1]
+    rhs_a = Q[..., 0] - t.dM_alpha * ad * fd + g * np.sin(q[..., 0]) * t.S
+    rhs_f = Q[..., 1] - 0.5 * t.dM_phi * fd**2 + 0.5 * t.dM_alpha * ad**2
+    rhs_f = rhs_f - g * np.cos(q[..., 0]) * t.dS
+    return np.stack([rhs_a / t.M_alpha, rhs_f / t.M_phi], axis=-1)
+
+
+def inverse_dynamics(p: Params, q: np.ndarray, q_dot: np.ndarray, q_ddot: np.ndarray) -> np.ndarray:
+    """``M q̈ + C q̇ + G`` [N·m], shape (..., 2): the generalised force a motion needs."""
+    q, qd, qdd = (np.asarray(v, float) for v in (q, q_dot, q_ddot))
+    t = mass_matrix_terms(p, q[..., 1])
+    g = p.pantograph.g
+    ad, fd = qd[..., 0], qd[..., 1]
+    tau_a = t.M_alpha * qdd[..., 0] + t.dM_alpha * ad * fd - g * np.sin(q[..., 0]) * t.S
+    tau_f = t.M_phi * qdd[..., 1] + 0.5 * t.dM_phi * fd**2 - 0.5 * t.dM_alpha * ad**2
+    tau_f = tau_f + g * np.cos(q[..., 0]) * t.dS
+    return np.stack([tau_a, tau_f], axis=-1)
+
+
+def tangential_contact_force(
+    p: Params, q: np.ndarray, F_Tr: np.ndarray, Q_needed: np.ndarray
+) -> np.ndarray:
+    """Tangential part of the user's force ``F_Cn`` that balances the dynamics [N], (..., 3).
+
+    From ``J_Trᵀ (F_Tr - c F_Cn) = Q_needed`` (``Q_needed = M q̈ + C q̇ + G``):
+    ``J_Trᵀ F_Cn = (J_Trᵀ F_Tr - Q_needed) / c``, and the force in the tangent plane with those
+    generalised components is ``J_Tr (J_Trᵀ J_Tr)⁻¹ J_Trᵀ F_Cn``.  The component along the bar
+    is taken by the joint at ``P_E`` and is unobservable from the drive (spec §3).
+    """
+    q = np.asarray(q, float)
+    J = pg.J_Tr(p, q[..., 0], q[..., 1])
+    Qc = (np.einsum("...ij,...i->...j", J, np.asarray(F_Tr, float)) - Q_needed) / p.c
+    l3 = p.pantograph.l3
+    inv = np.stack([1.0 / (l3 * np.cos(q[..., 1])) ** 2, np.full(q.shape[:-1], 1.0 / l3**2)], -1)
+    return np.einsum("...ij,...j->...i", J, inv * Qc)
+
+
+class TangentialForm(NamedTuple):
+    """The paper's 3×3 form on the tangent plane (spec §3): ``P_t F_Tr = D P̈ + C_P Ṗ + G_P
+    - P_t J_xᵀ F_Cn``."""
+
+    D: np.ndarray  #: (..., 3, 3) [kg]
+    C_P: np.ndarray  #: (..., 3, 3) [kg/s]
+    G_P: np.ndarray  #: (..., 3) [N]
+    P_t: np.ndarray  #: (..., 3, 3) projector onto the tangent plane
+
+
+def tangential_form(p: Params, q: np.ndarray, q_dot: np.ndarray) -> TangentialForm:
+    """``D = J⁺ᵀ M J⁺``, ``C_P = J⁺ᵀ (C - M J⁺ J̇_Tr) J⁺``, ``G_P = J⁺ᵀ G`` (Eqs 52-54 corrected).
+
+    ``J⁺ = (J_Trᵀ J_Tr)⁻¹ J_Trᵀ``; the form holds for the tangential part only (the component
+    along the bar is taken by the joint at ``P_E``).
+    """
+    q, qd = np.asarray(q, float), np.asarray(q_dot, float)
+    a, f = q[..., 0], q[..., 1]
+    J = pg.J_Tr(p, a, f)
+    Jd = pg.J_Tr_dot(p, a, f, qd[..., 0], qd[..., 1])
+    l3 = p.pantograph.l3
+    inv = np.stack([1.0 / (l3 * np.cos(f)) ** 2, np.full(f.shape, 1.0 / l3**2)], -1)
+    Jp = inv[..., :, None] * np.swapaxes(J, -1, -2)  # (..., 2, 3)
+    JpT = np.swapaxes(Jp, -1, -2)
+    M = mass_matrix(p, q)
+    C = coriolis(p, q, qd)
+    D = JpT @ M @ Jp
+    C_P = JpT @ (C - M @ Jp @ Jd) @ Jp
+    G_P = np.einsum("...ij,...j->...i", JpT, gravity(p, q))
+    return TangentialForm(D=D, C_P=C_P, G_P=G_P, P_t=J @ Jp)
