@@ -11,14 +11,24 @@ equals their composition.
 
 from __future__ import annotations
 
-from typing import NamedTuple
+from typing import Literal, NamedTuple
 
 import numpy as np
+from scipy.signal import lfilter
 
 from . import _kernels as K
+from .differentiator import Differentiator, differentiate, runs, sample_period
+from .flags import Flag
 from .params import Params
 
-__all__ = ["KinematicEstimate", "estimate_kinematics"]
+__all__ = [
+    "MOMENTUM_GAIN",
+    "OBSERVER_SETTLING",
+    "ForceEstimate",
+    "KinematicEstimate",
+    "estimate_contact_force",
+    "estimate_kinematics",
+]
 
 
 class KinematicEstimate(NamedTuple):
@@ -111,3 +121,136 @@ def estimate_kinematics(
         P_Cn=rows(18, 21),
         flags=flags.reshape(shape),
     )
+
+
+# ---------------------------------------------------------------------------------------------
+# Contact force: the patient's force on the handle, from the drive's F_Tr and the motion
+
+
+class ForceEstimate(NamedTuple):
+    """Contact-force estimate of :func:`estimate_contact_force` (SI units).
+
+    Attributes
+    ----------
+    F_Cn : (N, 3)
+        Tangential part of the user's force on the handle [N], world frame.  The component
+        along the bar is taken by the joint at ``P_E`` and cannot be seen from the drive
+        (spec §3): it is not estimated.
+    q, q_dot : (N, 2)
+        Smoothed ``(alpha, phi1)`` [rad] and its rate [rad/s] used by the estimator.
+    q_ddot : (N, 2)
+        Acceleration [rad/s²] (inverse dynamics only; NaN for the momentum observer).
+    flags : (N,) int
+        ``DERIVATIVE_UNAVAILABLE`` where the run around the row is too short to
+        differentiate (``F_Cn`` is NaN there), ``OBSERVER_TRANSIENT`` for the momentum
+        observer's first ``OBSERVER_SETTLING / gain`` seconds after a run starts.
+    """
+
+    F_Cn: np.ndarray
+    q: np.ndarray
+    q_dot: np.ndarray
+    q_ddot: np.ndarray
+    flags: np.ndarray
+
+
+#: Default gain of the generalised-momentum observer [1/s]: a 10 ms time constant.
+MOMENTUM_GAIN = 100.0
+#: Time constants after a run starts during which the observer is flagged as converging
+#: (``OBSERVER_TRANSIENT``): e^-7 < 0.1 % of the initial error is left after them.
+OBSERVER_SETTLING = 7.0
+
+
+def estimate_contact_force(
+    p: Params,
+    t: np.ndarray,
+    q: np.ndarray,
+    F_Tr: np.ndarray,
+    *,
+    method: Literal["inverse-dynamics", "momentum"] = "inverse-dynamics",
+    differentiator: Differentiator | None = None,
+    gain: float = MOMENTUM_GAIN,
+    valid: np.ndarray | None = None,
+) -> ForceEstimate:
+    """Estimate the tangential contact force ``F_Cn`` from ``F_Tr`` and the motion (spec §3).
+
+    The Pantograph obeys ``M q̈ + C q̇ + G = J_Trᵀ (F_Tr - c F_Cn)``, so the drive's force and
+    the motion give ``J_Trᵀ F_Cn`` and hence the tangential part of ``F_Cn``.
+
+    * ``"inverse-dynamics"``: ``q̇``, ``q̈`` from a Savitzky-Golay differentiator
+      (:mod:`uhp.differentiator`): offline zero-phase by default, causal with
+      ``Differentiator(causal=True)``.
+    * ``"momentum"``: the generalised-momentum observer ``r = K (p - p(0) - ∫ (J_Trᵀ F_Tr +
+      Cᵀ q̇ - G + r) dt)`` with ``p = M q̇``, which needs no acceleration: ``r`` follows the
+      user's generalised force ``-c J_Trᵀ F_Cn`` through a first-order lag of time constant
+      ``1/gain``.  Causal; its velocity comes from the causal differentiator by default.
+
+    Parameters
+    ----------
+    p : Params
+    t : (N,) array
+        Sample times [s], uniform (gaps and non-finite rows split the signal into runs).
+    q : (N, 2) array
+        ``(alpha, phi1)`` [rad], e.g. from :func:`estimate_kinematics`.
+    F_Tr : (N, 3) array
+        Force of the drive on the Pantograph [N] (span form, from the same estimate).
+    method : {"inverse-dynamics", "momentum"}
+    differentiator : Differentiator, optional
+        Default ``Differentiator()`` (offline) for inverse dynamics and
+        ``Differentiator(causal=True)`` for the momentum observer.
+    gain : float
+        Momentum-observer gain ``K`` [1/s].
+    valid : (N,) bool array, optional
+        Rows to use; other rows are gaps.
+
+    Returns
+    -------
+    ForceEstimate
+    """
+    from . import dynamics as dy
+
+    t = np.asarray(t, dtype=float)
+    q = np.asarray(q, dtype=float)
+    F_Tr = np.asarray(F_Tr, dtype=float)
+    ok = np.all(np.isfinite(q), axis=1) & np.all(np.isfinite(F_Tr), axis=1)
+    if valid is not None:
+        ok &= np.asarray(valid, dtype=bool)
+    if method == "inverse-dynamics":
+        diff = differentiator or Differentiator()
+        d = differentiate(t, q, diff, valid=ok)
+        Q = dy.inverse_dynamics(p, d.x, d.x_dot, d.x_ddot)
+        F = dy.tangential_contact_force(p, d.x, F_Tr, Q)
+        flags = np.where(ok & ~d.available, int(Flag.DERIVATIVE_UNAVAILABLE), 0)
+        F[~d.available] = np.nan
+        return ForceEstimate(F, d.x, d.x_dot, d.x_ddot, flags)
+    if method != "momentum":
+        raise ValueError(f"unknown method {method!r} (expected 'inverse-dynamics' or 'momentum')")
+    if not gain > 0:
+        raise ValueError(f"observer gain must be positive, got {gain!r} 1/s")
+    diff = differentiator or Differentiator(causal=True)
+    d = differentiate(t, q, diff, valid=ok)
+    dt = sample_period(t)
+    # The observer runs on the measured q (no smoothing delay) with the differentiator's rate.
+    qv, qd = q, d.x_dot
+    t_mm = dy.mass_matrix_terms(p, qv[:, 1])
+    mom = np.stack([t_mm.M_alpha * qd[:, 0], t_mm.M_phi * qd[:, 1]], axis=-1)
+    C = dy.coriolis(p, qv, qd)
+    beta = (
+        dy.generalised_force(p, qv, F_Tr)
+        + np.einsum("nji,nj->ni", C, qd)  # Cᵀ q̇
+        - dy.gravity(p, qv)
+    )
+    r = np.full(q.shape, np.nan)
+    flags = np.where(ok & ~np.all(np.isfinite(qd), axis=1), int(Flag.DERIVATIVE_UNAVAILABLE), 0)
+    a = np.exp(-gain * dt)
+    for s0, s1 in runs(ok & np.all(np.isfinite(qd), axis=1), t, dt):
+        # r_k = a r_(k-1) + (1 - a) Q̂_k with Q̂_k = (p_k - p_(k-1))/dt - (β_k + β_(k-1))/2:
+        # the exact discretisation of ṙ = K (Q_ext - r) for Q_ext constant over a step.
+        u = np.zeros((s1 - s0, 2))
+        u[1:] = (mom[s0 + 1 : s1] - mom[s0 : s1 - 1]) / dt - 0.5 * (
+            beta[s0 + 1 : s1] + beta[s0 : s1 - 1]
+        )
+        r[s0:s1] = lfilter([1.0 - a], [1.0, -a], u, axis=0)
+        n_settle = int(np.ceil(OBSERVER_SETTLING / (gain * dt)))
+        flags[s0 : min(s1, s0 + n_settle)] |= int(Flag.OBSERVER_TRANSIENT)
+    F = dy.tangential_contact_force(p, qv, np.zeros_like(F_Tr), r)
+    return ForceEstimate(F, qv, qd, np.full(q.shape, np.nan), flags)

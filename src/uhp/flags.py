@@ -27,6 +27,13 @@ class Flag(enum.IntFlag):
     SLACK_CABLE
         A cable tension ``T = T0 + k n`` is not positive: the cable is slack and the linear
         spring model overstates its force.  Estimates are kept; this flag warns only.
+    DERIVATIVE_UNAVAILABLE
+        The run of valid samples around the row is too short to differentiate (log start,
+        a gap): the contact-force estimate is NaN, the kinematic estimates are kept.
+    OBSERVER_TRANSIENT
+        Within seven time constants of the start of a run, where the momentum observer is
+        still converging (more than 0.1 % of its initial error left): ``F_Cn_est`` is kept
+        but biased.  Warns only.
     """
 
     NON_FINITE_INPUT = 1
@@ -34,6 +41,8 @@ class Flag(enum.IntFlag):
     OUTSIDE_WORKSPACE = 4
     NOT_CONVERGED = 8
     SLACK_CABLE = 16
+    DERIVATIVE_UNAVAILABLE = 32
+    OBSERVER_TRANSIENT = 64
 
 
 #: Flags for which a row's estimates are replaced by NaN.

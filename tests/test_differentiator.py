@@ -1,0 +1,70 @@
+"""Savitzky-Golay differentiator: exact on polynomials, runs and gaps, bad time vectors."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from uhp.differentiator import Differentiator, differentiate, runs, sample_period
+
+
+@pytest.mark.parametrize("causal", [False, True])
+def test_exact_on_polynomials_of_its_order(causal):
+    t = np.arange(500) * 1e-3
+    x = np.stack([2 - 3 * t + 4 * t**2 - 5 * t**3, 0.5 * t**2], -1)
+    xd = np.stack([-3 + 8 * t - 15 * t**2, t], -1)
+    xdd = np.stack([8 - 30 * t, np.ones_like(t)], -1)
+    diff = Differentiator(window=41, polyorder=3, causal=causal)
+    d = differentiate(t, x, diff)
+    ok = d.available
+    # causal: from half a window on; offline: everywhere
+    assert ok[diff.min_samples - 1 :].all() and ok.all() == (not causal)
+    np.testing.assert_allclose(d.x[ok], x[ok], atol=1e-12)
+    np.testing.assert_allclose(d.x_dot[ok], xd[ok], atol=1e-8)
+    np.testing.assert_allclose(d.x_ddot[ok], xdd[ok], atol=1e-4)
+
+
+def test_causal_uses_only_the_past():
+    t = np.arange(300) * 1e-3
+    x = np.sin(7 * t)
+    x2 = x.copy()
+    x2[200:] += 1.0  # a change in the future
+    diff = Differentiator(causal=True)
+    a, b = differentiate(t, x, diff), differentiate(t, x2, diff)
+    np.testing.assert_array_equal(a.x_dot[:200], b.x_dot[:200])
+    assert not np.allclose(a.x_dot[200:], b.x_dot[200:])
+
+
+def test_offline_is_zero_phase_on_a_sinusoid():
+    t = np.arange(4000) * 1e-3
+    w = 2 * np.pi * 0.5
+    d = differentiate(t, np.sin(w * t), Differentiator())
+    inner = slice(100, -100)
+    np.testing.assert_allclose(d.x_dot[inner], w * np.cos(w * t[inner]), atol=1e-6)
+
+
+def test_gaps_split_runs_and_short_runs_are_unavailable():
+    t = np.arange(200) * 1e-3
+    t[120:] += 0.05  # a 50 ms hole in time
+    x = t**2
+    x[50] = np.nan
+    assert runs(np.isfinite(x), t, sample_period(t)) == [(0, 50), (51, 120), (120, 200)]
+    d = differentiate(t, x, Differentiator(window=21, polyorder=2))
+    assert np.isnan(d.x_dot[50]) and not d.available[50]
+    np.testing.assert_allclose(d.x_dot[d.available], 2 * t[d.available], atol=1e-9)
+    # a run of 2 samples cannot carry a quadratic fit
+    x2 = t**2
+    x2[[2, 5]] = np.nan
+    d2 = differentiate(t, x2, Differentiator(window=21, polyorder=2))
+    assert not d2.available[3:5].any() and d2.available[6:].all()
+
+
+def test_bad_settings_and_time_vectors():
+    with pytest.raises(ValueError, match="polyorder"):
+        Differentiator(polyorder=1)
+    with pytest.raises(ValueError, match="odd"):
+        Differentiator(window=40)
+    with pytest.raises(ValueError, match="strictly increasing at row 2"):
+        sample_period(np.array([0.0, 0.001, 0.001, 0.003]))
+    d = Differentiator()
+    assert d.noise_gain(2, 1e-3) < Differentiator(causal=True).noise_gain(2, 1e-3)
