@@ -1,13 +1,14 @@
 """Generate the shipped SYNTHETIC example log ``src/uhp/data/example_synthetic.csv``.
 
 The data are not a measurement: they come from the model itself with the nominal parameter
-set (spec §5), so the estimator must reproduce them to rounding.  The drive follows the spec §7
-"kinematics" experiment, ``q_m1 = 3.5 sin(2πt/5)``, ``q_m2 = 3.5 cos(2πt/5)`` rad, for 10 s at
-100 Hz (1001 rows), nobody touches the handle, and the Pantograph is taken at the static
-equilibrium of the springs alone (no gravity, no dynamics): the tangential part of the span-form
-transmission force vanishes, ``J_Trᵀ F_Tr = 0``, solved per sample in ``(alpha, phi1)``.  The
-potentiometer signals ``n_SA``, ``n_SB`` are the model's spring elongations there; ``incl_x``,
-``incl_y`` are an exact (noise-free, lag-free) inclinometer, ``-phi1`` and ``alpha`` (spec §6).
+set (spec §5), so the estimators must reproduce them to rounding.  Like the spec §7
+"kinematics" experiment, nobody touches the handle (``F_Cn = 0``) while the drive moves ``P_Tr``
+round a circle of about 30 mm with a 5 s period, for 10 s at 100 Hz (1001 rows).  The motion is
+prescribed, ``(alpha, phi1) = A (sin, cos)(2πt/5)``, and :func:`uhp.synthetic.synthetic_log`
+finds the drum angles at which the springs supply exactly what the Pantograph's dynamics need
+(inertia, gravity); the potentiometer signals ``n_SA``, ``n_SB`` are the spring elongations
+there.  ``incl_x``, ``incl_y`` are an exact (noise-free, lag-free) inclinometer, ``-phi1`` and
+``alpha`` (spec §6), and ``F_Cn_x/y/z`` the (zero) reference force sensor.
 
 A pass-through column ``note`` says ``synthetic`` on every good row.  After the good rows come a
 few deliberately bad rows (the next samples of the same motion with one signal corrupted); their
@@ -29,26 +30,19 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
-from scipy import optimize
 
-from uhp.drive import drive_state
 from uhp.flags import INVALIDATING, describe_flags
 from uhp.io import EXAMPLE_LOG, estimate_log, read_log, write_log
-from uhp.pantograph import J_Tr, P_Tr_from_angles
 from uhp.params import Params, nominal
+from uhp.synthetic import circle, synthetic_log
 
 DEFAULT_OUTPUT = Path(__file__).resolve().parents[1] / "src" / "uhp" / "data" / EXAMPLE_LOG
 
-# spec §7, experiment "kinematics"
+# like spec §7, experiment "kinematics"
 RATE = 100.0  # Hz: the example is small; the experiments themselves log at 1 kHz
-DURATION = 10.0  # s: two periods of the drive
-AMPLITUDE = 3.5  # rad
+DURATION = 10.0  # s: two periods of the motion
 PERIOD = 5.0  # s
-
-# Equilibrium solve.  xtol is hybr's relative step tolerance (smaller ones stall at rounding);
-# the residual bound is ~1e4 times the rounding of J_Trᵀ F_Tr (|F_Tr| ~ 10 N, l3 = 0.2 m).
-_XTOL = 1e-12
-_RESIDUAL_MAX = 1e-9  # N m
+R_TR = 0.030  # m: radius of P_Tr's circle (the spec's drive gives ~30 mm)
 
 # Bad rows: sizes relative to the parameter set.
 _OVERSHOOT = 5e-3  # m beyond the spring stroke n_max
@@ -56,50 +50,6 @@ _INSIDE = 1e-3  # m inside the stroke: a plausible n_SA with an impossible q_m1
 _DISC_OVERSHOOT = 1.25  # encoder slip that moves P_Tr this many workspace radii
 
 GOOD_NOTE = "synthetic"
-
-
-def drive_angles(t: np.ndarray) -> np.ndarray:
-    """Drum angles of the spec §7 kinematics experiment [rad], shape (..., 2)."""
-    w = 2.0 * np.pi * np.asarray(t, dtype=float) / PERIOD
-    return np.stack([AMPLITUDE * np.sin(w), AMPLITUDE * np.cos(w)], axis=-1)
-
-
-def _tangential_force(q: np.ndarray, p: Params, q_m: np.ndarray) -> np.ndarray:
-    """``J_Trᵀ F_Tr`` at ``q = (alpha, phi1)`` [N m]: zero at the springs' static equilibrium."""
-    P_Tr = P_Tr_from_angles(p, q[0], q[1])
-    F_Tr = drive_state(p, P_Tr, q_m, form="span").F_Tr
-    return J_Tr(p, q[0], q[1]).T @ F_Tr
-
-
-def spring_equilibrium(p: Params, q_m: np.ndarray) -> np.ndarray:
-    """Static equilibrium ``(alpha, phi1)`` of the springs alone for each drive sample [rad].
-
-    Solved per sample with scipy's ``hybr``, each from the previous solution (the first from
-    the rest pose ``P0``), so the result is deterministic.
-
-    Parameters
-    ----------
-    q_m : ndarray, shape (N, 2)
-        Drum angles [rad].
-
-    Returns
-    -------
-    ndarray, shape (N, 2)
-    """
-    out = np.empty((len(q_m), 2))
-    guess = np.zeros(2)
-    for k, qk in enumerate(q_m):
-        sol = optimize.root(
-            _tangential_force, guess, args=(p, qk), method="hybr", options={"xtol": _XTOL}
-        )
-        resid = float(np.max(np.abs(_tangential_force(sol.x, p, qk))))
-        if not (sol.success and resid < _RESIDUAL_MAX):
-            raise RuntimeError(
-                f"no spring equilibrium at sample {k} (q_m = {qk.tolist()}): {sol.message}, "
-                f"residual {resid:.3g} N m"
-            )
-        out[k] = guess = sol.x
-    return out
 
 
 def _bad_rows(p: Params) -> list[tuple[str, Callable[[dict[str, object]], None]]]:
@@ -150,26 +100,28 @@ def make_example_frame(p: Params | None = None) -> pd.DataFrame:
     -------
     DataFrame
         Columns ``t`` [s], ``q_m1``, ``q_m2`` [rad], ``n_SA``, ``n_SB`` [m], ``incl_x``,
-        ``incl_y`` [rad], ``note``; 1001 good rows, then the bad rows.  ``n_SB`` is of object
-        dtype because one bad row holds text.
+        ``incl_y`` [rad], ``F_Cn_x/y/z`` [N], ``note``; 1001 good rows, then the bad rows.
+        ``n_SB`` is of object dtype because one bad row holds text.
     """
     p = nominal() if p is None else p
     bad = _bad_rows(p)
     n_good = round(DURATION * RATE) + 1
     t = np.arange(n_good + len(bad)) / RATE
-    q_m = drive_angles(t)
-    q = spring_equilibrium(p, q_m)
-    P_Tr = P_Tr_from_angles(p, q[:, 0], q[:, 1])
-    n_S = drive_state(p, P_Tr, q_m).n_S
+    q, q_dot, q_ddot = circle(t, math.asin(R_TR / p.pantograph.l3), 1.0 / PERIOD)
+    F_Cn = np.zeros((len(t), 3))
+    log = synthetic_log(p, q, q_dot, q_ddot, F_Cn)
     rows: list[dict[str, object]] = [
         {
             "t": t[k],
-            "q_m1": q_m[k, 0],
-            "q_m2": q_m[k, 1],
-            "n_SA": n_S[k, 0],
-            "n_SB": n_S[k, 1],
+            "q_m1": log.q_m[k, 0],
+            "q_m2": log.q_m[k, 1],
+            "n_SA": log.n_SA[k],
+            "n_SB": log.n_SB[k],
             "incl_x": -q[k, 1],
             "incl_y": q[k, 0],
+            "F_Cn_x": F_Cn[k, 0],
+            "F_Cn_y": F_Cn[k, 1],
+            "F_Cn_z": F_Cn[k, 2],
             "note": GOOD_NOTE,
         }
         for k in range(len(t))
@@ -178,7 +130,7 @@ def make_example_frame(p: Params | None = None) -> pd.DataFrame:
         corrupt(row)
         row["note"] = note
     df = pd.DataFrame(rows)
-    for name in ("t", "q_m1", "q_m2", "n_SA", "incl_x", "incl_y"):
+    for name in ("t", "q_m1", "q_m2", "n_SA", "incl_x", "incl_y", "F_Cn_x", "F_Cn_y", "F_Cn_z"):
         df[name] = df[name].astype(float)
     df["n_SB"] = df["n_SB"].astype(object)
     return df
@@ -211,9 +163,11 @@ def main(argv: list[str] | None = None) -> int:
     flag = est["flag"].to_numpy()
     r = np.hypot(est["P_Tr_x"], est["P_Tr_y"]).to_numpy()[good]
     print(
-        f"equilibrium radius of P_Tr (horizontal): mean {r.mean() * 1e3:.2f} mm, "
+        f"radius of P_Tr (horizontal): mean {r.mean() * 1e3:.2f} mm, "
         f"min {r.min() * 1e3:.2f} mm, max {r.max() * 1e3:.2f} mm"
     )
+    F = est.loc[good, ["F_Cn_est_x", "F_Cn_est_y", "F_Cn_est_z"]].to_numpy()
+    print(f"estimated contact force (truth 0): max |F_Cn_est| {np.nanmax(np.abs(F)):.2e} N")
     r_Cn = np.hypot(est["P_Cn_x"], est["P_Cn_y"]).to_numpy()[good]
     print(f"contact point radius: mean {r_Cn.mean() * 1e3:.1f} mm")
     print(f"good rows flagged: {int(np.count_nonzero(flag[good]))}")

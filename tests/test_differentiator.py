@@ -64,7 +64,9 @@ def test_bad_settings_and_time_vectors():
         Differentiator(polyorder=1)
     with pytest.raises(ValueError, match="odd"):
         Differentiator(window=40)
-    with pytest.raises(ValueError, match="strictly increasing at row 2"):
-        sample_period(np.array([0.0, 0.001, 0.001, 0.003]))
+    # repeats and steps back are gaps, not the period
+    assert sample_period(np.array([0.0, 0.001, 0.001, 0.002, 0.001, 0.002])) == 0.001
+    with pytest.raises(ValueError, match="no two consecutive"):
+        sample_period(np.array([0.3, 0.2, np.nan, 0.1]))
     d = Differentiator()
     assert d.noise_gain(2, 1e-3) < Differentiator(causal=True).noise_gain(2, 1e-3)

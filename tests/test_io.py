@@ -26,9 +26,12 @@ GENERATOR = ROOT / "scripts" / "make_example_log.py"
 SPEC_ESTIMATES = [
     "P_Tr_x", "P_Tr_y", "P_Tr_z", "n_SC", "n_SD", "T_A", "T_B", "T_C", "T_D",
     "F_Tr_x", "F_Tr_y", "F_Tr_z", "tau_S1", "tau_S2", "alpha", "phi1", "phi2", "phi3",
-    "P_H_x", "P_H_y", "P_H_z", "P_Cn_x", "P_Cn_y", "P_Cn_z", "flag",
+    "P_H_x", "P_H_y", "P_H_z", "P_Cn_x", "P_Cn_y", "P_Cn_z",
+    "F_Cn_est_x", "F_Cn_est_y", "F_Cn_est_z", "flag",
 ]  # fmt: skip
 FLOAT_ESTIMATES = SPEC_ESTIMATES[:-1]
+# The per-row (kinematic and drive) estimates; F_Cn_est depends on the neighbouring rows.
+ROW_ESTIMATES = SPEC_ESTIMATES[:-4]
 
 
 @pytest.fixture(scope="module")
@@ -100,23 +103,33 @@ def test_example_is_labelled_synthetic_and_shape(example):
     assert example.attrs["coerced"] == {"n_SB": 1}  # the 'ERR' cell
 
 
-def test_example_good_rows_are_at_the_spring_equilibrium(p, good):
+def test_example_good_rows_obey_the_dynamics(p, good):
     out, counts = uhp_io.estimate_log(p, good)
     assert counts[Flag.NON_FINITE_INPUT] == 0 and (out["flag"] == 0).all()
     # The exact inclinometer columns give the pose independently of the drive's forward solve.
     alpha, phi1 = out["incl_y"].to_numpy(), -out["incl_x"].to_numpy()
-    # 1e-12 rad: the forward solve's residual (~1e-15 m) plus rounding of the equilibrium.
+    # 1e-12 rad: the forward solve's residual (~1e-15 m) plus rounding of the generator.
     np.testing.assert_allclose(out["alpha"], alpha, rtol=0, atol=1e-12)
     np.testing.assert_allclose(out["phi1"], phi1, rtol=0, atol=1e-12)
+    # The springs supply what the Pantograph's motion needs: J_Trᵀ F_Tr = M q̈ + C q̇ + G,
+    # with q̇, q̈ by finite differences of the inclinometer's pose (an independent route).
     P_Tr = P_Tr_from_angles(p, alpha, phi1)
     q_m = good[["q_m1", "q_m2"]].to_numpy()
     F_Tr = drive_state(p, P_Tr, q_m).F_Tr
-    tangential = np.einsum("nij,ni->nj", J_Tr(p, alpha, phi1), F_Tr)
-    # 1e-9 N m: the generator's residual bound, far below the |F_Tr| l3 ~ 1 N m scale.
-    assert np.max(np.abs(tangential)) < 1e-9
+    Q = np.einsum("nij,ni->nj", J_Tr(p, alpha, phi1), F_Tr)
+    dt = float(np.diff(good["t"]).mean())
+    q = np.stack([alpha, phi1], -1)
+    qd = (q[2:] - q[:-2]) / (2 * dt)
+    qdd = (q[2:] - 2 * q[1:-1] + q[:-2]) / dt**2
+    from uhp.dynamics import inverse_dynamics
+
+    # central differences at 100 Hz of a 0.2 Hz motion: O((w dt)²) ~ 2e-5 relative
+    np.testing.assert_allclose(Q[1:-1], inverse_dynamics(p, q[1:-1], qd, qdd), atol=2e-4)
+    # the user does not touch the handle, and the reference force sensor says so
+    assert (good[["F_Cn_x", "F_Cn_y", "F_Cn_z"]] == 0).all(axis=None)
     r = np.hypot(out["P_Tr_x"], out["P_Tr_y"])
-    # Spec §7 says the circle is at "≈ 31 mm"; the model puts it at 30.2-30.4 mm.
-    assert np.all(np.abs(r - 0.031) < 1.5e-3)
+    # P_Tr circles at 30 mm (spec §7's drive gives "≈ 31 mm"; the model's equilibrium 30.3 mm)
+    assert np.all(np.abs(r - 0.030) < 1e-4)
 
 
 EXPECTED_BAD = {
@@ -192,10 +205,13 @@ def test_estimates_to_frame_names_and_maps_every_field(p, good):
         "alpha": est.alpha, "phi1": est.phi1, "phi2": est.phi2, "phi3": est.phi3,
         "P_H_x": est.P_H[:, 0], "P_H_y": est.P_H[:, 1], "P_H_z": est.P_H[:, 2],
         "P_Cn_x": est.P_Cn[:, 0], "P_Cn_y": est.P_Cn[:, 1], "P_Cn_z": est.P_Cn[:, 2],
+        "F_Cn_est_x": np.nan, "F_Cn_est_y": np.nan, "F_Cn_est_z": np.nan,
         "flag": est.flags,
     }  # fmt: skip
     for name, values in expected.items():
-        np.testing.assert_array_equal(frame[name].to_numpy(), values, err_msg=name)
+        np.testing.assert_array_equal(
+            frame[name].to_numpy(), np.broadcast_to(values, len(frame)), err_msg=name
+        )
 
 
 def test_existing_estimate_columns_are_replaced_with_a_warning(p, good):
@@ -203,7 +219,7 @@ def test_existing_estimate_columns_are_replaced_with_a_warning(p, good):
     df["P_Tr_x"] = 99.0
     df["flag"] = -1
     with pytest.warns(uhp_io.ReplacedColumnsWarning, match=r"P_Tr_x, flag"):
-        out, _ = uhp_io.estimate_log(p, df)
+        out, _ = uhp_io.estimate_log(p, df, force=None)
     assert list(out.columns) == [c for c in df.columns if c not in SPEC_ESTIMATES] + SPEC_ESTIMATES
     assert (out["flag"] == 0).all() and (np.abs(out["P_Tr_x"]) < p.r_Tr_max).all()
 
@@ -250,9 +266,19 @@ def test_rows_are_never_dropped_or_reordered(p, good):
     ref = ref.set_index("t")
     ok = out["flag"] == 0
     pd.testing.assert_frame_equal(
-        out.loc[ok, ["t", *FLOAT_ESTIMATES]].set_index("t"),
-        ref.loc[out.loc[ok, "t"], FLOAT_ESTIMATES],
+        out.loc[ok, ["t", *ROW_ESTIMATES]].set_index("t"),
+        ref.loc[out.loc[ok, "t"], ROW_ESTIMATES],
         check_exact=True,
+    )
+    # the force is estimated in time order: away from the spoiled rows (whose NaN split the
+    # runs) it is the sorted log's, to the rounding of the differentiator
+    far = ok & np.all(
+        np.abs(out["t"].to_numpy()[:, None] - df.loc[bad_at, "t"].to_numpy()) > 0.6, 1
+    )
+    np.testing.assert_allclose(
+        out.loc[far, ["F_Cn_est_x", "F_Cn_est_y", "F_Cn_est_z"]].to_numpy(),
+        ref.loc[out.loc[far, "t"], ["F_Cn_est_x", "F_Cn_est_y", "F_Cn_est_z"]].to_numpy(),
+        atol=1e-9,
     )
 
 
@@ -264,11 +290,11 @@ def test_rows_are_never_dropped_or_reordered(p, good):
 def test_each_bad_row_cause_flags_only_its_row(p, good, cause):
     values, flag = _bad_values(p)[cause]
     df = good.iloc[100:107].reset_index(drop=True)
-    clean, _ = uhp_io.estimate_log(p, df)
+    clean, _ = uhp_io.estimate_log(p, df, force=None)
     mid = 3
     for name, v in values.items():
         df.loc[mid, name] = v
-    out, counts = uhp_io.estimate_log(p, df)
+    out, counts = uhp_io.estimate_log(p, df, force=None)
     assert out.loc[mid, "flag"] == flag, Flag(int(out.loc[mid, "flag"]))
     assert out.loc[[mid], FLOAT_ESTIMATES].isna().all(axis=None)
     assert counts == {f: int(f in flag) for f in Flag}
@@ -291,8 +317,8 @@ def test_non_numeric_cells_become_nan_and_are_flagged(p, tmp_path):
     assert df.attrs["coerced"] == {"t": 1, "q_m1": 1}  # an empty cell is missing, not text
     for name in uhp_io.REQUIRED_COLUMNS:
         assert df[name].dtype == np.float64
-    out, _ = uhp_io.estimate_log(p, df)
-    # t is not an estimator input, so a bad t is not flagged
+    out, _ = uhp_io.estimate_log(p, df, force=None)
+    # t is not a kinematic input, so a bad t is not flagged
     assert list(out["flag"]) == [0, Flag.NON_FINITE_INPUT, Flag.NON_FINITE_INPUT, 0, 0]
 
 
@@ -300,7 +326,7 @@ def test_estimate_log_coerces_a_text_column_it_is_given(p, good):
     df = good.iloc[:4].copy()
     df["q_m2"] = pd.Series([repr(v) for v in df["q_m2"]], dtype=object)
     df.loc[2, "q_m2"] = "ERR"
-    out, counts = uhp_io.estimate_log(p, df)
+    out, counts = uhp_io.estimate_log(p, df, force=None)
     assert list(out["flag"]) == [0, 0, Flag.NON_FINITE_INPUT, 0]
     assert counts[Flag.NON_FINITE_INPUT] == 1
     assert list(out["q_m2"]) == list(df["q_m2"])  # the input column itself is left as given
@@ -311,7 +337,7 @@ def test_estimate_log_coerces_a_text_column_it_is_given(p, good):
 def test_estimate_log_keeps_a_duplicate_index(p, good):
     df = good.iloc[:4].copy()
     df.index = pd.Index([7, 7, 3, -1])
-    out, _ = uhp_io.estimate_log(p, df)
+    out, _ = uhp_io.estimate_log(p, df, force=None)
     assert list(out.index) == [7, 7, 3, -1]
     assert (out["flag"] == 0).all()
 
@@ -322,6 +348,32 @@ def test_empty_log(p, tmp_path):
     out, counts = uhp_io.estimate_log(p, uhp_io.read_log(path))
     assert len(out) == 0 and list(out.columns)[-len(SPEC_ESTIMATES) :] == SPEC_ESTIMATES
     assert sum(counts.values()) == 0
+
+
+def test_force_columns_on_the_example_log(p):
+    """Both estimators fill F_Cn_est; the example's user does not touch the handle and the
+    example is dynamically exact, so the estimate is ~0 (the differentiator's error at 100 Hz,
+    and the momentum observer's start-up)."""
+    with uhp_io.example_log() as path:
+        df = uhp_io.read_log(path)
+    for force in ("inverse-dynamics", "momentum"):
+        out, _ = uhp_io.estimate_log(p, df, force=force)
+        good = out["flag"] == 0
+        F = out.loc[good, ["F_Cn_est_x", "F_Cn_est_y", "F_Cn_est_z"]].to_numpy()
+        assert good.sum() > 900 and np.all(np.isfinite(F))
+        assert np.all(np.linalg.norm(F, axis=1) < 0.05)
+        assert out.loc[~good, "F_Cn_est_x"].isna().all() or force == "momentum"
+    none, _ = uhp_io.estimate_log(p, df, force=None)
+    assert none[["F_Cn_est_x", "F_Cn_est_y", "F_Cn_est_z"]].isna().all(axis=None)
+
+
+def test_force_on_tiny_and_unordered_logs(p, good):
+    """A log too short to differentiate flags every row, it does not fail."""
+    out, counts = uhp_io.estimate_log(p, good.iloc[:5])
+    assert (out["flag"] == int(Flag.DERIVATIVE_UNAVAILABLE)).all()
+    assert counts[Flag.DERIVATIVE_UNAVAILABLE] == 5
+    one, _ = uhp_io.estimate_log(p, good.iloc[:1])
+    assert one["flag"].iloc[0] == Flag.DERIVATIVE_UNAVAILABLE
 
 
 # --------------------------------------------------------------------------------------------

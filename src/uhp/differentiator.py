@@ -14,8 +14,10 @@ window, and averages the noise of the others.
   (:meth:`Differentiator.noise_gain`).  For the first samples of a run the window is what is
   there, and at least ``polyorder + 1`` samples are needed.
 
-Samples must be uniform in time; rows with non-finite values and jumps in ``t`` split the signal
-into runs that are differentiated separately, and rows of runs too short to fit are NaN.
+Samples are taken in the order given and must be uniform in time: rows with non-finite values,
+and steps of ``t`` that differ from the median step by more than 1 % (gaps, repeats, steps
+back), split the signal into runs that are differentiated separately; rows of runs too short
+to fit are NaN.
 """
 
 from __future__ import annotations
@@ -92,18 +94,21 @@ class Derivatives(NamedTuple):
 
 
 def sample_period(t: np.ndarray) -> float:
-    """The median sample period of ``t`` [s]; raises if ``t`` is not strictly increasing."""
+    """The median positive step of ``t`` [s] (the nominal sample period).
+
+    Raises
+    ------
+    ValueError
+        ``t`` is not 1-D, or has no two consecutive finite, increasing samples.
+    """
     t = np.asarray(t, dtype=float)
-    if t.ndim != 1 or t.size < 2:
-        raise ValueError("need a 1-D time vector of at least two samples")
+    if t.ndim != 1:
+        raise ValueError("need a 1-D time vector")
     dt = np.diff(t)
-    finite = np.isfinite(dt)
-    if not np.all(dt[finite] > 0):
-        i = int(np.flatnonzero(finite & ~(dt > 0))[0])
-        raise ValueError(f"time is not strictly increasing at row {i + 1} (t = {t[i + 1]!r})")
-    if not finite.any():
-        raise ValueError("time has no two consecutive finite samples")
-    return float(np.median(dt[finite]))
+    dt = dt[np.isfinite(dt) & (dt > 0)]
+    if dt.size == 0:
+        raise ValueError("time has no two consecutive finite, increasing samples")
+    return float(np.median(dt))
 
 
 def runs(valid: np.ndarray, t: np.ndarray, dt: float) -> list[tuple[int, int]]:
@@ -151,8 +156,8 @@ def differentiate(
     Parameters
     ----------
     t : (N,) array
-        Sample times [s], strictly increasing; steps that differ from the median by more than
-        1 % are gaps.
+        Sample times [s]; steps that differ from the median positive step by more than 1 %
+        are gaps.
     x : (N, ...) array
         Signal (SI units); rows with a non-finite entry are gaps.
     diff : Differentiator

@@ -188,7 +188,9 @@ def estimate_contact_force(
     ----------
     p : Params
     t : (N,) array
-        Sample times [s], uniform (gaps and non-finite rows split the signal into runs).
+        Sample times [s], uniform; gaps, repeats and non-finite rows split the signal into
+        runs.  Rows need not be in time order: they are processed in time order and the
+        result is in the rows' order.
     q : (N, 2) array
         ``(alpha, phi1)`` [rad], e.g. from :func:`estimate_kinematics`.
     F_Tr : (N, 3) array
@@ -214,6 +216,26 @@ def estimate_contact_force(
     ok = np.all(np.isfinite(q), axis=1) & np.all(np.isfinite(F_Tr), axis=1)
     if valid is not None:
         ok &= np.asarray(valid, dtype=bool)
+    if np.any(np.diff(t) < 0):
+        # A log out of time order: estimate in time order, answer in the rows' order.
+        order = np.argsort(t, kind="stable")
+        f = estimate_contact_force(
+            p, t[order], q[order], F_Tr[order], method=method,
+            differentiator=differentiator, gain=gain, valid=ok[order],
+        )  # fmt: skip
+        back = np.empty_like(order)
+        back[order] = np.arange(order.size)
+        return ForceEstimate(*(a[back] for a in f))
+    if method not in ("inverse-dynamics", "momentum"):
+        raise ValueError(f"unknown method {method!r} (expected 'inverse-dynamics' or 'momentum')")
+    if method == "momentum" and not gain > 0:
+        raise ValueError(f"observer gain must be positive, got {gain!r} 1/s")
+    try:
+        dt = sample_period(t)
+    except ValueError:  # fewer than two increasing samples: nothing can be differentiated
+        nan2 = np.full(q.shape, np.nan)
+        flags = np.where(ok, int(Flag.DERIVATIVE_UNAVAILABLE), 0)
+        return ForceEstimate(np.full(F_Tr.shape, np.nan), nan2, nan2, nan2, flags)
     if method == "inverse-dynamics":
         diff = differentiator or Differentiator()
         d = differentiate(t, q, diff, valid=ok)
@@ -222,13 +244,8 @@ def estimate_contact_force(
         flags = np.where(ok & ~d.available, int(Flag.DERIVATIVE_UNAVAILABLE), 0)
         F[~d.available] = np.nan
         return ForceEstimate(F, d.x, d.x_dot, d.x_ddot, flags)
-    if method != "momentum":
-        raise ValueError(f"unknown method {method!r} (expected 'inverse-dynamics' or 'momentum')")
-    if not gain > 0:
-        raise ValueError(f"observer gain must be positive, got {gain!r} 1/s")
     diff = differentiator or Differentiator(causal=True)
     d = differentiate(t, q, diff, valid=ok)
-    dt = sample_period(t)
     # The observer runs on the measured q (no smoothing delay) with the differentiator's rate.
     qv, qd = q, d.x_dot
     t_mm = dy.mass_matrix_terms(p, qv[:, 1])

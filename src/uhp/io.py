@@ -27,7 +27,14 @@ import numpy as np
 import pandas as pd
 import pyarrow as pa
 
-from .estimate import KinematicEstimate, estimate_kinematics
+from .differentiator import Differentiator
+from .estimate import (
+    MOMENTUM_GAIN,
+    ForceEstimate,
+    KinematicEstimate,
+    estimate_contact_force,
+    estimate_kinematics,
+)
 from .flags import Flag, flag_counts
 from .params import Params
 
@@ -57,7 +64,8 @@ OPTIONAL_COLUMNS: tuple[str, ...] = (
 _XYZ = ("x", "y", "z")
 #: Estimate columns written by :func:`estimate_log`, in this order (spec §8).  ``n_SA`` and
 #: ``n_SB`` are inputs, so only the computed lower springs ``n_SC``, ``n_SD`` are written.
-#: ``F_Cn_est_x/y/z`` need the dynamics and are not written yet.
+#: ``F_Cn_est_x/y/z`` is the *tangential* part of the user's force (the part along the bar is
+#: unobservable from the drive, spec §3); it is NaN when no force estimate is asked for.
 ESTIMATE_COLUMNS: tuple[str, ...] = (
     *(f"P_Tr_{a}" for a in _XYZ),
     "n_SC", "n_SD",
@@ -67,6 +75,7 @@ ESTIMATE_COLUMNS: tuple[str, ...] = (
     "alpha", "phi1", "phi2", "phi3",
     *(f"P_H_{a}" for a in _XYZ),
     *(f"P_Cn_{a}" for a in _XYZ),
+    *(f"F_Cn_est_{a}" for a in _XYZ),
     "flag",
 )  # fmt: skip
 
@@ -250,7 +259,11 @@ def write_log(df: pd.DataFrame, path: str | Path) -> None:
         raise LogFormatError(f"{path}: cannot write as PARQUET: {_one_line(exc)}") from exc
 
 
-def estimates_to_frame(est: KinematicEstimate, index: pd.Index | None = None) -> pd.DataFrame:
+def estimates_to_frame(
+    est: KinematicEstimate,
+    index: pd.Index | None = None,
+    force: ForceEstimate | None = None,
+) -> pd.DataFrame:
     """The estimates as columns named as in spec §8 (:data:`ESTIMATE_COLUMNS`).
 
     Parameters
@@ -260,16 +273,21 @@ def estimates_to_frame(est: KinematicEstimate, index: pd.Index | None = None) ->
         several, are flattened in C order).
     index : Index, optional
         Row labels of the result (default ``RangeIndex(N)``).
+    force : ForceEstimate, optional
+        From :func:`uhp.estimate.estimate_contact_force` over the same samples: fills
+        ``F_Cn_est_x/y/z`` and adds its flags; without it those columns are NaN.
 
     Returns
     -------
     DataFrame
         ``N`` rows: ``P_Tr_x/y/z`` [m], ``n_SC``, ``n_SD`` [m], ``T_A..T_D`` [N],
         ``F_Tr_x/y/z`` [N] (span form), ``tau_S1``, ``tau_S2`` [N·m], ``alpha``, ``phi1``,
-        ``phi2``, ``phi3`` [rad], ``P_H_x/y/z`` [m], ``P_Cn_x/y/z`` [m], ``flag`` (int64,
-        :class:`~uhp.flags.Flag` bits, 0 = good).
+        ``phi2``, ``phi3`` [rad], ``P_H_x/y/z`` [m], ``P_Cn_x/y/z`` [m], ``F_Cn_est_x/y/z``
+        [N] (tangential part), ``flag`` (int64, :class:`~uhp.flags.Flag` bits, 0 = good).
     """
     flags = np.asarray(est.flags).reshape(-1)
+    if force is not None:
+        flags = flags | np.asarray(force.flags).reshape(-1)
     n = flags.shape[0]
 
     def cols(a: np.ndarray, k: int) -> np.ndarray:
@@ -284,6 +302,7 @@ def estimates_to_frame(est: KinematicEstimate, index: pd.Index | None = None) ->
         np.stack([cols(a, 1)[:, 0] for a in (est.alpha, est.phi1, est.phi2, est.phi3)], axis=1),
         cols(est.P_H, 3),
         cols(est.P_Cn, 3),
+        np.full((n, 3), np.nan) if force is None else cols(force.F_Cn, 3),
     ]
     values = np.concatenate(blocks, axis=1)
     data: dict[str, np.ndarray] = dict(zip(ESTIMATE_COLUMNS[:-1], values.T, strict=True))
@@ -291,18 +310,35 @@ def estimates_to_frame(est: KinematicEstimate, index: pd.Index | None = None) ->
     return pd.DataFrame(data, index=index if index is not None else pd.RangeIndex(n))
 
 
-def estimate_log(p: Params, df: pd.DataFrame) -> tuple[pd.DataFrame, dict[Flag, int]]:
-    """Run :func:`~uhp.estimate.estimate_kinematics` over a log and append the estimates.
+def estimate_log(
+    p: Params,
+    df: pd.DataFrame,
+    *,
+    force: Literal["inverse-dynamics", "momentum"] | None = "inverse-dynamics",
+    causal: bool = False,
+    gain: float = MOMENTUM_GAIN,
+) -> tuple[pd.DataFrame, dict[Flag, int]]:
+    """Run the estimators over a log and append the estimates (spec §8).
 
-    The estimator sees ``q_m1``, ``q_m2``, ``n_SA``, ``n_SB`` (non-numeric cells as NaN, see
-    :func:`coerce_required`).  The contact-force estimates ``F_Cn_est_x/y/z`` of spec §8 need
-    the Pantograph dynamics and are **not written yet**.
+    :func:`~uhp.estimate.estimate_kinematics` sees ``q_m1``, ``q_m2``, ``n_SA``, ``n_SB``
+    (non-numeric cells as NaN, see :func:`coerce_required`);
+    :func:`~uhp.estimate.estimate_contact_force` then estimates the tangential part of the
+    user's force on the handle, ``F_Cn_est_x/y/z``, from ``t``, the estimated ``(alpha,
+    phi1)`` and ``F_Tr``.  The component of ``F_Cn`` along the bar is unobservable from the
+    drive (spec §3) and is not estimated.
 
     Parameters
     ----------
     p : Params
     df : DataFrame
         A log with the :data:`REQUIRED_COLUMNS`.
+    force : {"inverse-dynamics", "momentum"} or None
+        Contact-force estimator; None leaves ``F_Cn_est_*`` NaN.
+    causal : bool
+        Inverse dynamics with the causal (online) differentiator instead of the offline
+        zero-phase one (the momentum observer is always causal).
+    gain : float
+        Momentum-observer gain [1/s].
 
     Returns
     -------
@@ -317,11 +353,22 @@ def estimate_log(p: Params, df: pd.DataFrame) -> tuple[pd.DataFrame, dict[Flag, 
     Raises
     ------
     LogFormatError
-        A required column is missing.
+        A required column is missing, or ``t`` is not strictly increasing (force estimate).
     """
     _check_required(df, "log")
     q_m1, q_m2, n_SA, n_SB = (_float_column(df[c])[0] for c in ("q_m1", "q_m2", "n_SA", "n_SB"))
     est = estimate_kinematics(p, np.stack([q_m1, q_m2], axis=-1), n_SA, n_SB)
+    f_est = None
+    if force is not None:
+        t = _float_column(df["t"])[0]
+        diff = Differentiator(causal=True) if (causal or force == "momentum") else Differentiator()
+        try:
+            f_est = estimate_contact_force(
+                p, t, np.stack([est.alpha, est.phi1], axis=-1), est.F_Tr,
+                method=force, differentiator=diff, gain=gain,
+            )  # fmt: skip
+        except ValueError as exc:
+            raise LogFormatError(f"log: cannot estimate the contact force: {exc}") from exc
     replaced = [c for c in df.columns if c in ESTIMATE_COLUMNS]
     if replaced:
         warnings.warn(
@@ -330,8 +377,9 @@ def estimate_log(p: Params, df: pd.DataFrame) -> tuple[pd.DataFrame, dict[Flag, 
             stacklevel=2,
         )
     base = df.drop(columns=replaced)
-    out = pd.concat([base, estimates_to_frame(est, index=base.index)], axis=1)
-    return out, flag_counts(est.flags)
+    frame = estimates_to_frame(est, index=base.index, force=f_est)
+    out = pd.concat([base, frame], axis=1)
+    return out, flag_counts(frame["flag"].to_numpy())
 
 
 @contextmanager
