@@ -10,6 +10,7 @@ from dataclasses import fields
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 import pytest
 
 from uhp import io as uhp_io
@@ -267,3 +268,27 @@ def test_python_m_uhp_reports_errors_without_traceback(tmp_path):
     )
     assert proc.returncode == 1
     _assert_error_line(proc.stderr, "x.xlsx", "unknown log format")
+
+
+@pytest.mark.parametrize("force", ["inverse-dynamics", "momentum", "none"])
+def test_estimate_force_options(tmp_path, capsys, force):
+    out = tmp_path / "est.csv"
+    assert main(["estimate", "--example", "-o", str(out), "--force", force]) == 0
+    text = capsys.readouterr().out
+    df = pd.read_csv(out)
+    F = df[["F_Cn_est_x", "F_Cn_est_y", "F_Cn_est_z"]]
+    good = df["flag"] == 0
+    if force == "none":
+        assert F.isna().all(axis=None) and "not estimated" in text
+    else:
+        assert F[good].notna().all(axis=None) and "unobservable" in text
+        assert (F[good].abs() < 0.05).all(axis=None)  # nobody touches the example's handle
+    if force == "momentum":
+        assert (df["flag"] & int(Flag.OBSERVER_TRANSIENT)).any()
+
+
+def test_estimate_rejects_a_bad_observer_gain(tmp_path, capsys):
+    assert (
+        main(["estimate", "--example", "-o", str(tmp_path / "x.csv"), "--observer-gain", "0"]) == 2
+    )
+    assert "must be positive" in capsys.readouterr().err

@@ -23,8 +23,16 @@ from pathlib import Path
 
 from . import __version__
 from . import io as uhp_io
+from .estimate import MOMENTUM_GAIN
 from .flags import Flag
-from .params import ParameterError, Params, derived_quantities, load_params, nominal
+from .params import (
+    PARAM_UNITS,
+    ParameterError,
+    Params,
+    derived_quantities,
+    load_params,
+    nominal,
+)
 from .params import nominal_d1_zero as _nominal_d1_zero
 
 __all__ = ["PARAMETER_UNITS", "build_parser", "main"]
@@ -32,30 +40,7 @@ __all__ = ["PARAMETER_UNITS", "build_parser", "main"]
 PROG = "uhp"
 
 #: SI unit of every parameter, by dotted name (``-`` for dimensionless).
-PARAMETER_UNITS: dict[str, str] = {
-    "drive.l1": "m",
-    "drive.l2": "m",
-    "drive.r_p1": "m",
-    "drive.r_p2": "m",
-    "drive.k_S": "N/m",
-    "drive.n_max": "m",
-    "drive.T0": "N",
-    "motor.J_rotor": "kg m^2",
-    "motor.N_gear": "-",
-    "motor.eta_gear": "-",
-    "motor.k_t": "N m/A",
-    "motor.I_m": "kg m^2",
-    "motor.B_m": "N m s/rad",
-    "motor.F_c": "N m",
-    "motor.c_f": "s/rad",
-    **{f"pantograph.{n}": "m" for n in ("l3", "l4", "d1", "l6", "l7", "l8", "l9", "l10")},
-    "pantograph.g": "m/s^2",
-    "pantograph.m": "kg",
-    "pantograph.lcm": "m",
-    "pantograph.I_E": "kg m^2",
-    "workspace.r_Cn": "m",
-    "workspace.K_Cn_max": "N/m",
-}
+PARAMETER_UNITS = PARAM_UNITS  # the parameter set's own table (uhp.params)
 
 _SECTIONS = ("drive", "motor", "pantograph", "workspace")
 
@@ -122,6 +107,16 @@ def _summary(n_in: int, out_rows: int, counts: dict[Flag, int], n_flagged: int) 
     return lines
 
 
+def _positive_float(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not v > 0:
+        raise argparse.ArgumentTypeError(f"must be positive, got {text}")
+    return v
+
+
 def _cmd_estimate(args: argparse.Namespace) -> int:
     uhp_io.log_format(args.output)  # refuse a bad output name before doing any work
     p, p_source = _load(args.params)
@@ -134,7 +129,10 @@ def _cmd_estimate(args: argparse.Namespace) -> int:
         source = str(args.log)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", uhp_io.ReplacedColumnsWarning)
-        out, counts = uhp_io.estimate_log(p, df)
+        force = None if args.force == "none" else args.force
+        out, counts = uhp_io.estimate_log(
+            p, df, force=force, causal=args.causal, gain=args.observer_gain
+        )
     try:
         uhp_io.write_log(out, args.output)
     except OSError as exc:
@@ -149,7 +147,14 @@ def _cmd_estimate(args: argparse.Namespace) -> int:
         print(f"note: {n} non-numeric cell(s) in {col} read as NaN (flagged NON_FINITE_INPUT)")
     for w in caught:
         print(f"note: {w.message}")
-    print("note: F_Cn_est_x/y/z are not written yet (they need the Pantograph dynamics)")
+    if args.force == "none":
+        print("contact force: not estimated (F_Cn_est_x/y/z are NaN)")
+    else:
+        how = "causal" if (args.causal or args.force == "momentum") else "offline, zero-phase"
+        print(
+            f"contact force: {args.force} ({how}); F_Cn_est_x/y/z is the tangential part, the "
+            "component along the bar is unobservable from the drive"
+        )
     print(f"output: {args.output}")
     return 0
 
@@ -181,13 +186,20 @@ example:
 
 _EPILOG_ESTIMATE = """\
 Reads a log (CSV or Parquet, spec §8 columns t, q_m1, q_m2, n_SA, n_SB; other columns pass
-through), estimates P_Tr, n_SC, n_SD, T_A..T_D, F_Tr, tau_S, alpha, phi1..3, P_H, P_Cn and a
-per-row flag, and writes the log with these columns appended (format by the extension of OUT:
-.csv, .parquet, .pq).  Bad rows are kept, with NaN estimates and a flag naming the cause.
+through), estimates P_Tr, n_SC, n_SD, T_A..T_D, F_Tr, tau_S, alpha, phi1..3, P_H, P_Cn, the
+user's contact force F_Cn_est (its tangential part: the component along the bar is
+unobservable from the drive) and a per-row flag, and writes the log with these columns
+appended (format by the extension of OUT: .csv, .parquet, .pq).  Bad rows are kept, with NaN
+estimates and a flag naming the cause.
+
+The contact force comes from inverse dynamics on an offline, zero-phase Savitzky-Golay
+differentiator (default), the same with the causal differentiator (--causal, as online), or a
+generalised-momentum observer (--force momentum, causal, time constant 1/--observer-gain).
 
 examples:
   uhp estimate --example -o example_estimates.csv
   uhp estimate run1.parquet -o run1_estimates.parquet --params my_robot.toml
+  uhp estimate run1.csv -o online.csv --force momentum --observer-gain 100
 """
 
 
@@ -231,7 +243,7 @@ def build_parser() -> argparse.ArgumentParser:
     est = verbs.add_parser(
         "estimate",
         help="estimate every sample of a log",
-        description="Estimate the kinematics and drive forces of every sample of a log.",
+        description="Estimate the kinematics, drive forces and contact force of a log.",
         epilog=_EPILOG_ESTIMATE,
         formatter_class=_Formatter,
     )
@@ -240,6 +252,22 @@ def build_parser() -> argparse.ArgumentParser:
     inp.add_argument("--example", action="store_true", help="use the shipped synthetic log")
     est.add_argument("-o", "--output", type=Path, required=True, metavar="OUT", help="output log")
     est.add_argument("--params", type=Path, metavar="FILE", help="parameter file (TOML)")
+    est.add_argument(
+        "--force",
+        choices=("inverse-dynamics", "momentum", "none"),
+        default="inverse-dynamics",
+        help="contact-force estimator (default: inverse-dynamics)",
+    )
+    est.add_argument(
+        "--causal", action="store_true", help="inverse dynamics with the causal differentiator"
+    )
+    est.add_argument(
+        "--observer-gain",
+        type=_positive_float,
+        default=MOMENTUM_GAIN,
+        metavar="K",
+        help=f"momentum-observer gain [1/s] (default {MOMENTUM_GAIN:g})",
+    )
     est.set_defaults(func=_cmd_estimate)
     return parser
 
