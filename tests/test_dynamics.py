@@ -226,6 +226,34 @@ def test_tangential_contact_force_recovers_the_tangential_part():
     assert np.max(np.abs(np.sum(est * e, -1))) <= 1e-10  # nothing along the bar
 
 
+def test_fused_inverse_dynamics_equals_the_model_functions():
+    """The compiled one-pass kernel against mass_matrix, coriolis, gravity, inverse_dynamics and
+    tangential_contact_force; tilts up to 0.7 rad also exercise its exact scalar fallback."""
+    p = NOMINAL
+    rng = np.random.default_rng(50)
+    n = 3000
+    q = np.stack([rng.uniform(-0.7, 0.7, n), rng.uniform(-0.3, 0.3, n)], -1)
+    qd, qdd = rng.normal(0, 1.0, (2, n, 2))
+    F_Tr = rng.normal(0, 50, (n, 3))
+    r = dy.inverse_dynamics_and_contact_force(p, q, qd, qdd, F_Tr)
+    assert np.all(r.flags == 0)
+    M = dy.mass_matrix(p, q)
+    np.testing.assert_allclose(r.M, np.stack([M[:, 0, 0], M[:, 1, 1]], -1), rtol=1e-13)
+    np.testing.assert_allclose(
+        r.C_qd, np.einsum("nij,nj->ni", dy.coriolis(p, q, qd), qd), atol=1e-13
+    )
+    np.testing.assert_allclose(r.G, dy.gravity(p, q), rtol=1e-13, atol=1e-14)
+    Q = dy.inverse_dynamics(p, q, qd, qdd)
+    np.testing.assert_allclose(r.Q, Q, rtol=1e-13, atol=1e-13)
+    np.testing.assert_allclose(r.F_Cn, dy.tangential_contact_force(p, q, F_Tr, Q), atol=1e-11)
+    # bad rows: NaN input stays NaN without a flag; a four-bar that cannot close is flagged
+    q[0, 0] = np.nan
+    q[1, 1] = -1.3
+    r = dy.inverse_dynamics_and_contact_force(p, q, qd, qdd, F_Tr)
+    assert np.all(np.isnan(r.F_Cn[:2])) and r.flags[0] == 0 and r.flags[1] != 0
+    assert np.all(np.isfinite(r.F_Cn[2:]))
+
+
 # ----------------------------------------------------------------------------- energy
 
 

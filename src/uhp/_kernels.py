@@ -17,6 +17,7 @@ The formulas call :func:`atan2` (and each other) by name.  For NumPy, ``atan2`` 
 
 from __future__ import annotations
 
+import math
 import types
 
 import numba
@@ -87,7 +88,7 @@ def _compiled(func, simd: bool = False, **bindings):
     """
     g = dict(func.__globals__)
     g["atan2"] = _atan2_series if simd else _atan2_fast
-    g.update(bindings)
+    g.update(bindings)  # e.g. the series sin/cos, or the compiled callees
     clone = types.FunctionType(func.__code__, g, func.__name__, func.__defaults__)
     clone.__qualname__ = func.__qualname__ + ("_simd" if simd else "")
     if simd:
@@ -540,35 +541,220 @@ def fourbar_second(phi1, phi2, phi3, d2, d3, L_G, l8, l9):
     return fourbar_solve(phi2, phi3, b0, b1, l8, l9)
 
 
-def body_kinematics(f, phi2, phi3, d2, d3, dd2, dd3, s1, s2, s3, L_G, l84, l10, lcm5):
-    """Plane coordinates ``(y, w)`` of the centres of mass of E1..E5, their bar angles ``psi``,
-    and first and second derivatives in ``phi1`` (see :mod:`uhp.dynamics`).
+def mass_terms(s1, c1, k):
+    """``M_alpha``, ``M_phi``, their phi1-derivatives, ``S = Σ m w`` and ``S'`` (uhp.dynamics).
 
-    ``s1, s2, s3``: positions of the E1-E3 centres along the actuated bar from ``P_E``;
-    ``l84 = l8 - lcm4``: E4's centre from ``P_G``; ``lcm5``: E5's centre from ``P_I``.
-
-    Returns nine 5-tuples: ``y, w, y', w', y'', w'', psi, psi', psi''``.
+    From ``sin phi1, cos phi1`` only: the four-bar's ``P_H`` by the circle intersection, and
+    the sines and cosines of ``phi2`` and ``phi3`` from the bars' directions
+    (``H = I + l9 (sin phi2, cos phi2) = G + l8 (cos phi3, sin phi3)``), so no trigonometric
+    call is made.  ``k`` is :func:`mass_constants`.  Also returns ``h2 > 0`` where the
+    four-bar closes (see :func:`fourbar_sc`).
     """
-    sf, cf = np.sin(f), np.cos(f)
-    s2_, c2_ = np.sin(phi2), np.cos(phi2)
-    s3_, c3_ = np.sin(phi3), np.cos(phi3)
-    one = 1.0 + 0.0 * f
-    zero = 0.0 * f
-    y = (s1 * sf, s2 * sf, s3 * sf, L_G * sf + l84 * c3_, l10 + lcm5 * s2_)
-    w = (s1 * cf, s2 * cf, s3 * cf, L_G * cf + l84 * s3_, lcm5 * c2_)
-    dy = (s1 * cf, s2 * cf, s3 * cf, L_G * cf - l84 * s3_ * d3, lcm5 * c2_ * d2)
-    dw = (-s1 * sf, -s2 * sf, -s3 * sf, -L_G * sf + l84 * c3_ * d3, -lcm5 * s2_ * d2)
-    ddy = (
-        -s1 * sf, -s2 * sf, -s3 * sf,
-        -L_G * sf - l84 * (c3_ * d3 * d3 + s3_ * dd3),
-        lcm5 * (c2_ * dd2 - s2_ * d2 * d2),
+    L_G, l8, l9, l10, sA, sB, sC, l84, lcm5 = k[0], k[1], k[2], k[3], k[4], k[5], k[6], k[7], k[8]
+    m1, m2, m3, m4, m5 = k[9], k[10], k[11], k[12], k[13]
+    Ia1, Ib1, In1, Ia2, Ib2, In2 = k[14], k[15], k[16], k[17], k[18], k[19]
+    Ia3, Ib3, In3, Ia4, Ib4, In4 = k[20], k[21], k[22], k[23], k[24], k[25]
+    Ia5, Ib5, In5 = k[26], k[27], k[28]
+    yG = L_G * s1
+    wG = L_G * c1
+    dy = l10 - yG
+    dw = -wG
+    d2 = dy * dy + dw * dw
+    d = np.sqrt(d2)
+    a = (l8 * l8 - l9 * l9 + d2) / (2.0 * d)
+    h2 = l8 * l8 - a * a
+    h = np.sqrt(h2)
+    yH = yG + (a * dy - h * dw) / d
+    wH = wG + (a * dw + h * dy) / d
+    sn2, cs2 = (yH - l10) / l9, wH / l9
+    cs3, sn3 = (yH - yG) / l8, (wH - wG) / l8
+    c23 = cs2 * cs3 - sn2 * sn3  # cos(phi2 + phi3)
+    # phi2', phi3' and phi2'', phi3'' from the closure (fourbar_rates, fourbar_second)
+    p2 = L_G * (c1 * cs3 - s1 * sn3) / (l9 * c23)
+    p3 = L_G * (s1 * cs2 - c1 * sn2) / (l8 * c23)
+    b0 = -L_G * s1 - l8 * p3 * p3 * cs3 + l9 * p2 * p2 * sn2
+    b1 = -L_G * c1 - l8 * p3 * p3 * sn3 + l9 * p2 * p2 * cs2
+    pp2 = (cs3 * b0 + sn3 * b1) / (l9 * c23)
+    pp3 = -(sn2 * b0 + cs2 * b1) / (l8 * c23)
+    # E1-E3 on the actuated bar at s (sin phi1, cos phi1): psi = phi1, psi' = 1
+    ms = m1 * sA + m2 * sB + m3 * sC
+    mss = m1 * sA * sA + m2 * sB * sB + m3 * sC * sC
+    Iab = Ia1 + Ia2 + Ia3
+    Ibb = Ib1 + Ib2 + Ib3
+    # E4 at G + l84 (cos phi3, sin phi3), psi = pi/2 - phi3
+    w4 = wG + l84 * sn3
+    dy4 = L_G * c1 - l84 * sn3 * p3
+    dw4 = -L_G * s1 + l84 * cs3 * p3
+    ddy4 = -L_G * s1 - l84 * (cs3 * p3 * p3 + sn3 * pp3)
+    ddw4 = -L_G * c1 + l84 * (cs3 * pp3 - sn3 * p3 * p3)
+    # E5 at I + lcm5 (sin phi2, cos phi2), psi = phi2
+    w5 = lcm5 * cs2
+    dy5 = lcm5 * cs2 * p2
+    dw5 = -lcm5 * sn2 * p2
+    ddy5 = lcm5 * (cs2 * pp2 - sn2 * p2 * p2)
+    ddw5 = -lcm5 * (cs2 * p2 * p2 + sn2 * pp2)
+    M_a = (
+        mss * c1 * c1 + m4 * w4 * w4 + m5 * w5 * w5
+        + Iab * s1 * s1 + Ibb * c1 * c1
+        + Ia4 * cs3 * cs3 + Ib4 * sn3 * sn3 + Ia5 * sn2 * sn2 + Ib5 * cs2 * cs2
     )  # fmt: skip
-    ddw = (
-        -s1 * cf, -s2 * cf, -s3 * cf,
-        -L_G * cf + l84 * (c3_ * dd3 - s3_ * d3 * d3),
-        -lcm5 * (c2_ * d2 * d2 + s2_ * dd2),
+    M_p = (
+        mss + m4 * (dy4 * dy4 + dw4 * dw4) + m5 * (dy5 * dy5 + dw5 * dw5)
+        + (In1 + In2 + In3) + In4 * p3 * p3 + In5 * p2 * p2
     )  # fmt: skip
-    psi = (f, f, f, 0.5 * np.pi - phi3, phi2)
-    dpsi = (one, one, one, -d3, d2)
-    ddpsi = (zero, zero, zero, -dd3, dd2)
-    return y, w, dy, dw, ddy, ddw, psi, dpsi, ddpsi
+    dM_a = 2.0 * (
+        -mss * c1 * s1 + m4 * w4 * dw4 + m5 * w5 * dw5
+        + (Iab - Ibb) * s1 * c1
+        - (Ia4 - Ib4) * cs3 * sn3 * p3 + (Ia5 - Ib5) * sn2 * cs2 * p2
+    )  # fmt: skip
+    dM_p = 2.0 * (
+        m4 * (dy4 * ddy4 + dw4 * ddw4) + m5 * (dy5 * ddy5 + dw5 * ddw5)
+        + In4 * p3 * pp3 + In5 * p2 * pp2
+    )  # fmt: skip
+    S = ms * c1 + m4 * w4 + m5 * w5
+    dS = -ms * s1 + m4 * dw4 + m5 * dw5
+    return M_a, M_p, dM_a, dM_p, S, dS, h2
+
+
+def mass_constants(L_G, l8, l9, l10, sA, sB, sC, l84, lcm5, m, I_E):
+    """The constants tuple of :func:`mass_terms` (plain floats, in its order)."""
+    flat = [float(v) for v in (L_G, l8, l9, l10, sA, sB, sC, l84, lcm5, *m)]
+    flat += [float(v) for row in I_E for v in row]
+    return tuple(flat)
+
+
+sin = np.sin
+cos = np.cos
+
+# Taylor series of sin and cos for |x| <= 1/2 (29 degrees, beyond any angle of the workspace):
+# the first omitted terms, x^17/17! and x^18/18!, are below 1e-20.
+_SIN_COEF = tuple((-1.0) ** k / math.factorial(2 * k + 1) for k in range(8))
+_COS_COEF = tuple((-1.0) ** k / math.factorial(2 * k) for k in range(9))
+_TRIG_X_MAX = 0.5
+
+
+@numba.njit(cache=True, inline="always", error_model="numpy")
+def _sin_series(x):
+    """Branch-free ``sin`` for ``|x| <= 1/2``; NaN elsewhere (the caller falls back)."""
+    x2 = x * x
+    c = _SIN_COEF
+    acc = c[7]
+    acc = acc * x2 + c[6]
+    acc = acc * x2 + c[5]
+    acc = acc * x2 + c[4]
+    acc = acc * x2 + c[3]
+    acc = acc * x2 + c[2]
+    acc = acc * x2 + c[1]
+    acc = acc * x2 + c[0]
+    return x * acc if abs(x) <= _TRIG_X_MAX else np.nan
+
+
+@numba.njit(cache=True, inline="always", error_model="numpy")
+def _cos_series(x):
+    """Branch-free ``cos`` for ``|x| <= 1/2``; NaN elsewhere (the caller falls back)."""
+    x2 = x * x
+    c = _COS_COEF
+    acc = c[8]
+    acc = acc * x2 + c[7]
+    acc = acc * x2 + c[6]
+    acc = acc * x2 + c[5]
+    acc = acc * x2 + c[4]
+    acc = acc * x2 + c[3]
+    acc = acc * x2 + c[2]
+    acc = acc * x2 + c[1]
+    acc = acc * x2 + c[0]
+    return acc if abs(x) <= _TRIG_X_MAX else np.nan
+
+
+def dynamics_row(a, f, ad, fd, add, fdd, k, g):
+    """``M``, ``C q̇``, ``G`` and ``Q = M q̈ + C q̇ + G`` at one sample (spec §3, uhp.dynamics).
+
+    Returns ``M_alpha, M_phi, (C q̇)_alpha, (C q̇)_phi, G_alpha, G_phi, Q_alpha, Q_phi, bad``
+    with ``bad = 1.0`` where the four-bar cannot close.
+    """
+    sa, ca, s1, c1 = sin(a), cos(a), sin(f), cos(f)
+    M_a, M_p, dM_a, dM_p, S, dS, h2 = mass_terms(s1, c1, k)
+    G_a = -g * sa * S
+    G_f = g * ca * dS
+    C_a = dM_a * ad * fd
+    C_f = 0.5 * dM_p * fd * fd - 0.5 * dM_a * ad * ad
+    bad = 0.0 if h2 > 0.0 else 1.0
+    return M_a, M_p, C_a, C_f, G_a, G_f, M_a * add + C_a + G_a, M_p * fdd + C_f + G_f, bad
+
+
+def contact_row(a, f, Fx, Fy, Fz, Q_a, Q_f, l3, cc):
+    """Tangential ``F_Cn`` from ``J_Trᵀ (F_Tr - c F_Cn) = Q``.
+
+    As :func:`uhp.dynamics.tangential_contact_force`, written out with ``J_Tr``'s columns.
+    """
+    sa, ca, s1, c1 = sin(a), cos(a), sin(f), cos(f)
+    # columns of J_Tr: (-l3 c1 ca, 0, l3 c1 sa) and (l3 s1 sa, -l3 c1, l3 s1 ca)
+    JaF = l3 * c1 * (sa * Fz - ca * Fx)
+    JfF = l3 * (s1 * sa * Fx - c1 * Fy + s1 * ca * Fz)
+    qa = (JaF - Q_a) / (cc * l3 * l3 * c1 * c1)
+    qf = (JfF - Q_f) / (cc * l3 * l3)
+    return (
+        l3 * (s1 * sa * qf - c1 * ca * qa),
+        -l3 * c1 * qf,
+        l3 * (c1 * sa * qa + s1 * ca * qf),
+    )
+
+
+_mass_terms = _compiled(mass_terms)
+_mass_terms_v = _compiled(mass_terms, simd=True)
+_dynamics_row = _compiled(dynamics_row, mass_terms=_mass_terms)
+_dynamics_row_v = _compiled(
+    dynamics_row, simd=True, mass_terms=_mass_terms_v, sin=_sin_series, cos=_cos_series
+)
+_contact_row = _compiled(contact_row)
+_contact_row_v = _compiled(contact_row, simd=True, sin=_sin_series, cos=_cos_series)
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _dynamics_pass(a, f, ad, fd, add, fdd, o0, o1, o2, o3, o4, o5, o6, o7, ok, k, g):
+    for i in range(a.shape[0]):
+        r = _dynamics_row_v(a[i], f[i], ad[i], fd[i], add[i], fdd[i], k, g)
+        o0[i], o1[i], o2[i], o3[i] = r[0], r[1], r[2], r[3]
+        o4[i], o5[i], o6[i], o7[i] = r[4], r[5], r[6], r[7]
+        ok[i] = (r[8] == 0.0) & np.isfinite(r[0] + r[1] + r[6] + r[7])
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _contact_pass(a, f, Fx, Fy, Fz, Q_a, Q_f, o0, o1, o2, l3, cc):
+    for i in range(a.shape[0]):
+        r = _contact_row_v(a[i], f[i], Fx[i], Fy[i], Fz[i], Q_a[i], Q_f[i], l3, cc)
+        o0[i], o1[i], o2[i] = r[0], r[1], r[2]
+
+
+@numba.njit(cache=True)
+def inverse_dynamics_batch(a, f, ad, fd, add, fdd, Fx, Fy, Fz, k, g, l3, cc):
+    """``M``, ``C q̇``, ``G``, ``Q`` and the tangential ``F_Cn`` for arrays of samples.
+
+    SIMD passes (:func:`dynamics_row`, :func:`contact_row` with series ``sin``/``cos``), then the
+    exact scalar rows wherever a pass declined (angle beyond the series, non-finite input).
+
+    Returns
+    -------
+    OUT : (11, N) array
+        ``M_alpha, M_phi, (C q̇)_a, (C q̇)_f, G_a, G_f, Q_a, Q_f, F_x, F_y, F_z``.
+    bad : (N,) bool, where the four-bar cannot close (OUT is NaN there).
+    """
+    N = a.shape[0]
+    OUT = np.empty((11, N))
+    ok = np.empty(N, dtype=np.bool_)
+    o = OUT
+    _dynamics_pass(a, f, ad, fd, add, fdd, o[0], o[1], o[2], o[3], o[4], o[5], o[6], o[7], ok, k, g)
+    _contact_pass(a, f, Fx, Fy, Fz, o[6], o[7], o[8], o[9], o[10], l3, cc)
+    bad = np.zeros(N, dtype=np.bool_)
+    for i in range(N):
+        if ok[i] and np.isfinite(o[8, i] + o[9, i] + o[10, i]):
+            continue
+        r = _dynamics_row(a[i], f[i], ad[i], fd[i], add[i], fdd[i], k, g)
+        for j in range(8):
+            o[j, i] = r[j]
+        c3 = _contact_row(a[i], f[i], Fx[i], Fy[i], Fz[i], r[6], r[7], l3, cc)
+        o[8, i], o[9, i], o[10, i] = c3[0], c3[1], c3[2]
+        if r[8] != 0.0 and np.isfinite(f[i]):  # (NaN inputs give NaN, not a closure failure)
+            bad[i] = True
+            o[:, i] = np.nan
+    return OUT, bad

@@ -37,13 +37,13 @@ import numpy as np
 
 from . import _kernels as K
 from . import pantograph as pg
+from .flags import Flag
 from .params import Params
 
 __all__ = [
-    "BodyKinematics",
     "FourBarDerivatives",
+    "InverseDynamics",
     "MassMatrixTerms",
-    "body_kinematics",
     "coriolis",
     "forward_dynamics",
     "fourbar_derivatives",
@@ -51,6 +51,7 @@ __all__ = [
     "gravity",
     "gravity_energy",
     "inverse_dynamics",
+    "inverse_dynamics_and_contact_force",
     "kinetic_energy",
     "mass_matrix",
     "mass_matrix_terms",
@@ -88,41 +89,19 @@ def fourbar_derivatives(p: Params, phi1: np.ndarray) -> FourBarDerivatives:
     return FourBarDerivatives(fb.phi2, fb.phi3, d2, d3, dd2, dd3, fb.flags)
 
 
-class BodyKinematics(NamedTuple):
-    """Plane coordinates of the five centres of mass and bar angles, with phi1-derivatives.
-
-    Arrays have a trailing axis of length 5 (E1..E5).
-    """
-
-    y: np.ndarray
-    w: np.ndarray
-    dy: np.ndarray
-    dw: np.ndarray
-    ddy: np.ndarray
-    ddw: np.ndarray
-    psi: np.ndarray
-    dpsi: np.ndarray
-    ddpsi: np.ndarray
-    flags: np.ndarray
-
-
-def body_kinematics(p: Params, phi1: np.ndarray) -> BodyKinematics:
-    """Centres of mass ``(y_i, w_i)`` of E1..E5 in plane π and bar angles ``psi_i``, with their
-    first and second derivatives in ``phi1`` (see the module docstring)."""
-    f = np.asarray(phi1, dtype=float)
-    fd = fourbar_derivatives(p, f)
-    out = K.body_kinematics(
-        f, fd.phi2, fd.phi3, fd.d_phi2, fd.d_phi3, fd.dd_phi2, fd.dd_phi3, *_body_consts(p)
-    )
-    return BodyKinematics(*(np.stack(a, axis=-1) for a in out), flags=fd.flags)
-
-
 def _body_consts(p: Params) -> tuple[float, ...]:
+    """Positions of the centres of mass along their bars (module docstring)."""
     pp = p.pantograph
     s1 = -pp.l3 + pp.lcm[0]
     s2 = pp.l4 + pp.d1 - pp.lcm[1]
     s3 = pp.l4 + pp.d1 + pp.lcm[2]
     return (s1, s2, s3, p.L_G, pp.l8 - pp.lcm[3], pp.l10, pp.lcm[4])
+
+
+def _mass_consts(p: Params) -> tuple[float, ...]:
+    pp = p.pantograph
+    s1, s2, s3, L_G, l84, l10, lcm5 = _body_consts(p)
+    return K.mass_constants(L_G, pp.l8, pp.l9, l10, s1, s2, s3, l84, lcm5, pp.m, pp.I_E)
 
 
 class MassMatrixTerms(NamedTuple):
@@ -138,20 +117,16 @@ class MassMatrixTerms(NamedTuple):
 
 
 def mass_matrix_terms(p: Params, phi1: np.ndarray) -> MassMatrixTerms:
-    """The scalar functions of ``phi1`` that make ``M``, ``C`` and ``G`` (module docstring)."""
-    pp = p.pantograph
-    b = body_kinematics(p, phi1)
-    m = np.asarray(pp.m)
-    I_E = np.asarray(pp.I_E)
-    Ia, Ib, In = I_E[:, 0], I_E[:, 1], I_E[:, 2]
-    s, c = np.sin(b.psi), np.cos(b.psi)
-    M_a = np.sum(m * b.w**2 + Ia * s**2 + Ib * c**2, axis=-1)
-    M_p = np.sum(m * (b.dy**2 + b.dw**2) + In * b.dpsi**2, axis=-1)
-    dM_a = np.sum(2 * m * b.w * b.dw + 2 * (Ia - Ib) * s * c * b.dpsi, axis=-1)
-    dM_p = np.sum(2 * m * (b.dy * b.ddy + b.dw * b.ddw) + 2 * In * b.dpsi * b.ddpsi, axis=-1)
-    S = np.sum(m * b.w, axis=-1)
-    dS = np.sum(m * b.dw, axis=-1)
-    return MassMatrixTerms(M_a, M_p, dM_a, dM_p, S, dS, b.flags)
+    """The scalar functions of ``phi1`` that make ``M``, ``C`` and ``G`` (module docstring).
+
+    Computed by :func:`uhp._kernels.mass_terms` from ``sin phi1`` and ``cos phi1`` (the
+    four-bar's angles enter through their sines and cosines, from the bar directions).
+    """
+    f = np.asarray(phi1, dtype=float)
+    with np.errstate(invalid="ignore"):
+        M_a, M_p, dM_a, dM_p, S, dS, h2 = K.mass_terms(np.sin(f), np.cos(f), _mass_consts(p))
+    flags = np.where(h2 > 0.0, 0, int(Flag.OUTSIDE_WORKSPACE))
+    return MassMatrixTerms(M_a, M_p, dM_a, dM_p, S, dS, flags)
 
 
 def mass_matrix(p: Params, q: np.ndarray) -> np.ndarray:
@@ -299,3 +274,47 @@ def tangential_form(p: Params, q: np.ndarray, q_dot: np.ndarray) -> TangentialFo
     C_P = JpT @ (C - M @ Jp @ Jd) @ Jp
     G_P = np.einsum("...ij,...j->...i", JpT, gravity(p, q))
     return TangentialForm(D=D, C_P=C_P, G_P=G_P, P_t=J @ Jp)
+
+
+class InverseDynamics(NamedTuple):
+    """Result of :func:`inverse_dynamics_and_contact_force` (SI units)."""
+
+    M: np.ndarray  #: (..., 2) diagonal of M: (M_alpha, M_phi) [kg m²]
+    C_qd: np.ndarray  #: (..., 2) C q̇ [N m]
+    G: np.ndarray  #: (..., 2) gravity [N m]
+    Q: np.ndarray  #: (..., 2) M q̈ + C q̇ + G [N m]
+    F_Cn: np.ndarray  #: (..., 3) tangential contact force [N]
+    flags: np.ndarray  #: (...) OUTSIDE_WORKSPACE where the four-bar cannot close
+
+
+def inverse_dynamics_and_contact_force(
+    p: Params, q: np.ndarray, q_dot: np.ndarray, q_ddot: np.ndarray, F_Tr: np.ndarray
+) -> InverseDynamics:
+    """``M``, ``C q̇``, ``G``, ``Q = M q̈ + C q̇ + G`` and the tangential ``F_Cn`` in one pass.
+
+    The same model as :func:`mass_matrix`, :func:`coriolis`, :func:`gravity`,
+    :func:`inverse_dynamics` and :func:`tangential_contact_force`, fused and compiled
+    (:func:`uhp._kernels.inverse_dynamics_batch`) for long logs and control loops.
+
+    Parameters
+    ----------
+    q, q_dot, q_ddot : (..., 2) arrays
+        ``(alpha, phi1)`` [rad] and its derivatives.
+    F_Tr : (..., 3) array
+        Force of the drive on the Pantograph [N].
+    """
+    arrs = [np.asarray(v, dtype=float) for v in (q, q_dot, q_ddot, F_Tr)]
+    shape = np.broadcast_shapes(*(a.shape[:-1] for a in arrs))
+    cols = []
+    for a in arrs:
+        a = np.broadcast_to(a, (*shape, a.shape[-1])).reshape(-1, a.shape[-1])
+        cols += [np.ascontiguousarray(a[:, j]) for j in range(a.shape[1])]
+    OUT, bad = K.inverse_dynamics_batch(
+        *cols, _mass_consts(p), p.pantograph.g, p.pantograph.l3, p.c
+    )
+
+    def rows(i: int, j: int) -> np.ndarray:
+        return OUT[i:j].T.reshape((*shape, j - i))
+
+    flags = np.where(bad, int(Flag.OUTSIDE_WORKSPACE), 0).reshape(shape)
+    return InverseDynamics(rows(0, 2), rows(2, 4), rows(4, 6), rows(6, 8), rows(8, 11), flags)

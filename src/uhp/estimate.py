@@ -239,8 +239,7 @@ def estimate_contact_force(
     if method == "inverse-dynamics":
         diff = differentiator or Differentiator()
         d = differentiate(t, q, diff, valid=ok)
-        Q = dy.inverse_dynamics(p, d.x, d.x_dot, d.x_ddot)
-        F = dy.tangential_contact_force(p, d.x, F_Tr, Q)
+        F = dy.inverse_dynamics_and_contact_force(p, d.x, d.x_dot, d.x_ddot, F_Tr).F_Cn
         flags = np.where(ok & ~d.available, int(Flag.DERIVATIVE_UNAVAILABLE), 0)
         F[~d.available] = np.nan
         return ForceEstimate(F, d.x, d.x_dot, d.x_ddot, flags)
