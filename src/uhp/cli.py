@@ -6,6 +6,8 @@ Verbs::
     uhp params check FILE                validate a parameter file: "ok" or the reason
     uhp estimate LOG -o OUT [--params FILE]
     uhp estimate --example -o OUT        estimate every sample of a log (spec §8)
+    uhp export-mjcf OUT.xml [--params FILE] [--no-tendons]
+                                         MJCF (MuJoCo) model of the Pantograph
 
 Bad input ends with one line ``uhp: error: ...`` on stderr and a non-zero exit status (1; 2 for
 a malformed command line), never a traceback.
@@ -21,7 +23,7 @@ from collections.abc import Sequence
 from dataclasses import fields
 from pathlib import Path
 
-from . import __version__
+from . import __version__, mjcf
 from . import io as uhp_io
 from .estimate import MOMENTUM_GAIN
 from .flags import Flag
@@ -159,6 +161,28 @@ def _cmd_estimate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_export_mjcf(args: argparse.Namespace) -> int:
+    out: Path = args.output
+    if out.suffix.lower() != ".xml":  # also keeps a slip from overwriting a .toml parameter file
+        raise _BadInput(f"{out}: the output must be an .xml file (MJCF)")
+    p, p_source = _load(args.params)
+    xml = mjcf.pantograph_mjcf(p, tendons=not args.no_tendons)
+    try:
+        out.write_text(xml, encoding="utf-8")
+    except OSError as exc:
+        raise _BadInput(f"{out}: cannot write: {exc.strerror or exc}") from exc
+    print(f"parameters: {p_source}")
+    print(
+        "model: bar E1-E3 on a universal joint at P_E, E4 hinged at P_G, E5 on a universal "
+        "joint at P_I, connect at P_H (5 hinges - 3 = 2 DoF)"
+    )
+    print(f"qpos: {', '.join(mjcf.JOINT_NAMES)} (qpos0 = rest pose)")
+    tendons = "none" if args.no_tendons else ", ".join(mjcf.CABLE_NAMES) + " over the pulleys"
+    print(f"tendons: {tendons}")
+    print(f"output: {out}  (load: mujoco.MjModel.from_xml_path({str(out)!r}))")
+    return 0
+
+
 _EPILOG_MAIN = """\
 examples:
   uhp params show
@@ -200,6 +224,21 @@ examples:
   uhp estimate --example -o example_estimates.csv
   uhp estimate run1.parquet -o run1_estimates.parquet --params my_robot.toml
   uhp estimate run1.csv -o online.csv --force momentum --observer-gain 100
+"""
+
+
+_EPILOG_EXPORT_MJCF = """\
+Writes an MJCF (MuJoCo XML) model of the Pantograph built from the parameter set (SI units):
+the actuated bar E1-E3 (one body) on two hinges at P_E (alpha about y, then phi1), E4 hinged
+to it at P_G, E5 on two hinges at P_I, and a connect equality that closes the four-bar at P_H
+(5 hinges - 3 = 2 DoF); masses, centres of mass and inertias of spec §5; gravity -g e_z; sites
+P_Tr and P_Cn on the bar.  qpos0 is the rest pose.  Unless --no-tendons, the four cables A-D
+are passive spatial tendons from P_Tr over their pulleys.  Writing needs no MuJoCo; loading
+does (pip install 'uhp[mujoco]').  In Python: uhp.mjcf.pantograph_mjcf, uhp.mjcf.load_model.
+
+examples:
+  uhp export-mjcf uhp.xml
+  uhp export-mjcf robot.xml --params my_robot.toml --no-tendons
 """
 
 
@@ -269,6 +308,18 @@ def build_parser() -> argparse.ArgumentParser:
         help=f"momentum-observer gain [1/s] (default {MOMENTUM_GAIN:g})",
     )
     est.set_defaults(func=_cmd_estimate)
+
+    exp = verbs.add_parser(
+        "export-mjcf",
+        help="write an MJCF (MuJoCo) model of the Pantograph",
+        description="Write an MJCF (MuJoCo XML) model of the Pantograph.",
+        epilog=_EPILOG_EXPORT_MJCF,
+        formatter_class=_Formatter,
+    )
+    exp.add_argument("output", type=Path, metavar="OUT.xml", help="MJCF file to write")
+    exp.add_argument("--params", type=Path, metavar="FILE", help="parameter file (TOML)")
+    exp.add_argument("--no-tendons", action="store_true", help="leave out the four cables")
+    exp.set_defaults(func=_cmd_export_mjcf)
     return parser
 
 
