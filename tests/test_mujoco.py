@@ -235,6 +235,68 @@ def test_bias_forces(robot):
     assert worst_rel <= RTOL_DYNAMICS
 
 
+def test_generalised_force(robot):
+    """MuJoCo's site Jacobians at ``P_Tr`` and ``P_Cn`` against ``J_Trᵀ (F_Tr - c F_Cn)``."""
+    name, p, model, data = robot
+    rng = np.random.default_rng(7)
+    s_tr, s_cn = model.site("P_Tr").id, model.site("P_Cn").id
+    worst = 0.0
+    for q in _workspace_q(p, 40, seed=7):
+        F_Tr = rng.uniform(-p.F_Tr_max, p.F_Tr_max, 3)
+        F_Cn = rng.uniform(-p.F_Cn_max, p.F_Cn_max, 3)
+        mjcf.set_state(model, data, p, q)
+        T, _ = _reduction(model, data)
+        J_tr, J_cn = np.zeros((3, model.nv)), np.zeros((3, model.nv))
+        mujoco.mj_jacSite(model, data, J_tr, None, s_tr)
+        mujoco.mj_jacSite(model, data, J_cn, None, s_cn)
+        Q_mj = T.T @ (J_tr.T @ F_Tr + J_cn.T @ F_Cn)
+        Q_uhp = dy.generalised_force(p, q, F_Tr, F_Cn)
+        scale = np.linalg.norm(F_Tr) * p.pantograph.l3 + np.linalg.norm(F_Cn) * p.L_C  # N m
+        worst = max(worst, float(np.max(np.abs(Q_mj - Q_uhp))) / scale)
+    _report(f"{name}: generalised force, largest difference relative to |F| x lever", worst)
+    assert worst <= RTOL_DYNAMICS
+
+
+def test_constrained_acceleration(robot):
+    """MuJoCo's own constrained ``qacc`` against uhp's forward dynamics.
+
+    MuJoCo's reference acceleration for the connect includes ``-J̇_c v`` (checked here), so the
+    only difference left is the soft constraint: with impedance ``d = 0.9999`` (MuJoCo's
+    largest) the constraint force falls short by about the fraction ``eps = (1 - d)/d = 1e-4``
+    (times the spread of ``J_c M⁻¹ J_cᵀ`` against the diagonal MuJoCo scales it by).  So the
+    difference is bounded by ``eps`` times the constraint's share of the acceleration,
+    ``|qacc - qacc_smooth|``; measured a few per cent of that bound.  In a simulation the stiff
+    ``solref`` spring takes the leak back (see the free-motion test).
+    """
+    name, p, model, data = robot
+    rng = np.random.default_rng(8)
+    b1, b2 = int(model.eq_obj1id[0]), int(model.eq_obj2id[0])
+    d = mjcf.SOLIMP[1]
+    eps = (1.0 - d) / d
+    dofs = _dofs(model)
+    worst, worst_share = 0.0, 0.0
+    for q in _workspace_q(p, 40, seed=8):
+        q_dot = rng.uniform(-3.0, 3.0, 2)
+        mjcf.set_state(model, data, p, q, q_dot)
+        x = data.xpos[b1] + data.xmat[b1].reshape(3, 3) @ model.eq_data[0, 0:3]
+        Jd1, Jd2 = np.zeros((3, model.nv)), np.zeros((3, model.nv))
+        mujoco.mj_jacDot(model, data, Jd1, None, x, b1)
+        mujoco.mj_jacDot(model, data, Jd2, None, x, b2)
+        # aref = -J̇_c v - b J_c v - k r, with J_c v and r at rounding level (k ≈ 4e6 s⁻²)
+        stiff = float(np.max(data.efc_KBIP[:, 0]))
+        np.testing.assert_allclose(
+            data.efc_aref, -(Jd1 - Jd2) @ data.qvel, rtol=0, atol=stiff * ATOL_POSITION
+        )
+        q_ddot = dy.forward_dynamics(p, q, q_dot, np.zeros(3))
+        diff = float(np.max(np.abs(data.qacc[dofs[:2]] - q_ddot)))
+        share = float(np.max(np.abs(data.qacc - data.qacc_smooth)))
+        worst = max(worst, diff)
+        worst_share = max(worst_share, diff / (eps * share))
+    _report(f"{name}: MuJoCo qacc vs uhp forward dynamics, largest difference", worst, "rad/s^2")
+    _report(f"{name}: ... as a fraction of eps |qacc - qacc_smooth|", worst_share)
+    assert worst_share <= 1.0
+
+
 # --------------------------------------------------------------------------------------------
 # (iii) free motion under gravity and constant F_Tr, F_Cn
 
