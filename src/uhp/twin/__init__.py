@@ -1,0 +1,1 @@
+"""The UHP digital twin: simulator, sensors, truth robot."""
