@@ -489,7 +489,7 @@ def test_tendon_lengths(tendons):
     helix = np.max(np.abs(s.L - s.L_helix))
     _report("tendon lengths: MuJoCo vs helix closed form from uhp's geometry", helix, "m")
     assert helix <= HELIX_ATOL
-    # the difference is the planar-vs-helix one, never larger than its bound
+    # the difference is the planar-vs-helix one (exact per pose), never beyond the bound
     per_pose, _ = _bounds(s, s.rho, s.u, s.a)
     R = p.r_Tr_max
     a_max = s.r * 0.5 * np.pi + s.h  # wrap <= 0
@@ -498,7 +498,7 @@ def test_tendon_lengths(tendons):
     for i, c in enumerate(mjcf.CABLE_NAMES):
         _report(f"tendon {c}: |l| + r vartheta vs MuJoCo, largest difference", worst[i], "m")
         _report(f"tendon {c}: bound from the parameters", global_bound[i], "m")
-    assert np.all(diff >= -HELIX_ATOL)  # the helix is never shorter than the planar path
+    assert np.all(diff >= -HELIX_ATOL)  # the helix (a geodesic) is never the longer path
     assert np.all(diff <= per_pose + HELIX_ATOL)
     assert np.all(worst <= global_bound)
     # spans in the pulley plane (u = 0): the two models coincide
