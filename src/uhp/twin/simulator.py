@@ -83,7 +83,8 @@ class SimResult:
     t : (N,) times [s]
     x : (N, 8) state at ``t`` (see the module docstring)
     tau_m : (N, 2) drum torque applied from ``t`` to ``t + dt`` [N·m]
-    F_Cn : (N, 3) user's force on the handle at ``t`` [N]
+    F_Cn : (N, 3) force of the user on the handle at ``t`` [N]: the arm's impedance force less
+        the arm's own inertia, ``F_imp - m_arm P̈_Cn`` (what a force sensor there measures)
     """
 
     t: np.ndarray
@@ -168,9 +169,17 @@ def _rhs(x, tau1, tau2, Pr, Vr, Fe, d, mk, uc):
     Qf = jf0 * Gx + jf1 * Gy + jf2 * Gz - D_joint * fd
     out[0] = ad
     out[1] = fd
-    out[2] = (Qa - dM_a * ad * fd + g * sa * S) / M_a
-    out[3] = (Qf - 0.5 * dM_p * fd * fd + 0.5 * dM_a * ad * ad - g * ca * dS) / M_p
-    return out, Ux, Uy, Uz
+    add = (Qa - dM_a * ad * fd + g * sa * S) / M_a
+    fdd = (Qf - 0.5 * dM_p * fd * fd + 0.5 * dM_a * ad * ad - g * ca * dS) / M_p
+    out[2] = add
+    out[3] = fdd
+    # What a force sensor at the handle measures is the arm's force minus the arm's own inertia:
+    # F_Cn = F_imp - m_arm P̈_Cn, with P̈_Cn = -c (J_Tr q̈ + J̇_Tr q̇) (spec §3 second derivatives)
+    Ax = ja0 * add + jf0 * fdd + l3 * (c1 * sa * (ad * ad + fd * fd) + 2.0 * s1 * ca * ad * fd)
+    Ay = jf1 * fdd + l3 * s1 * fd * fd
+    Az = ja2 * add + jf2 * fdd + l3 * (c1 * ca * (ad * ad + fd * fd) - 2.0 * s1 * sa * ad * fd)
+    k_in = m_arm * cc
+    return out, Ux + k_in * Ax, Uy + k_in * Ay, Uz + k_in * Az
 
 
 @numba.njit(cache=True)
