@@ -1,0 +1,307 @@
+"""The truth robot of the digital twin: the nominal robot with seeded tolerances (spec §6).
+
+Spec §6: "The truth robot differs from the nominal one by seeded tolerances: lengths ±0.5 mm,
+pulley radii ±0.05 mm, ``k_S`` ±2 %, masses ±5 %, inertias ±10 %, CM offsets ±5 mm, friction
+±20 %, ``T0`` ±10 %, ``k_t`` ±5 %, and it has a small unmodelled viscous damping on both
+Pantograph coordinates (0.02 N·m·s/rad) that the nominal model does not know."
+
+:func:`truth_params` draws one such robot from a seed.  Every tolerance is uniform in its band,
+and the draws are made in the fixed order of :data:`DRAW_ORDER` from one call
+``numpy.random.default_rng(seed).uniform(-1, 1, N_DRAWS)``, scaled afterwards by the magnitudes
+of a :class:`Tolerances`; so a seed means the same robot forever (as long as NumPy keeps the
+PCG64 stream of ``Generator.uniform``), and setting one magnitude to zero leaves every other
+drawn value of that seed unchanged (the effect of one tolerance can be isolated).
+
+Two tolerances need care to keep the robot physical (and the :class:`~uhp.params.Params` valid):
+
+* **Inertias.**  Drawing the three principal inertias of a slender bar independently would
+  break the triangle inequality about half of the time (its in-plane and normal values are
+  equal and the axial one is ~100 times smaller).  The draw perturbs instead the three principal
+  *second moments* ``S_k = ∫ x_k² dm = (I_i + I_j - I_k)/2`` (all ``>= 0``), each by its own
+  factor in ±10 %, and rebuilds ``I_i = S_j + S_k``: every inertia is then a positive
+  combination of factors in the band, so it stays within ±10 % of nominal and the body stays
+  a rigid body.  The drum inertia ``I_m`` is an inertia too: its rotor part ``N² J_rotor`` and
+  the rest (gearhead and drum) get one factor each, which keeps ``I_m >= N² J_rotor``.
+* **Slider extension** ``d1 >= 0``: the drawn ``d1`` is reflected at zero (``|d1 + e|``), which
+  keeps it in its band and continuous; only the ``d1 = 0`` variant ever reflects.
+
+The Params of one motor serve both motors, so both drums share their drawn friction, inertia and
+``k_t`` (a limitation of :class:`~uhp.params.MotorParams`, not of the spec).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..params import DriveParams, PantographParams, Params
+
+__all__ = [
+    "CM_OFFSET_TOL",
+    "DRAW_ORDER",
+    "FRICTION_REL_TOL",
+    "INERTIA_REL_TOL",
+    "JOINT_DAMPING",
+    "K_T_REL_TOL",
+    "LENGTH_NAMES",
+    "LENGTH_TOL",
+    "MASS_REL_TOL",
+    "NO_TOLERANCES",
+    "N_DRAWS",
+    "PULLEY_RADIUS_TOL",
+    "SPEC_TOLERANCES",
+    "SPRING_REL_TOL",
+    "T0_REL_TOL",
+    "Tolerances",
+    "TruthRobot",
+    "truth_params",
+]
+
+# Tolerance magnitudes of spec §6 (half-widths of uniform bands).
+LENGTH_TOL = 0.5e-3  #: [m] every length of drive and Pantograph, ±0.5 mm
+PULLEY_RADIUS_TOL = 0.05e-3  #: [m] pulley radii r_p1, r_p2, ±0.05 mm
+SPRING_REL_TOL = 0.02  #: [-] spring stiffnesses k_S, ±2 %
+MASS_REL_TOL = 0.05  #: [-] body masses, ±5 %
+INERTIA_REL_TOL = 0.10  #: [-] body and drum inertias, ±10 %
+CM_OFFSET_TOL = 5e-3  #: [m] centre-of-mass distances lcm, ±5 mm
+FRICTION_REL_TOL = 0.20  #: [-] drum friction B_m and F_c, ±20 %
+T0_REL_TOL = 0.10  #: [-] cable pretension T0, ±10 %
+K_T_REL_TOL = 0.05  #: [-] motor torque constant k_t, ±5 %
+JOINT_DAMPING = 0.02  #: [N·m·s/rad] unmodelled viscous damping on alpha and on phi1
+
+#: Length parameters that get ``LENGTH_TOL`` (``drive.l1, l2`` and the Pantograph's eight).
+LENGTH_NAMES = ("l1", "l2", "l3", "l4", "d1", "l6", "l7", "l8", "l9", "l10")
+_DRIVE_LENGTHS = ("l1", "l2")
+
+#: The fixed order of the draws: ``(group, count)``; a seed's robot depends on this order.
+#: ``second_moments`` are 5 bodies x 3 axes (row-major); ``drum_inertia`` is (rotor, rest).
+DRAW_ORDER: tuple[tuple[str, int], ...] = (
+    ("lengths", len(LENGTH_NAMES)),
+    ("pulley_radii", 2),  # r_p1, r_p2
+    ("k_S", 4),  # k_A, k_B, k_C, k_D
+    ("T0", 1),
+    ("masses", 5),  # E1..E5
+    ("second_moments", 15),  # E1..E5, each (axial, in-plane, normal)
+    ("cm_offsets", 5),  # E1..E5
+    ("drum_inertia", 2),  # N² J_rotor, N²·J_gear + J_drum
+    ("friction", 2),  # B_m, F_c
+    ("k_t", 1),
+)
+#: Number of uniform draws per robot.
+N_DRAWS = sum(n for _, n in DRAW_ORDER)
+
+
+@dataclass(frozen=True)
+class Tolerances:
+    """Half-widths of the uniform tolerance bands (defaults: spec §6).
+
+    Absolute bands are in SI units, relative ones are fractions of the nominal value.  A zero
+    turns that tolerance off without changing the other draws of a seed.
+
+    Attributes
+    ----------
+    length : float
+        Every length in :data:`LENGTH_NAMES` [m].
+    pulley_radius : float
+        ``r_p1``, ``r_p2`` [m].
+    k_S, T0, mass, inertia, friction, k_t : float
+        Relative bands [-] of the spring stiffnesses, the pretension, the body masses, the body
+        and drum inertias, the drum friction (``B_m``, ``F_c``) and the torque constant.
+    cm_offset : float
+        Centre-of-mass distances ``lcm`` [m].
+    joint_damping : float
+        The unmodelled viscous damping on both Pantograph coordinates [N·m·s/rad] (a value,
+        not a band).
+    """
+
+    length: float = LENGTH_TOL
+    pulley_radius: float = PULLEY_RADIUS_TOL
+    k_S: float = SPRING_REL_TOL
+    T0: float = T0_REL_TOL
+    mass: float = MASS_REL_TOL
+    inertia: float = INERTIA_REL_TOL
+    cm_offset: float = CM_OFFSET_TOL
+    friction: float = FRICTION_REL_TOL
+    k_t: float = K_T_REL_TOL
+    joint_damping: float = JOINT_DAMPING
+
+    def __post_init__(self) -> None:
+        for f in dataclasses.fields(self):
+            v = getattr(self, f.name)
+            if not (np.isfinite(v) and v >= 0.0):
+                raise ValueError(f"tolerance {f.name} must be finite and >= 0, got {v!r}")
+        for name in ("k_S", "T0", "mass", "inertia", "friction", "k_t"):
+            if getattr(self, name) >= 1.0:
+                raise ValueError(
+                    f"relative tolerance {name} must be < 1, got {getattr(self, name)}"
+                )
+
+
+#: The tolerances of spec §6.
+SPEC_TOLERANCES = Tolerances()
+#: No tolerances and no extra damping: the truth robot is the nominal one.
+NO_TOLERANCES = Tolerances(**{f.name: 0.0 for f in dataclasses.fields(Tolerances)})
+
+
+@dataclass(frozen=True)
+class TruthRobot:
+    """A truth robot: the parameters the twin simulates, and what the nominal model does not know.
+
+    Attributes
+    ----------
+    params : Params
+        The true parameter set (validated); ``params.motor.k_t == k_t_true``.
+    joint_damping : float
+        Unmodelled viscous damping on ``alpha`` and on ``phi1`` [N·m·s/rad]: the simulator adds
+        the generalised torque ``-joint_damping · q̇`` to the Pantograph dynamics.
+    k_t_true : float
+        True motor torque constant [N·m/A]; the current is ``i = tau_m / (N·eta·k_t_true)``.
+    k_t_nominal : float
+        Torque constant the drive reports with, ``tau_m = N·eta·k_t_nominal·i`` [N·m/A]; the
+        ratio ``k_t_nominal / k_t_true`` is the "k_t gain error" of the torque signal.
+    nominal : Params
+        The nominal parameter set the robot was drawn from (what the estimators know).
+    seed : int or None
+        The seed it was drawn with; ``None`` for the nominal robot.
+    """
+
+    params: Params
+    joint_damping: float
+    k_t_true: float
+    k_t_nominal: float
+    nominal: Params
+    seed: int | None = None
+
+    def __post_init__(self) -> None:
+        if self.params.motor.k_t != self.k_t_true:
+            raise ValueError(
+                f"params.motor.k_t = {self.params.motor.k_t} differs from k_t_true = "
+                f"{self.k_t_true}"
+            )
+        if self.nominal.motor.k_t != self.k_t_nominal:
+            raise ValueError(
+                f"nominal.motor.k_t = {self.nominal.motor.k_t} differs from k_t_nominal = "
+                f"{self.k_t_nominal}"
+            )
+        if not (np.isfinite(self.joint_damping) and self.joint_damping >= 0.0):
+            raise ValueError(f"joint_damping must be >= 0, got {self.joint_damping!r}")
+
+    @property
+    def k_t_gain(self) -> float:
+        """Gain of the reported torque, ``k_t_nominal / k_t_true`` [-] (1 without error)."""
+        return self.k_t_nominal / self.k_t_true
+
+
+def _split(u: np.ndarray) -> dict[str, np.ndarray]:
+    out, i = {}, 0
+    for name, n in DRAW_ORDER:
+        out[name] = u[i : i + n]
+        i += n
+    return out
+
+
+def _inertias(I_E: tuple[tuple[float, float, float], ...], factors: np.ndarray) -> tuple:
+    """Principal inertias with each principal second moment scaled by its factor, (5, 3)."""
+    I = np.asarray(I_E, dtype=float)
+    S = 0.5 * (I.sum(axis=1, keepdims=True) - 2.0 * I)  # S_k = (I_i + I_j - I_k) / 2
+    dS = S * (factors - 1.0)
+    # I_k = S_i + S_j; adding the change (not rebuilding) keeps factors of 1 exact.
+    I_new = I + dS.sum(axis=1, keepdims=True) - dS
+    return tuple(tuple(float(v) for v in row) for row in I_new)
+
+
+def truth_params(
+    p: Params, seed: int | None, tolerances: Tolerances = SPEC_TOLERANCES
+) -> TruthRobot:
+    """Draw the truth robot for ``seed`` from the nominal parameter set ``p`` (spec §6).
+
+    Parameters
+    ----------
+    p : Params
+        Nominal parameter set.
+    seed : int or None
+        Seed of ``numpy.random.default_rng``.  ``None`` returns the nominal robot: ``params``
+        is ``p`` itself, ``joint_damping = 0`` and ``k_t_true = k_t_nominal`` (for the twin's
+        zero-error test).
+    tolerances : Tolerances
+        Band half-widths; default :data:`SPEC_TOLERANCES`.  :data:`NO_TOLERANCES` also gives the
+        nominal robot (with ``seed`` recorded).
+
+    Returns
+    -------
+    TruthRobot
+        Every drawn value lies in its band around the nominal one: each of the lengths of
+        :data:`LENGTH_NAMES` within ``tolerances.length`` [m] (``d1`` reflected at 0), ``r_p1``
+        and ``r_p2`` within ``tolerances.pulley_radius`` [m], ``lcm`` within
+        ``tolerances.cm_offset`` [m], and ``k_S``, ``T0``, ``m``, ``I_E``, ``I_m`` (and
+        ``J_rotor``), ``B_m``, ``F_c``, ``k_t`` within their relative bands.  Untouched:
+        ``n_max``, ``N_gear``, ``eta_gear``, ``c_f``, ``g`` and the workspace.
+
+    Raises
+    ------
+    uhp.params.ParameterError
+        If the drawn set is invalid (only possible with tolerances far beyond spec §6).
+    """
+    k_t_nom = p.motor.k_t
+    if seed is None:
+        return TruthRobot(
+            params=p, joint_damping=0.0, k_t_true=k_t_nom, k_t_nominal=k_t_nom, nominal=p
+        )
+    tol = tolerances
+    u = _split(np.random.default_rng(seed).uniform(-1.0, 1.0, N_DRAWS))
+    d, mo, pp = p.drive, p.motor, p.pantograph
+
+    lengths = {
+        name: getattr(d if name in _DRIVE_LENGTHS else pp, name) + tol.length * e
+        for name, e in zip(LENGTH_NAMES, u["lengths"], strict=True)
+    }
+    lengths["d1"] = abs(lengths["d1"])  # a slider extension cannot be negative
+
+    def rel(nominal: float, e: float, band: float) -> float:
+        return float(nominal * (1.0 + band * e))
+
+    drive = DriveParams(
+        l1=float(lengths["l1"]),
+        l2=float(lengths["l2"]),
+        r_p1=float(d.r_p1 + tol.pulley_radius * u["pulley_radii"][0]),
+        r_p2=float(d.r_p2 + tol.pulley_radius * u["pulley_radii"][1]),
+        k_S=tuple(rel(k, e, tol.k_S) for k, e in zip(d.k_S, u["k_S"], strict=True)),
+        n_max=d.n_max,
+        T0=rel(d.T0, u["T0"][0], tol.T0),
+    )
+
+    rotor = mo.N_gear**2 * mo.J_rotor
+    rest = mo.I_m - rotor  # gearhead and drum, >= 0 by validation
+    f_rotor = 1.0 + tol.inertia * u["drum_inertia"][0]
+    f_rest = 1.0 + tol.inertia * u["drum_inertia"][1]
+    k_t_true = rel(k_t_nom, u["k_t"][0], tol.k_t)
+    motor = dataclasses.replace(
+        mo,
+        J_rotor=float(mo.J_rotor * f_rotor),
+        I_m=float(mo.I_m + rotor * (f_rotor - 1.0) + rest * (f_rest - 1.0)),
+        B_m=rel(mo.B_m, u["friction"][0], tol.friction),
+        F_c=rel(mo.F_c, u["friction"][1], tol.friction),
+        k_t=k_t_true,
+    )
+
+    pantograph = PantographParams(
+        **{name: float(lengths[name]) for name in LENGTH_NAMES if name not in _DRIVE_LENGTHS},
+        g=pp.g,
+        m=tuple(rel(m, e, tol.mass) for m, e in zip(pp.m, u["masses"], strict=True)),
+        lcm=tuple(
+            float(c + tol.cm_offset * e) for c, e in zip(pp.lcm, u["cm_offsets"], strict=True)
+        ),
+        I_E=_inertias(pp.I_E, 1.0 + tol.inertia * u["second_moments"].reshape(5, 3)),
+    )
+
+    true_p = Params(drive=drive, motor=motor, pantograph=pantograph, workspace=p.workspace)
+    return TruthRobot(
+        params=true_p,
+        joint_damping=float(tol.joint_damping),
+        k_t_true=k_t_true,
+        k_t_nominal=k_t_nom,
+        nominal=p,
+        seed=int(seed),
+    )

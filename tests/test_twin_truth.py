@@ -1,0 +1,163 @@
+"""Truth robot (spec §6 tolerances): reproducible, in its bands, valid, nominal when asked."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from conftest import D1_ZERO, NOMINAL
+from uhp.params import Params, params_to_dict
+from uhp.twin.truth import (
+    LENGTH_NAMES,
+    NO_TOLERANCES,
+    SPEC_TOLERANCES,
+    Tolerances,
+    TruthRobot,
+    truth_params,
+)
+
+# Relative slack on the band edges: the values are computed in floating point, so a draw at the
+# very edge may overshoot by a few ulps of the nominal value.
+EDGE = 1e-12
+
+
+def _flat(p: Params) -> dict[str, float]:
+    """Every scalar parameter by dotted name (arrays as name[i] / name[i][j])."""
+    out: dict[str, float] = {}
+
+    def walk(name: str, v) -> None:
+        if isinstance(v, list):
+            for i, x in enumerate(v):
+                walk(f"{name}[{i}]", x)
+        else:
+            out[name] = float(v)
+
+    for sec, table in params_to_dict(p).items():
+        for k, v in table.items():
+            walk(f"{sec}.{k}", v)
+    return out
+
+
+def _bands(p: Params, tol: Tolerances) -> dict[str, tuple[float, str]]:
+    """Spec §6 bands by dotted name: (half-width, 'abs' or 'rel'), written out independently."""
+    b: dict[str, tuple[float, str]] = {}
+    for name in LENGTH_NAMES:
+        sec = "drive" if name in ("l1", "l2") else "pantograph"
+        b[f"{sec}.{name}"] = (tol.length, "abs")
+    b["drive.r_p1"] = b["drive.r_p2"] = (tol.pulley_radius, "abs")
+    for i in range(4):
+        b[f"drive.k_S[{i}]"] = (tol.k_S, "rel")
+    b["drive.T0"] = (tol.T0, "rel")
+    for i in range(5):
+        b[f"pantograph.m[{i}]"] = (tol.mass, "rel")
+        b[f"pantograph.lcm[{i}]"] = (tol.cm_offset, "abs")
+        for j in range(3):
+            b[f"pantograph.I_E[{i}][{j}]"] = (tol.inertia, "rel")
+    b["motor.I_m"] = b["motor.J_rotor"] = (tol.inertia, "rel")
+    b["motor.B_m"] = b["motor.F_c"] = (tol.friction, "rel")
+    b["motor.k_t"] = (tol.k_t, "rel")
+    return b
+
+
+def test_same_seed_same_robot():
+    assert truth_params(NOMINAL, 7) == truth_params(NOMINAL, 7)
+
+
+def test_seed_pins_the_robot_forever():
+    # A seed must mean the same robot across releases: pin a few drawn values of seed 0
+    # (regenerate only on a deliberate, documented change of the draw order).
+    r = truth_params(NOMINAL, 0)
+    u = np.random.default_rng(0).uniform(-1.0, 1.0, 10)
+    assert r.params.drive.l1 == pytest.approx(0.25 + 0.5e-3 * u[0], rel=0, abs=1e-15)
+    assert r.params.pantograph.l3 == pytest.approx(0.20 + 0.5e-3 * u[2], rel=0, abs=1e-15)
+    assert r.params.pantograph.l10 == pytest.approx(0.25 + 0.5e-3 * u[9], rel=0, abs=1e-15)
+    # literal values (NumPy 2.4, PCG64): the first and last draws, and a rebuilt inertia
+    assert r.params.drive.l1 == pytest.approx(0.25013696168732147, rel=1e-14)
+    assert r.k_t_true == pytest.approx(0.029376015932470807, rel=1e-14)
+    assert r.params.pantograph.I_E[0][1] == pytest.approx(0.012926063883005165, rel=1e-14)
+
+
+def test_different_seeds_differ():
+    robots = [truth_params(NOMINAL, s) for s in range(20)]
+    flats = [_flat(r.params) for r in robots]
+    for name, (w, _) in _bands(NOMINAL, SPEC_TOLERANCES).items():
+        values = {f[name] for f in flats}
+        assert w == 0 or len(values) == len(robots), name
+    assert len({r.k_t_true for r in robots}) == len(robots)
+
+
+@pytest.mark.parametrize("p", [NOMINAL, D1_ZERO], ids=["nominal", "d1_zero"])
+def test_drawn_values_lie_in_their_bands_and_fill_them(p):
+    nom = _flat(p)
+    bands = _bands(p, SPEC_TOLERANCES)
+    dev = {name: [] for name in nom}
+    for seed in range(200):
+        r = truth_params(p, seed)
+        assert isinstance(r.params, Params)
+        assert r.joint_damping == 0.02  # spec §6, N·m·s/rad
+        assert r.k_t_nominal == p.motor.k_t and r.k_t_true == r.params.motor.k_t
+        assert r.nominal is p and r.seed == seed
+        for name, v in _flat(r.params).items():
+            dev[name].append(v - nom[name])
+    for name, d in dev.items():
+        d = np.array(d)
+        if name not in bands:  # untouched: n_max, N_gear, eta_gear, c_f, g, workspace
+            assert np.all(d == 0.0), name
+            continue
+        w, kind = bands[name]
+        lim = w * (abs(nom[name]) if kind == "rel" else 1.0)
+        assert np.all(np.abs(d) <= lim * (1 + EDGE) + EDGE * abs(nom[name])), name
+        if name == "pantograph.d1" and p.pantograph.d1 == 0.0:
+            assert np.all(d >= 0.0)  # reflected at zero: d1 >= 0
+            continue
+        # uniform over the band: 200 draws reach well into both halves (not a degenerate draw)
+        assert d.max() > 0.5 * lim and d.min() < -0.5 * lim, name
+
+
+def test_uniform_bands_are_uniform():
+    # Directly drawn values are uniform in their band: mean ~0 and variance w²/3 over 400 seeds.
+    ks = np.array([truth_params(NOMINAL, s).k_t_true for s in range(400)])
+    e = (ks / NOMINAL.motor.k_t - 1.0) / SPEC_TOLERANCES.k_t
+    assert abs(e.mean()) < 0.1  # sigma of the mean is sqrt(1/3/400) = 0.029
+    assert np.var(e) == pytest.approx(1.0 / 3.0, rel=0.15)
+
+
+def test_inertias_stay_rigid_bodies():
+    # Spec §5 bars have equal in-plane and normal inertias; independent draws would break the
+    # triangle inequality.  The drawn robots must keep it (Params validates it, and we recheck).
+    for seed in range(200):
+        for a, b, c in truth_params(NOMINAL, seed).params.pantograph.I_E:
+            assert a + b >= c and b + c >= a and a + c >= b
+        mo = truth_params(NOMINAL, seed).params.motor
+        assert mo.I_m >= mo.N_gear**2 * mo.J_rotor
+
+
+@pytest.mark.parametrize("p", [NOMINAL, D1_ZERO], ids=["nominal", "d1_zero"])
+def test_nominal_case_returns_p_unchanged(p):
+    r = truth_params(p, None)
+    assert r.params is p
+    assert r.joint_damping == 0.0
+    assert r.k_t_true == r.k_t_nominal == p.motor.k_t
+    assert r.k_t_gain == 1.0
+    assert r.seed is None
+    # zero tolerances with a seed: the same parameter values, exactly
+    z = truth_params(p, 3, NO_TOLERANCES)
+    assert z.params == p and z.joint_damping == 0.0 and z.k_t_gain == 1.0
+
+
+def test_one_tolerance_off_keeps_the_others():
+    full = truth_params(NOMINAL, 11)
+    no_kt = truth_params(NOMINAL, 11, dataclasses.replace(SPEC_TOLERANCES, k_t=0.0))
+    assert no_kt.k_t_true == NOMINAL.motor.k_t
+    assert no_kt.params.pantograph == full.params.pantograph
+    assert no_kt.params.drive == full.params.drive
+
+
+def test_truth_robot_checks_consistency():
+    r = truth_params(NOMINAL, 1)
+    with pytest.raises(ValueError, match="k_t_true"):
+        TruthRobot(r.params, 0.02, r.k_t_true * 1.01, r.k_t_nominal, NOMINAL)
+    with pytest.raises(ValueError, match="tolerance"):
+        Tolerances(length=-1.0)
