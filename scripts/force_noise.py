@@ -83,7 +83,7 @@ POT_NONLINEARITY = 1e-3  # of FS: |bow| <= 0.1 % of 60 mm = 60 µm
 
 # --- evaluation ------------------------------------------------------------------------------
 END_MARGIN = 0.1  # s: the "steady" max leaves out this much at both ends of the log
-GAINS = (30.0, MOMENTUM_GAIN, 300.0)  # 1/s: momentum-observer gains of tables 1 and 2
+GAINS = (30.0, 100.0, MOMENTUM_GAIN)  # 1/s: momentum-observer gains of tables 1 and 2
 
 
 # =============================================================================================
@@ -292,10 +292,16 @@ class Estimator(NamedTuple):
 
 def default_estimators() -> list[Estimator]:
     """Inverse dynamics offline and causal (library default windows), the observer at GAINS."""
+    dt = 1.0 / RATE
+    off, cau = Differentiator(), Differentiator(causal=True)
     out = [
-        Estimator("inverse dynamics, offline (41, 3)", "inverse-dynamics"),
         Estimator(
-            "inverse dynamics, causal (41, 3)", "inverse-dynamics", Differentiator(causal=True)
+            f"inverse dynamics, offline ({off.samples(dt)}, {off.polyorder})", "inverse-dynamics"
+        ),
+        Estimator(
+            f"inverse dynamics, causal ({cau.samples(dt)}, {cau.polyorder})",
+            "inverse-dynamics",
+            cau,
         ),
     ]
     for K in GAINS:
@@ -472,7 +478,7 @@ def table_observer(
             m = force_error(p, sc, kin, est)
             rows.append(
                 [
-                    f"{K:g}", f"{1e3 / K:.1f}", f"causal ({d.window}, {d.polyorder})",
+                    f"{K:g}", f"{1e3 / K:.1f}", f"causal ({d.samples(1.0 / RATE)}, {d.polyorder})",
                     _f(m0.mean), _f(m.mean), _f(m.rms), _f(m.max_steady), _f(m.lagged_mean),
                 ]
             )  # fmt: skip

@@ -18,7 +18,7 @@ def test_exact_on_polynomials_of_its_order(causal):
     d = differentiate(t, x, diff)
     ok = d.available
     # causal: from half a window on; offline: everywhere
-    assert ok[diff.min_samples - 1 :].all() and ok.all() == (not causal)
+    assert ok[diff.min_samples(1e-3) - 1 :].all() and ok.all() == (not causal)
     np.testing.assert_allclose(d.x[ok], x[ok], atol=1e-12)
     np.testing.assert_allclose(d.x_dot[ok], xd[ok], atol=1e-8)
     np.testing.assert_allclose(d.x_ddot[ok], xdd[ok], atol=1e-4)
@@ -68,5 +68,17 @@ def test_bad_settings_and_time_vectors():
     assert sample_period(np.array([0.0, 0.001, 0.001, 0.002, 0.001, 0.002])) == 0.001
     with pytest.raises(ValueError, match="no two consecutive"):
         sample_period(np.array([0.3, 0.2, np.nan, 0.1]))
-    d = Differentiator()
-    assert d.noise_gain(2, 1e-3) < Differentiator(causal=True).noise_gain(2, 1e-3)
+    # the same fit evaluated at the newest sample is noisier than at the centre
+    centred = Differentiator(window=41, polyorder=3)
+    newest = Differentiator(window=41, polyorder=3, causal=True)
+    assert centred.noise_gain(2, 1e-3) < newest.noise_gain(2, 1e-3)
+    with pytest.raises(ValueError, match="span"):
+        Differentiator(span=0.0)
+
+
+def test_default_windows_are_time_spans():
+    """One setting for 100 Hz and 1 kHz logs: 0.1 s offline (odd), 0.16 s causal."""
+    assert Differentiator().samples(1e-3) == 101 and Differentiator().samples(1e-2) == 11
+    assert Differentiator(causal=True).samples(1e-3) == 161
+    assert Differentiator(causal=True).samples(1e-2) == 17
+    assert Differentiator(window=41).samples(1e-2) == 41

@@ -52,10 +52,11 @@ def test_inverse_dynamics_offline_recovers_the_force(log):
 
 def test_inverse_dynamics_causal_recovers_the_force(log):
     est, q = _kin(log)
-    f = estimate_contact_force(
-        NOMINAL, log["t"], q, est.F_Tr, differentiator=Differentiator(causal=True)
-    )
-    err = np.linalg.norm(f.F_Cn[100:] - log["F_Cn_t"][100:], axis=-1)
+    causal = Differentiator(causal=True)
+    f = estimate_contact_force(NOMINAL, log["t"], q, est.F_Tr, differentiator=causal)
+    n0 = causal.min_samples(1e-3) - 1  # no estimate before a full past window
+    assert np.all(np.isnan(f.F_Cn[:n0])) and np.all(np.isfinite(f.F_Cn[n0:]))
+    err = np.linalg.norm(f.F_Cn[n0:] - log["F_Cn_t"][n0:], axis=-1)
     assert err.mean() <= 0.05
 
 
@@ -65,7 +66,7 @@ def test_momentum_observer_follows_the_filtered_force(log):
     K = 100.0
     est, q = _kin(log)
     f = estimate_contact_force(NOMINAL, log["t"], q, est.F_Tr, method="momentum", gain=K)
-    n0 = Differentiator(causal=True).min_samples - 1  # rows before the velocity exists
+    n0 = Differentiator(causal=True).min_samples(1e-3) - 1  # rows before the velocity exists
     n5 = n0 + int(np.ceil(OBSERVER_SETTLING / (K * 1e-3)))
     assert np.all(f.flags[:n0] == Flag.DERIVATIVE_UNAVAILABLE)
     assert np.all(f.flags[n0:n5] == Flag.OBSERVER_TRANSIENT) and np.all(f.flags[n5:] == 0)
@@ -84,7 +85,7 @@ def test_momentum_observer_converges_to_a_constant_force():
     est, q = _kin(log)
     K = 100.0
     f = estimate_contact_force(NOMINAL, t, q, est.F_Tr, method="momentum", gain=K)
-    n0 = Differentiator(causal=True).min_samples - 1
+    n0 = Differentiator(causal=True).min_samples(1e-3) - 1
     err = np.linalg.norm(f.F_Cn - log["F_Cn_t"], axis=-1)[n0:]
     tau = int(1 / (K * 1e-3))
     assert err[0] > 5.0  # starts from zero
@@ -101,7 +102,7 @@ def test_force_rows_next_to_gaps_and_bad_rows():
     nA[200] = np.nan
     est = estimate_kinematics(NOMINAL, log["q_m"], nA, log["n_SB"])
     q = np.stack([est.alpha, est.phi1], -1)
-    n0 = Differentiator(causal=True).min_samples - 1  # the causal start-up of each run
+    n0 = Differentiator(causal=True).min_samples(1e-3) - 1  # the causal start-up of each run
     for method, start in (("inverse-dynamics", 0), ("momentum", n0)):
         f = estimate_contact_force(NOMINAL, t, q, est.F_Tr, method=method)
         assert np.all(np.isnan(f.F_Cn[200])) and f.flags[200] == 0  # the kinematics' NaN

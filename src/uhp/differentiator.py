@@ -1,18 +1,19 @@
 """Derivatives of sampled signals for the force estimators: Savitzky-Golay polynomial fits.
 
 A Savitzky-Golay differentiator fits a polynomial of degree ``polyorder`` by least squares to
-``window`` consecutive samples and returns the fit's value and derivatives at one point of the
-window.  It is exact for signals that are polynomials of degree ``<= polyorder`` inside the
-window, and averages the noise of the others.
+the samples of a window and returns the fit's value and derivatives at one point of it.  It is
+exact for signals that are polynomials of degree ``<= polyorder`` inside the window, and
+averages the noise of the others.  The window is given as a time span (so that one setting
+serves 100 Hz and 1 kHz logs) or as a number of samples.
 
 * **Offline (zero phase)**: the fit is evaluated at the window's centre; no delay, no phase
-  error.  Near a log's ends (and around gaps) the window is the first or last ``window``
-  samples of the run.  The default for log files.
+  error.  Near a log's ends (and around gaps) the window is the first or last window of the
+  run.  The default for log files.
 * **Causal (online)**: the fit is evaluated at the newest sample of a window of past samples
   only, so it can run in a control loop.  Its nominal delay is zero (the fit is exact to order
-  ``polyorder`` at the newest sample), at the price of a larger noise gain than the centred fit
-  (:meth:`Differentiator.noise_gain`).  For the first samples of a run the window is what is
-  there, and at least ``polyorder + 1`` samples are needed.
+  ``polyorder`` at the newest sample), at the price of a larger noise gain than a centred fit
+  of the same window (:meth:`Differentiator.noise_gain`).  The first ``window - 1`` samples of
+  a run have no estimate: a past-only fit through fewer samples multiplies the noise.
 
 Samples are taken in the order given and must be uniform in time: rows with non-finite values,
 and steps of ``t`` that differ from the median step by more than 1 % (gaps, repeats, steps
@@ -34,47 +35,68 @@ __all__ = ["Derivatives", "Differentiator", "differentiate", "runs", "sample_per
 _GAP_RTOL = 0.01
 
 
+# Defaults from the noise study in docs/estimators.md (spec §6 sensors, 1 kHz): window spans
+# and polynomial orders.
+OFFLINE_SPAN, OFFLINE_ORDER = 0.100, 5  # s: 101 samples at 1 kHz
+CAUSAL_SPAN, CAUSAL_ORDER = 0.160, 2  # s: 161 samples at 1 kHz
+
+
 @dataclass(frozen=True)
 class Differentiator:
     """Savitzky-Golay differentiator settings.
 
     Attributes
     ----------
-    window : int
-        Samples per fit (odd for the offline fit).  The default, 41 samples (41 ms at 1 kHz),
-        keeps the acceleration noise of the spec's sensors (§6) near 0.1 N of contact force
-        while following the experiments' 0.2 Hz motions to well below 0.01 N.
-    polyorder : int
-        Degree of the fitted polynomial (>= 2 so that the second derivative exists).
+    span : float, optional
+        Window length in time [s]; default 0.1 s offline, 0.16 s causal.  With the spec's
+        sensors (§6) at 1 kHz they keep the contact-force noise near 0.23 N (offline) and
+        0.27 N (causal) while following the experiments' motions (docs/estimators.md).
+    window : int, optional
+        Window length in samples; overrides ``span`` (odd for the offline fit).
+    polyorder : int, optional
+        Degree of the fitted polynomial (>= 2 so that the second derivative exists); default
+        5 offline, 2 causal.
     causal : bool
         Evaluate at the newest sample of a past-only window (online) instead of the centre.
     """
 
-    window: int = 41
-    polyorder: int = 3
+    span: float | None = None
+    window: int | None = None
+    polyorder: int | None = None
     causal: bool = False
 
     def __post_init__(self) -> None:
+        if self.polyorder is None:
+            object.__setattr__(self, "polyorder", CAUSAL_ORDER if self.causal else OFFLINE_ORDER)
+        if self.span is None and self.window is None:
+            object.__setattr__(self, "span", CAUSAL_SPAN if self.causal else OFFLINE_SPAN)
         if self.polyorder < 2:
-            raise ValueError(
-                f"polyorder must be >= 2 for a second derivative, got {self.polyorder}"
-            )
-        if self.window <= self.polyorder:
-            raise ValueError(f"window ({self.window}) must exceed polyorder ({self.polyorder})")
-        if not self.causal and self.window % 2 == 0:
-            raise ValueError(f"the offline (centred) window must be odd, got {self.window}")
+            raise ValueError(f"polyorder must be >= 2 (second derivative), got {self.polyorder}")
+        if self.window is not None:
+            if self.window <= self.polyorder:
+                raise ValueError(f"window ({self.window}) must exceed polyorder ({self.polyorder})")
+            if not self.causal and self.window % 2 == 0:
+                raise ValueError(f"the offline (centred) window must be odd, got {self.window}")
+        elif not self.span > 0:
+            raise ValueError(f"span must be positive, got {self.span!r} s")
 
-    @property
-    def min_samples(self) -> int:
-        """Fewest samples a fit uses (half a window, and more than ``polyorder``)."""
-        return max(self.polyorder + 1, self.window // 2 + 1)
+    def samples(self, dt: float) -> int:
+        """Window length in samples at sample period ``dt`` [s] (odd offline)."""
+        if self.window is not None:
+            return self.window
+        n = max(round(self.span / dt) + 1, self.polyorder + 2)
+        return n if self.causal or n % 2 else n + 1
+
+    def min_samples(self, dt: float) -> int:
+        """Fewest samples a fit uses: the whole window when causal, half a window offline (a
+        run shorter than the window is fitted with a window of its own length)."""
+        w = self.samples(dt)
+        return w if self.causal else max(self.polyorder + 1, w // 2 + 1)
 
     def coefficients(self, deriv: int, dt: float, n: int | None = None) -> np.ndarray:
-        """FIR coefficients (dot-product order: oldest sample first) for ``deriv``.
-
-        ``n`` shortens the window (start of a causal run).
-        """
-        n = self.window if n is None else n
+        """FIR coefficients (dot-product order: oldest sample first) for ``deriv``; ``n``
+        overrides the window length."""
+        n = self.samples(dt) if n is None else n
         order = min(self.polyorder, n - 1)
         pos = n - 1 if self.causal else n // 2
         return savgol_coeffs(n, order, deriv=deriv, delta=dt, pos=pos, use="dot")
@@ -126,21 +148,17 @@ def runs(valid: np.ndarray, t: np.ndarray, dt: float) -> list[tuple[int, int]]:
 def _causal(x: np.ndarray, diff: Differentiator, deriv: int, dt: float) -> np.ndarray:
     n = x.shape[0]
     y = np.full(x.shape, np.nan)
-    w = diff.window
+    w = diff.samples(dt)
     if n >= w:
         h = diff.coefficients(deriv, dt)[::-1]  # convolution order: newest sample first
         y[w - 1 :] = lfilter(h, [1.0], x, axis=0)[w - 1 :]
-    for k in range(min(w - 1, n)):  # start of the run: all the samples there are
-        m = k + 1
-        if m >= diff.min_samples:
-            y[k] = diff.coefficients(deriv, dt, m) @ x[:m]
     return y
 
 
 def _offline(x: np.ndarray, diff: Differentiator, deriv: int, dt: float) -> np.ndarray:
     n = x.shape[0]
-    w = min(diff.window, n if n % 2 else n - 1)
-    if w < diff.min_samples:
+    w = min(diff.samples(dt), n if n % 2 else n - 1)
+    if w < diff.min_samples(dt):
         return np.full(x.shape, np.nan)
     return savgol_filter(x, w, diff.polyorder, deriv=deriv, delta=dt, axis=0, mode="interp")
 

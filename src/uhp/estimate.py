@@ -153,8 +153,9 @@ class ForceEstimate(NamedTuple):
     flags: np.ndarray
 
 
-#: Default gain of the generalised-momentum observer [1/s]: a 10 ms time constant.
-MOMENTUM_GAIN = 100.0
+#: Default gain of the generalised-momentum observer [1/s]: a 3.3 ms time constant, the best
+#: trade-off between lag and velocity noise with the spec's sensors (docs/estimators.md).
+MOMENTUM_GAIN = 300.0
 #: Time constants after a run starts during which the observer is flagged as converging
 #: (``OBSERVER_TRANSIENT``): e^-7 < 0.1 % of the initial error is left after them.
 OBSERVER_SETTLING = 7.0
