@@ -54,7 +54,7 @@ def joint_space(p, q, qd, qdd):
     theta = mjcf.joint_positions(p, q)
     theta_d = mjcf.joint_velocities(p, q, qd)
     fd = dy.fourbar_derivatives(p, q[:, 1])
-    ad, fdot = qd[:, 0], qd[:, 1]
+    fdot = qd[:, 1]
     add, fdd = qdd[:, 0], qdd[:, 1]
     theta_dd = np.stack(
         [
