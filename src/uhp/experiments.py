@@ -1,0 +1,387 @@
+"""The paper's four validation experiments (Section 5, spec §7) on the digital twin.
+
+Each experiment simulates the *truth* robot (nominal parameters with seeded tolerances,
+:mod:`uhp.twin.truth`), logs it through the spec §6 sensors (:mod:`uhp.twin.sensors`), runs the
+estimators on the sensor log with the *nominal* parameters, and measures the paper's figures
+twice: against the simulated reference sensor (the paper's protocol: inclinometer, force
+sensor, potentiometers) and against the truth that only the twin knows.
+
+Scenarios (spec §7 defaults; 20 s = four 5 s periods at 1 kHz, after a 3 s unlogged pre-roll
+in which every reference ramps in smoothly from the static equilibrium):
+
+* ``kinematics``: drums follow ``q_m = 3.5 (sin, cos)(2πt/5)`` rad, nobody at the handle.
+* ``drive``: Pantograph locked at ``P0``, ``q_m = 2.5 (sin(2πt/5), sin(2πt/5 + π/3))`` rad.
+* ``pantograph``: drums held at 0; a firm arm (1.5 kg, 1500 N/m, 30 N·s/m) drives the handle
+  round a 90 mm circle at 0.2 Hz, then a figure-eight, with 8-12 Hz tremor.
+* ``whole``: drums as in ``kinematics``; the arm (1.5 kg, 400 N/m, 20 N·s/m) holds the origin.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Literal
+
+import numpy as np
+import pandas as pd
+from scipy.optimize import root
+
+from . import drive, pantograph
+from . import dynamics as dy
+from .differentiator import Differentiator, differentiate
+from .flags import INVALIDATING
+from .io import estimate_log
+from .params import Params
+from .twin.simulator import Controller, User, simulate
+
+__all__ = [
+    "EXPERIMENTS",
+    "PAPER",
+    "ExperimentResult",
+    "Scenario",
+    "metrics",
+    "run_experiment",
+    "scenario",
+    "true_signals",
+]
+
+ExperimentName = Literal["kinematics", "drive", "pantograph", "whole"]
+EXPERIMENTS: tuple[ExperimentName, ...] = ("kinematics", "drive", "pantograph", "whole")
+
+PERIOD = 5.0  # s, the paper's sinusoids
+DURATION = 20.0  # s, four periods
+PREROLL = 3.0  # s, unlogged ramp-in
+DT = 1e-3  # s, 1 kHz
+TREMOR_AMPLITUDE = 0.25  # N per sine and axis (spec §7)
+TREMOR_BAND = (8.0, 12.0)  # Hz
+CIRCLE_RADIUS = 0.090  # m, the pantograph experiment's reference at P_Cn
+CIRCLE_FREQUENCY = 0.2  # Hz
+FIRM_ARM = User(mass=1.5, stiffness=1500.0, damping=30.0)
+HOLDING_ARM = User(mass=1.5, stiffness=400.0, damping=20.0)
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """Inputs of one experiment, sampled at the control rate from the start of the pre-roll.
+
+    Attributes
+    ----------
+    name : str
+    t : (N,) times [s]; negative during the pre-roll, logged from 0
+    q_m_ref, q_m_dot_ref : (N, 2) drum references [rad, rad/s]
+    P_ref, V_ref : (N, 3) user's reference path at the handle [m, m/s]
+    F_ext : (N, 3) tremor force [N]
+    user : User
+    pantograph_locked : bool
+    """
+
+    name: str
+    t: np.ndarray
+    q_m_ref: np.ndarray
+    q_m_dot_ref: np.ndarray
+    P_ref: np.ndarray
+    V_ref: np.ndarray
+    F_ext: np.ndarray
+    user: User = field(default_factory=User)
+    pantograph_locked: bool = False
+    controller: Controller = field(default_factory=Controller)
+
+
+def _ramp(t: np.ndarray, preroll: float) -> tuple[np.ndarray, np.ndarray]:
+    """Smoothstep from 0 at ``-preroll`` to 1 at 0, and its derivative."""
+    s = np.clip((t + preroll) / preroll, 0.0, 1.0)
+    return s * s * (3 - 2 * s), np.where((s > 0) & (s < 1), 6 * s * (1 - s) / preroll, 0.0)
+
+
+def _sines(t: np.ndarray, amps: tuple[float, float], phase: tuple[float, float]):
+    w = 2 * np.pi / PERIOD
+    q = np.stack([amps[0] * np.sin(w * t + phase[0]), amps[1] * np.sin(w * t + phase[1])], -1)
+    qd = np.stack(
+        [amps[0] * w * np.cos(w * t + phase[0]), amps[1] * w * np.cos(w * t + phase[1])], -1
+    )
+    return q, qd
+
+
+def _reference_path(t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Horizontal offset of the pantograph experiment's path: circle (0-10 s), figure-eight."""
+    w = 2 * np.pi * CIRCLE_FREQUENCY
+    R = CIRCLE_RADIUS
+    circle = t < 10.0
+    P = np.where(
+        circle[:, None],
+        np.stack([R * np.cos(w * t), R * np.sin(w * t)], -1),
+        np.stack([R * np.cos(w * t), 0.5 * R * np.sin(2 * w * t)], -1),
+    )
+    V = np.where(
+        circle[:, None],
+        np.stack([-R * w * np.sin(w * t), R * w * np.cos(w * t)], -1),
+        np.stack([-R * w * np.sin(w * t), R * w * np.cos(2 * w * t)], -1),
+    )
+    return P, V
+
+
+def _tremor(t: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    """Two sines of 0.25 N per axis at seeded frequencies in 8-12 Hz and seeded phases."""
+    f = rng.uniform(*TREMOR_BAND, size=(3, 2))
+    ph = rng.uniform(0, 2 * np.pi, size=(3, 2))
+    return TREMOR_AMPLITUDE * np.sum(np.sin(2 * np.pi * f[None] * t[:, None, None] + ph[None]), -1)
+
+
+def scenario(
+    name: ExperimentName,
+    p: Params,
+    *,
+    duration: float = DURATION,
+    preroll: float = PREROLL,
+    dt: float = DT,
+    seed: int = 0,
+) -> Scenario:
+    """The inputs of experiment ``name`` (module docstring), from ``-preroll`` to ``duration``."""
+    n = round((duration + preroll) / dt)
+    t = -preroll + dt * np.arange(n)
+    r, rd = _ramp(t, preroll)
+    rest = np.array([0.0, 0.0, p.pantograph.l3 + p.L_C])
+    zeros2, zeros3 = np.zeros((n, 2)), np.zeros((n, 3))
+    P_ref = np.broadcast_to(rest, (n, 3)).copy()
+    V_ref = zeros3.copy()
+    F_ext = zeros3.copy()
+    user = User()
+    locked = False
+    rng = np.random.default_rng(seed)
+    if name in ("kinematics", "whole"):
+        q, qd = _sines(t, (3.5, 3.5), (0.0, np.pi / 2))
+    elif name == "drive":
+        q, qd = _sines(t, (2.5, 2.5), (0.0, np.pi / 3))
+        locked = True
+    elif name == "pantograph":
+        q, qd = zeros2, zeros2
+    else:
+        raise ValueError(f"unknown experiment {name!r} (expected one of {EXPERIMENTS})")
+    q_ref = r[:, None] * q
+    q_dot_ref = r[:, None] * qd + rd[:, None] * q
+    if name == "pantograph":
+        off, voff = _reference_path(t)
+        P_ref[:, :2] += r[:, None] * off
+        V_ref[:, :2] = r[:, None] * voff + rd[:, None] * off
+        user = FIRM_ARM
+    if name == "whole":
+        user = HOLDING_ARM
+    if name in ("pantograph", "whole"):
+        F_ext = r[:, None] * _tremor(t, rng)
+    return Scenario(name, t, q_ref, q_dot_ref, P_ref, V_ref, F_ext, user, locked)
+
+
+def static_equilibrium(p: Params, user: User | None = None) -> np.ndarray:
+    """Pantograph pose ``(alpha, phi1)`` at rest on the springs with the drums at 0 [rad].
+
+    Gravity against the gradient-form spring force (with ``d1 != 0`` the rest pose ``P0`` is
+    not an equilibrium, spec §3), the user's arm at its reference (no force at ``P_Cn`` = rest).
+    """
+    q_m = np.zeros(2)
+    rest = np.array([0.0, 0.0, p.pantograph.l3 + p.L_C])
+    user = user or User()
+
+    def residual(q: np.ndarray) -> np.ndarray:
+        P = pantograph.P_Tr_from_angles(p, q[0], q[1])
+        F = drive.drive_state(p, P, q_m, form="gradient").F_Tr
+        F_Cn = user.stiffness * (rest - pantograph.contact_from_transmission(p, P))
+        return dy.generalised_force(p, q, F, F_Cn) - dy.gravity(p, q)
+
+    sol = root(residual, np.zeros(2), tol=1e-13)
+    if np.max(np.abs(residual(sol.x))) > 1e-9:  # N m; hybr may stop short of tol at rounding
+        raise RuntimeError(f"no static equilibrium of the Pantograph: {sol.message}")
+    return sol.x
+
+
+def true_signals(p: Params, sc: Scenario, joint_damping: float, substeps: int = 4) -> pd.DataFrame:
+    """Simulate scenario ``sc`` on robot ``p`` and return the true signals from ``t = 0``.
+
+    Columns (SI): ``t``, ``q_m1``, ``q_m2``, ``q_m1_dot``, ``q_m2_dot``, ``tau_m1``, ``tau_m2``,
+    ``alpha``, ``phi1``, ``alpha_dot``, ``phi1_dot``, ``P_Tr_x/y/z``, ``P_Cn_x/y/z``,
+    ``n_SA..n_SD``, ``F_Tr_x/y/z`` (gradient form, what acts on the Pantograph),
+    ``F_Cn_x/y/z`` (the user's force on the handle).
+    """
+    x0 = np.zeros(8)
+    if not sc.pantograph_locked:
+        x0[:2] = static_equilibrium(p, sc.user)
+    res = simulate(
+        p, x0, len(sc.t), dt=float(sc.t[1] - sc.t[0]), substeps=substeps,
+        q_m_ref=sc.q_m_ref, q_m_dot_ref=sc.q_m_dot_ref, controller=sc.controller, user=sc.user,
+        P_ref=sc.P_ref, V_ref=sc.V_ref, F_ext=sc.F_ext, joint_damping=joint_damping,
+        pantograph_locked=sc.pantograph_locked, t0=float(sc.t[0]),
+    )  # fmt: skip
+    keep = sc.t >= -1e-12
+    x = res.x[keep]
+    q, qm = x[:, 0:2], x[:, 4:6]
+    P = pantograph.P_Tr_from_angles(p, q[:, 0], q[:, 1])
+    st = drive.drive_state(p, P, qm, form="gradient")
+    out = {"t": np.round(res.t[keep], 12)}
+    for i, nm in enumerate(("q_m1", "q_m2")):
+        out[nm] = qm[:, i]
+        out[nm + "_dot"] = x[:, 6 + i]
+        out[f"tau_m{i + 1}"] = res.tau_m[keep, i]
+    out.update(alpha=q[:, 0], phi1=q[:, 1], alpha_dot=x[:, 2], phi1_dot=x[:, 3])
+    C = pantograph.contact_from_transmission(p, P)
+    for j, a in enumerate("xyz"):
+        out[f"P_Tr_{a}"] = P[:, j]
+        out[f"P_Cn_{a}"] = C[:, j]
+    for j, s in enumerate("ABCD"):
+        out[f"n_S{s}"] = st.n_S[:, j]
+    for j, a in enumerate("xyz"):
+        out[f"F_Tr_{a}"] = st.F_Tr[:, j]
+        out[f"F_Cn_{a}"] = res.F_Cn[keep, j]
+    return pd.DataFrame(out)
+
+
+# ---------------------------------------------------------------------------------------------
+# metrics
+
+#: The paper's published figures (Section 5) and what they are measured on.
+PAPER: dict[str, tuple[str, float, str]] = {
+    "kinematics.P_Cn.mean": ("P_Cn position error, mean", 3.0e-3, "m"),
+    "kinematics.P_Cn.max": ("P_Cn position error, max", 6.0e-3, "m"),
+    "drive.F_S.mean": ("upper spring force error, mean", 2.0, "N"),
+    "pantograph.F_Tr.mean": ("F_Tr error, mean", 5.0, "N"),
+    "pantograph.F_Tr.max": ("F_Tr error, max (10 % of 192 N)", 19.2, "N"),
+    "whole.P_Cn.mean": ("P_Cn position error, mean", 3.0e-3, "m"),
+    "whole.P_Cn.max": ("P_Cn position error, max", 10.0e-3, "m"),
+    "whole.F_Tr.mean": ("F_Tr error, mean (10 % of 192 N)", 19.2, "N"),
+}
+
+
+def _tangential(p: Params, q: np.ndarray, F: np.ndarray) -> np.ndarray:
+    P = pantograph.P_Tr_from_angles(p, q[:, 0], q[:, 1])
+    e = (P - [0.0, 0.0, p.pantograph.l3]) / p.pantograph.l3
+    return F - np.sum(F * e, -1, keepdims=True) * e
+
+
+def _stats(err: np.ndarray) -> tuple[float, float]:
+    err = err[np.isfinite(err)]
+    return (float(err.mean()), float(err.max())) if err.size else (math.nan, math.nan)
+
+
+def metrics(p: Params, name: ExperimentName, log: pd.DataFrame, truth: pd.DataFrame) -> dict:
+    """The paper's figures for one experiment, against the reference sensors and the truth.
+
+    ``log`` is the sensor log with the estimates (:func:`uhp.io.estimate_log`, nominal
+    parameters ``p``); ``truth`` the true signals (:func:`true_signals`).  Returns
+    ``{"<quantity>.<stat>": {"reference": value, "truth": value}}`` in SI units, for the
+    quantities of :data:`PAPER` and the contact force ``F_Cn.mean``/``F_Cn.max`` (tangential
+    part), which the paper does not report.
+    """
+    good = (log["flag"].to_numpy() & int(INVALIDATING)) == 0  # valid kinematics
+    out: dict[str, dict[str, float]] = {}
+
+    def put(key: str, ref: np.ndarray, tru: np.ndarray) -> None:
+        (rm, rx), (tm, tx) = _stats(ref[good]), _stats(tru[good])
+        out[f"{key}.mean"] = {"reference": rm, "truth": tm}
+        out[f"{key}.max"] = {"reference": rx, "truth": tx}
+
+    xyz = ["x", "y", "z"]
+    P_est = log[[f"P_Cn_{a}" for a in xyz]].to_numpy()
+    if name in ("kinematics", "whole", "pantograph"):
+        # inclinometer reference: incl_y = alpha, incl_x = -phi1 (spec §6)
+        P_inc = pantograph.contact_from_transmission(
+            p, pantograph.P_Tr_from_angles(p, log["incl_y"].to_numpy(), -log["incl_x"].to_numpy())
+        )
+        P_true = truth[[f"P_Cn_{a}" for a in xyz]].to_numpy()
+        put(
+            "P_Cn",
+            np.linalg.norm((P_est - P_inc)[:, :2], axis=1),
+            np.linalg.norm((P_est - P_true)[:, :2], axis=1),
+        )
+    q_est = np.stack([log["alpha"].to_numpy(), log["phi1"].to_numpy()], -1)
+    if name in ("pantograph", "whole"):
+        # F_Tr from the drive model against F_Tr from the force sensor and the dynamics
+        t = log["t"].to_numpy()
+        d = differentiate(t, q_est, Differentiator(), valid=good)
+        F_meas = log[[f"F_Cn_{a}" for a in xyz]].to_numpy()
+        Q = dy.inverse_dynamics(p, d.x, d.x_dot, d.x_ddot)
+        J = pantograph.J_Tr(p, d.x[:, 0], d.x[:, 1])
+        JtJ_inv = np.linalg.inv(np.swapaxes(J, 1, 2) @ J)
+        # tangential F_Tr with J_Trᵀ F_Tr = Q + c J_Trᵀ F_Cn
+        rhs = Q + p.c * np.einsum("nij,ni->nj", J, F_meas)
+        F_ref = np.einsum("nij,njk,nk->ni", J, JtJ_inv, rhs)
+        F_est = _tangential(p, d.x, log[[f"F_Tr_{a}" for a in xyz]].to_numpy())
+        q_true = truth[["alpha", "phi1"]].to_numpy()
+        F_true = _tangential(p, q_true, truth[[f"F_Tr_{a}" for a in xyz]].to_numpy())
+        F_est_t = _tangential(p, q_true, log[[f"F_Tr_{a}" for a in xyz]].to_numpy())
+        put("F_Tr", np.linalg.norm(F_est - F_ref, axis=1), np.linalg.norm(F_est_t - F_true, axis=1))
+        Fc_est = log[[f"F_Cn_est_{a}" for a in xyz]].to_numpy()
+        Fc_true = _tangential(p, q_true, truth[[f"F_Cn_{a}" for a in xyz]].to_numpy())
+        Fc_ref = _tangential(p, q_est, F_meas)
+        put(
+            "F_Cn",
+            np.linalg.norm(Fc_est - Fc_ref, axis=1),
+            np.linalg.norm(Fc_est - Fc_true, axis=1),
+        )
+    if name == "drive":
+        # Eq 19 and the torque map at P_Tr = P0 (n_C = -n_A): F_SA = k_A tau_S1 / (r (k_A + k_C))
+        t = log["t"].to_numpy()
+        qm = log[["q_m1", "q_m2"]].to_numpy()
+        d = differentiate(t, qm, Differentiator(), valid=good)
+        tau_m = log[["tau_m1", "tau_m2"]].to_numpy()
+        tau_S = drive.spring_torques_from_motor(p, tau_m, d.x_dot, d.x_ddot)
+        k = np.asarray(p.drive.k_S)
+        r = p.drive.r_p1
+        F_est = np.stack(
+            [k[0] * tau_S[:, 0] / (r * (k[0] + k[2])), k[1] * tau_S[:, 1] / (r * (k[1] + k[3]))],
+            -1,
+        )
+        F_ref = np.stack([k[0] * log["n_SA"].to_numpy(), k[1] * log["n_SB"].to_numpy()], -1)
+        out_truth = truth.attrs.get("k_S_true", k)
+        F_true = np.stack(
+            [out_truth[0] * truth["n_SA"].to_numpy(), out_truth[1] * truth["n_SB"].to_numpy()], -1
+        )
+        ref_err = np.abs(F_est - F_ref).reshape(-1)
+        tru_err = np.abs(F_est - F_true).reshape(-1)
+        g2 = np.repeat(good, 2)
+        (rm, rx), (tm, tx) = _stats(ref_err[g2]), _stats(tru_err[g2])
+        out["F_S.mean"] = {"reference": rm, "truth": tm}
+        out["F_S.max"] = {"reference": rx, "truth": tx}
+    return out
+
+
+@dataclass(frozen=True)
+class ExperimentResult:
+    """One experiment: its log (sensors, estimates and ``true_*`` columns) and metrics."""
+
+    name: str
+    log: pd.DataFrame
+    metrics: dict
+
+
+def run_experiment(
+    name: ExperimentName,
+    p: Params,
+    truth_robot,
+    sensor_config,
+    *,
+    seed: int = 0,
+    duration: float = DURATION,
+) -> ExperimentResult:
+    """Run experiment ``name`` on ``truth_robot`` and estimate with the nominal ``p``.
+
+    ``truth_robot`` is a :class:`uhp.twin.truth.TruthRobot`; ``sensor_config`` a
+    :class:`uhp.twin.sensors.SensorConfig`.
+    """
+    from .twin.sensors import apply_sensors
+
+    sc = scenario(name, truth_robot.params, duration=duration, seed=seed)
+    tru = true_signals(truth_robot.params, sc, truth_robot.joint_damping)
+    tru.attrs["k_S_true"] = np.asarray(truth_robot.params.drive.k_S)
+    rng = np.random.default_rng([seed, EXPERIMENTS.index(name)])
+    true_for_sensors = {
+        "t": tru["t"].to_numpy(),
+        "q_m": tru[["q_m1", "q_m2"]].to_numpy(),
+        "n_SA": tru["n_SA"].to_numpy(),
+        "n_SB": tru["n_SB"].to_numpy(),
+        "tau_m": tru[["tau_m1", "tau_m2"]].to_numpy(),
+        "alpha": tru["alpha"].to_numpy(),
+        "phi1": tru["phi1"].to_numpy(),
+        "F_Cn": tru[["F_Cn_x", "F_Cn_y", "F_Cn_z"]].to_numpy(),
+    }
+    sensed = pd.DataFrame(apply_sensors(true_for_sensors, rng, sensor_config, DT, truth_robot))
+    est, _ = estimate_log(p, sensed)
+    log = pd.concat([est, tru.drop(columns=["t"]).add_prefix("true_")], axis=1)
+    return ExperimentResult(name, log, metrics(p, name, est, tru))
