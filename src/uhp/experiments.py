@@ -36,13 +36,17 @@ from .twin.simulator import Controller, User, simulate
 
 __all__ = [
     "EXPERIMENTS",
+    "EXTRA",
     "PAPER",
     "ExperimentResult",
     "Scenario",
     "metrics",
     "run_experiment",
     "scenario",
+    "static_equilibrium",
+    "table_markdown",
     "true_signals",
+    "validation_table",
 ]
 
 ExperimentName = Literal["kinematics", "drive", "pantograph", "whole"]
@@ -385,3 +389,53 @@ def run_experiment(
     est, _ = estimate_log(p, sensed)
     log = pd.concat([est, tru.drop(columns=["t"]).add_prefix("true_")], axis=1)
     return ExperimentResult(name, log, metrics(p, name, est, tru))
+
+
+#: Rows of the validation table that the paper does not report: the contact force (target 1 N).
+EXTRA: dict[str, tuple[str, float, str]] = {
+    "pantograph.F_Cn.mean": ("F_Cn error, mean (not in the paper; target)", 1.0, "N"),
+    "pantograph.F_Cn.max": ("F_Cn error, max (not in the paper)", math.nan, "N"),
+    "whole.F_Cn.mean": ("F_Cn error, mean (not in the paper; target)", 1.0, "N"),
+    "whole.F_Cn.max": ("F_Cn error, max (not in the paper)", math.nan, "N"),
+}
+
+
+def validation_table(results: dict[str, ExperimentResult]) -> pd.DataFrame:
+    """One row per paper result (and the contact-force rows): the paper's figure, uhp's
+    against the reference sensor (the paper's protocol) and against the truth, and pass/fail.
+
+    Columns: ``experiment``, ``quantity``, ``unit``, ``paper``, ``uhp_reference``,
+    ``uhp_truth``, ``beats_paper`` (``uhp_reference < paper``; None where there is no target),
+    values in display units (mm for positions, N for forces).
+    """
+    rows = []
+    for key, (what, target, unit) in {**PAPER, **EXTRA}.items():
+        name, metric = key.split(".", 1)
+        if name not in results:
+            continue
+        m = results[name].metrics[metric]
+        scale, shown = (1e3, "mm") if unit == "m" else (1.0, unit)
+        paper = target * scale
+        ref, tru = m["reference"] * scale, m["truth"] * scale
+        ok = bool(ref < paper) if np.isfinite(paper) else None
+        rows.append(
+            {"experiment": name, "quantity": what, "unit": shown, "paper": paper,
+             "uhp_reference": ref, "uhp_truth": tru, "beats_paper": ok}
+        )  # fmt: skip
+    return pd.DataFrame(rows)
+
+
+def table_markdown(table: pd.DataFrame) -> str:
+    """The validation table as Markdown (figures to three significant digits)."""
+    head = (
+        "| experiment | quantity | paper | uhp vs reference sensor | uhp vs truth | beats paper |"
+    )
+    lines = [head, "|---|---|---|---|---|---|"]
+    for r in table.itertuples():
+        paper = "–" if not np.isfinite(r.paper) else f"{r.paper:.3g} {r.unit}"
+        verdict = "–" if r.beats_paper is None else ("yes" if r.beats_paper else "**no**")
+        lines.append(
+            f"| {r.experiment} | {r.quantity} | {paper} | {r.uhp_reference:.3g} {r.unit} "
+            f"| {r.uhp_truth:.3g} {r.unit} | {verdict} |"
+        )
+    return "\n".join(lines)
