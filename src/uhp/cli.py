@@ -8,6 +8,10 @@ Verbs::
     uhp estimate --example -o OUT        estimate every sample of a log (spec §8)
     uhp export-mjcf OUT.xml [--params FILE] [--no-tendons]
                                          MJCF (MuJoCo) model of the Pantograph
+    uhp validate [--params FILE] [--truth-seed N] [--out DIR]
+                                         the paper's four experiments on the digital twin
+    uhp simulate SCENARIO --duration S --out LOG [--params FILE] [--truth-seed N]
+                                         one experiment's sensor log (and true_* columns)
 
 Bad input ends with one line ``uhp: error: ...`` on stderr and a non-zero exit status (1; 2 for
 a malformed command line), never a traceback.
@@ -185,6 +189,7 @@ def _cmd_export_mjcf(args: argparse.Namespace) -> int:
 
 _EPILOG_MAIN = """\
 examples:
+  uhp validate
   uhp params show
   uhp estimate --example -o example_estimates.csv
   uhp <verb> --help
@@ -240,6 +245,108 @@ examples:
   uhp export-mjcf uhp.xml
   uhp export-mjcf robot.xml --params my_robot.toml --no-tendons
 """
+
+
+_EPILOG_VALIDATE = """\
+Runs the paper's four validation experiments (kinematics, drive, pantograph, whole; spec §7)
+on the digital twin: a truth robot that differs from the parameter set by the spec's seeded
+tolerances, logged through the spec §6 sensors, estimated with the parameter set.  Prints one
+row per paper result (the paper's figure, uhp against the simulated reference sensor as the
+paper measured, uhp against the truth, and whether the paper is beaten) and writes, in DIR:
+table.md, table.csv, logs/<experiment>.parquet, figures/*.png and *.svg, report.html.
+
+examples:
+  uhp validate
+  uhp validate --truth-seed 3 --out runs/seed3
+  uhp validate --params my_robot.toml --truth-seed none
+"""
+
+_EPILOG_SIMULATE = """\
+Simulates one experiment of spec §7 on the digital twin and writes its sensor log (spec §8
+columns) with the true signals in true_* columns, for use with `uhp estimate`.
+
+examples:
+  uhp simulate whole --duration 20 --out whole.parquet
+  uhp simulate pantograph --duration 5 --out p.csv --truth-seed 2
+"""
+
+
+def _truth_seed(text: str) -> int | None:
+    if text.lower() == "none":
+        return None
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not an integer or 'none': {text!r}") from None
+    if v < 0:
+        raise argparse.ArgumentTypeError(f"must be >= 0, got {v}")
+    return v
+
+
+def _progress(i: int, n: int, name: str) -> None:
+    width = 24
+    done = width * i // n
+    end = "\n" if i == n else ""
+    label = "done" if i == n else f"running {name}"
+    print(
+        f"\r[{'#' * done}{'.' * (width - done)}] {i}/{n} {label:<20}",
+        end=end,
+        file=sys.stderr,
+        flush=True,
+    )
+
+
+def _cmd_validate(args: argparse.Namespace) -> int:
+    import time
+
+    from . import experiments as ex
+
+    p, p_source = _load(args.params)
+    t0 = time.perf_counter()
+    results = ex.run_all(p, args.truth_seed, progress=_progress)
+    meta = {
+        "parameters": p_source,
+        "truth seed": "none (nominal robot)" if args.truth_seed is None else args.truth_seed,
+        "command": " ".join(["uhp", *sys.argv[1:]]) if sys.argv else "uhp validate",
+        "uhp version": __version__,
+        "simulation and estimation time": f"{time.perf_counter() - t0:.1f} s",
+    }
+    try:
+        table, paths = ex.write_validation(results, p, args.out, meta=meta)
+    except OSError as exc:
+        raise _BadInput(f"{args.out}: cannot write: {exc.strerror or exc}") from exc
+    print(ex.table_markdown(table))
+    beaten = table["beats_paper"].dropna()
+    print(f"\npaper results beaten: {int(beaten.sum())} of {len(beaten)}")
+    print(f"parameters: {p_source}; truth seed: {meta['truth seed']}")
+    print(
+        f"wrote: {paths['table_md']}, {paths['table_csv']}, {args.out}/logs/, "
+        f"{args.out}/figures/, {paths.get('html', args.out / 'report.html')}"
+    )
+    print(f"time: {time.perf_counter() - t0:.1f} s")
+    return 0
+
+
+def _cmd_simulate(args: argparse.Namespace) -> int:
+    from . import experiments as ex
+    from .twin.sensors import SPEC_SENSORS
+    from .twin.truth import truth_params
+
+    uhp_io.log_format(args.out)
+    if not args.duration > 0:
+        raise _BadInput(f"--duration must be positive, got {args.duration}")
+    p, p_source = _load(args.params)
+    robot = truth_params(p, args.truth_seed)
+    seed = 0 if args.truth_seed is None else args.truth_seed
+    log = ex.simulate_log(args.scenario, robot, SPEC_SENSORS, seed=seed, duration=args.duration)
+    try:
+        uhp_io.write_log(log, args.out)
+    except OSError as exc:
+        raise _BadInput(f"{args.out}: cannot write: {exc.strerror or exc}") from exc
+    print(f"scenario: {args.scenario}, {args.duration:g} s at 1 kHz ({len(log)} rows)")
+    print(f"robot: truth seed {args.truth_seed} of {p_source}")
+    print(f"output: {args.out}")
+    return 0
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -320,6 +427,44 @@ def build_parser() -> argparse.ArgumentParser:
     exp.add_argument("--params", type=Path, metavar="FILE", help="parameter file (TOML)")
     exp.add_argument("--no-tendons", action="store_true", help="leave out the four cables")
     exp.set_defaults(func=_cmd_export_mjcf)
+
+    val = verbs.add_parser(
+        "validate",
+        help="run the paper's four validation experiments on the digital twin",
+        description="Run the paper's four validation experiments on the digital twin.",
+        epilog=_EPILOG_VALIDATE,
+        formatter_class=_Formatter,
+    )
+    val.add_argument("--params", type=Path, metavar="FILE", help="parameter file (TOML)")
+    val.add_argument(
+        "--truth-seed",
+        type=_truth_seed,
+        default=0,
+        metavar="N",
+        help="seed of the truth robot's tolerances and the sensor noise ('none': nominal robot)",
+    )
+    val.add_argument(
+        "--out", type=Path, default=Path("uhp-validation"), metavar="DIR",
+        help="output directory (default: uhp-validation)",
+    )  # fmt: skip
+    val.set_defaults(func=_cmd_validate)
+
+    sim = verbs.add_parser(
+        "simulate",
+        help="simulate one experiment and write its sensor log",
+        description="Simulate one experiment on the digital twin and write its sensor log.",
+        epilog=_EPILOG_SIMULATE,
+        formatter_class=_Formatter,
+    )
+    sim.add_argument(
+        "scenario", choices=("kinematics", "drive", "pantograph", "whole"), metavar="SCENARIO",
+        help="kinematics, drive, pantograph or whole",
+    )  # fmt: skip
+    sim.add_argument("--duration", type=float, required=True, metavar="S", help="seconds to log")
+    sim.add_argument("--out", type=Path, required=True, metavar="LOG", help="log (.csv/.parquet)")
+    sim.add_argument("--params", type=Path, metavar="FILE", help="parameter file (TOML)")
+    sim.add_argument("--truth-seed", type=_truth_seed, default=0, metavar="N", help="seed")
+    sim.set_defaults(func=_cmd_simulate)
     return parser
 
 

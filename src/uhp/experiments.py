@@ -41,12 +41,15 @@ __all__ = [
     "ExperimentResult",
     "Scenario",
     "metrics",
+    "run_all",
     "run_experiment",
     "scenario",
+    "simulate_log",
     "static_equilibrium",
     "table_markdown",
     "true_signals",
     "validation_table",
+    "write_validation",
 ]
 
 ExperimentName = Literal["kinematics", "drive", "pantograph", "whole"]
@@ -219,21 +222,16 @@ def true_signals(p: Params, sc: Scenario, joint_damping: float, substeps: int = 
     q, qm = x[:, 0:2], x[:, 4:6]
     P = pantograph.P_Tr_from_angles(p, q[:, 0], q[:, 1])
     st = drive.drive_state(p, P, qm, form="gradient")
-    out = {"t": np.round(res.t[keep], 12)}
-    for i, nm in enumerate(("q_m1", "q_m2")):
-        out[nm] = qm[:, i]
-        out[nm + "_dot"] = x[:, 6 + i]
-        out[f"tau_m{i + 1}"] = res.tau_m[keep, i]
+    out = {"t": np.round(res.t[keep], 12) + 0.0}  # (+ 0.0: no "-0.0" at the start)
+    out.update(q_m1=qm[:, 0], q_m2=qm[:, 1], q_m1_dot=x[:, 6], q_m2_dot=x[:, 7])
+    out.update(tau_m1=res.tau_m[keep, 0], tau_m2=res.tau_m[keep, 1])
     out.update(alpha=q[:, 0], phi1=q[:, 1], alpha_dot=x[:, 2], phi1_dot=x[:, 3])
     C = pantograph.contact_from_transmission(p, P)
-    for j, a in enumerate("xyz"):
-        out[f"P_Tr_{a}"] = P[:, j]
-        out[f"P_Cn_{a}"] = C[:, j]
+    for name, arr in (("P_Tr", P), ("P_Cn", C), ("F_Tr", st.F_Tr), ("F_Cn", res.F_Cn[keep])):
+        for j, a in enumerate("xyz"):
+            out[f"{name}_{a}"] = arr[:, j]
     for j, s in enumerate("ABCD"):
         out[f"n_S{s}"] = st.n_S[:, j]
-    for j, a in enumerate("xyz"):
-        out[f"F_Tr_{a}"] = st.F_Tr[:, j]
-        out[f"F_Cn_{a}"] = res.F_Cn[keep, j]
     return pd.DataFrame(out)
 
 
@@ -355,6 +353,35 @@ class ExperimentResult:
     metrics: dict
 
 
+def simulate_log(
+    name: ExperimentName,
+    truth_robot,
+    sensor_config,
+    *,
+    seed: int = 0,
+    duration: float = DURATION,
+) -> pd.DataFrame:
+    """The sensor log of experiment ``name`` on ``truth_robot`` (spec §8 columns) with the
+    true signals in ``true_*`` columns; no estimates (see :func:`run_experiment`)."""
+    from .twin.sensors import apply_sensors
+
+    sc = scenario(name, truth_robot.params, duration=duration, seed=seed)
+    tru = true_signals(truth_robot.params, sc, truth_robot.joint_damping)
+    rng = np.random.default_rng([seed, EXPERIMENTS.index(name)])
+    true_for_sensors = {
+        "t": tru["t"].to_numpy(),
+        "q_m": tru[["q_m1", "q_m2"]].to_numpy(),
+        "n_SA": tru["n_SA"].to_numpy(),
+        "n_SB": tru["n_SB"].to_numpy(),
+        "tau_m": tru[["tau_m1", "tau_m2"]].to_numpy(),
+        "alpha": tru["alpha"].to_numpy(),
+        "phi1": tru["phi1"].to_numpy(),
+        "F_Cn": tru[["F_Cn_x", "F_Cn_y", "F_Cn_z"]].to_numpy(),
+    }
+    sensed = pd.DataFrame(apply_sensors(true_for_sensors, rng, sensor_config, DT, truth_robot))
+    return pd.concat([sensed, tru.drop(columns=["t"]).add_prefix("true_")], axis=1)
+
+
 def run_experiment(
     name: ExperimentName,
     p: Params,
@@ -369,26 +396,15 @@ def run_experiment(
     ``truth_robot`` is a :class:`uhp.twin.truth.TruthRobot`; ``sensor_config`` a
     :class:`uhp.twin.sensors.SensorConfig`.
     """
-    from .twin.sensors import apply_sensors
-
-    sc = scenario(name, truth_robot.params, duration=duration, seed=seed)
-    tru = true_signals(truth_robot.params, sc, truth_robot.joint_damping)
+    log = simulate_log(name, truth_robot, sensor_config, seed=seed, duration=duration)
+    true_cols = [c for c in log.columns if c.startswith("true_")]
+    tru = log[true_cols].rename(columns=lambda c: c[len("true_") :])
+    tru.insert(0, "t", log["t"])
     tru.attrs["k_S_true"] = np.asarray(truth_robot.params.drive.k_S)
-    rng = np.random.default_rng([seed, EXPERIMENTS.index(name)])
-    true_for_sensors = {
-        "t": tru["t"].to_numpy(),
-        "q_m": tru[["q_m1", "q_m2"]].to_numpy(),
-        "n_SA": tru["n_SA"].to_numpy(),
-        "n_SB": tru["n_SB"].to_numpy(),
-        "tau_m": tru[["tau_m1", "tau_m2"]].to_numpy(),
-        "alpha": tru["alpha"].to_numpy(),
-        "phi1": tru["phi1"].to_numpy(),
-        "F_Cn": tru[["F_Cn_x", "F_Cn_y", "F_Cn_z"]].to_numpy(),
-    }
-    sensed = pd.DataFrame(apply_sensors(true_for_sensors, rng, sensor_config, DT, truth_robot))
-    est, _ = estimate_log(p, sensed)
-    log = pd.concat([est, tru.drop(columns=["t"]).add_prefix("true_")], axis=1)
-    return ExperimentResult(name, log, metrics(p, name, est, tru))
+    est, _ = estimate_log(p, log.drop(columns=true_cols))
+    return ExperimentResult(
+        name, pd.concat([est, log[true_cols]], axis=1), metrics(p, name, est, tru)
+    )
 
 
 #: Rows of the validation table that the paper does not report: the contact force (target 1 N).
@@ -439,3 +455,65 @@ def table_markdown(table: pd.DataFrame) -> str:
             f"| {r.uhp_truth:.3g} {r.unit} | {verdict} |"
         )
     return "\n".join(lines)
+
+
+def run_all(
+    p: Params,
+    truth_seed: int | None = 0,
+    *,
+    sensor_config=None,
+    duration: float = DURATION,
+    progress=None,
+) -> dict[str, ExperimentResult]:
+    """All four experiments on the truth robot of ``truth_seed`` (None: the nominal robot).
+
+    ``sensor_config`` defaults to the spec §6 sensors; ``progress(i, n, name)`` is called
+    before each experiment and once at the end (``i == n``).
+    """
+    from .twin.sensors import SPEC_SENSORS
+    from .twin.truth import truth_params
+
+    robot = truth_params(p, truth_seed)
+    cfg = SPEC_SENSORS if sensor_config is None else sensor_config
+    seed = 0 if truth_seed is None else int(truth_seed)
+    out: dict[str, ExperimentResult] = {}
+    for i, name in enumerate(EXPERIMENTS):
+        if progress is not None:
+            progress(i, len(EXPERIMENTS), name)
+        out[name] = run_experiment(name, p, robot, cfg, seed=seed, duration=duration)
+    if progress is not None:
+        progress(len(EXPERIMENTS), len(EXPERIMENTS), "done")
+    return out
+
+
+def write_validation(
+    results: dict[str, ExperimentResult],
+    p: Params,
+    out_dir,
+    *,
+    meta: dict,
+) -> tuple[pd.DataFrame, dict[str, object]]:
+    """Write the validation table (Markdown, CSV), the logs (Parquet) and the report.
+
+    Returns the table and the paths written (``table_md``, ``table_csv``, ``logs``,
+    and those of :func:`uhp.report.write_report`).
+    """
+    from pathlib import Path
+
+    from .io import write_log
+    from .report import write_report
+
+    out = Path(out_dir)
+    (out / "logs").mkdir(parents=True, exist_ok=True)
+    table = validation_table(results)
+    md = out / "table.md"
+    md.write_text(table_markdown(table) + "\n", encoding="utf-8")
+    csv = out / "table.csv"
+    table.to_csv(csv, index=False)
+    logs = {}
+    for name, r in results.items():
+        logs[name] = out / "logs" / f"{name}.parquet"
+        write_log(r.log, logs[name])
+    paths: dict[str, object] = {"table_md": md, "table_csv": csv, "logs": logs}
+    paths.update(write_report(results, table, p, out, meta=meta))
+    return table, paths
