@@ -303,7 +303,7 @@ def _cmd_validate(args: argparse.Namespace) -> int:
 
     p, p_source = _load(args.params)
     t0 = time.perf_counter()
-    results = ex.run_all(p, args.truth_seed, progress=_progress)
+    results = ex.run_all(p, args.truth_seed, duration=args.duration, progress=_progress)
     meta = {
         "parameters": p_source,
         "truth seed": "none (nominal robot)" if args.truth_seed is None else args.truth_seed,
@@ -446,6 +446,10 @@ def build_parser() -> argparse.ArgumentParser:
     val.add_argument(
         "--out", type=Path, default=Path("uhp-validation"), metavar="DIR",
         help="output directory (default: uhp-validation)",
+    )  # fmt: skip
+    val.add_argument(
+        "--duration", type=_positive_float, default=20.0, metavar="S",
+        help="seconds logged per experiment (default 20, the paper's four 5 s periods)",
     )  # fmt: skip
     val.set_defaults(func=_cmd_validate)
 

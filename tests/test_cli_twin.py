@@ -1,0 +1,50 @@
+"""The twin's verbs: uhp simulate and uhp validate."""
+
+from __future__ import annotations
+
+import pandas as pd
+import pytest
+
+from uhp.cli import main
+from uhp.io import REQUIRED_COLUMNS, estimate_log
+from uhp.params import nominal
+
+
+def test_simulate_writes_a_sensor_log_that_estimates(tmp_path, capsys):
+    out = tmp_path / "whole.csv"
+    assert main(["simulate", "whole", "--duration", "1.5", "--out", str(out)]) == 0
+    assert "1500 rows" in capsys.readouterr().out
+    log = pd.read_csv(out)
+    assert len(log) == 1500 and all(c in log.columns for c in REQUIRED_COLUMNS)
+    assert {"tau_m1", "incl_x", "F_Cn_x", "true_P_Cn_x", "true_F_Cn_x"} <= set(log.columns)
+    est, _ = estimate_log(
+        nominal(), log.drop(columns=[c for c in log if c.startswith("true_")])
+    )
+    assert (est["flag"] == 0).mean() > 0.9  # a short log: the causal start-up rows are few
+    err = (
+        (est["P_Cn_x"] - log["true_P_Cn_x"]) ** 2 + (est["P_Cn_y"] - log["true_P_Cn_y"]) ** 2
+    ) ** 0.5
+    assert err.mean() < 2e-3
+
+
+def test_simulate_rejects_bad_input(tmp_path, capsys):
+    assert main(["simulate", "ballet", "--duration", "1", "--out", str(tmp_path / "x.csv")]) == 2
+    assert main(["simulate", "whole", "--duration", "-1", "--out", str(tmp_path / "x.csv")]) == 1
+    assert "positive" in capsys.readouterr().err
+    assert main(["simulate", "whole", "--duration", "1", "--out", str(tmp_path / "x.txt")]) == 1
+
+
+@pytest.mark.slow
+def test_validate_writes_everything(tmp_path, capsys):
+    out = tmp_path / "val"
+    assert main(["validate", "--out", str(out), "--duration", "6"]) == 0
+    text = capsys.readouterr().out
+    assert "beats paper" in text and "paper results beaten" in text
+    for f in ("table.md", "table.csv", "report.html"):
+        assert (out / f).is_file()
+    for name in ("kinematics", "drive", "pantograph", "whole"):
+        assert (out / "logs" / f"{name}.parquet").is_file()
+    table = pd.read_csv(out / "table.csv")
+    assert set(table["experiment"]) == {"kinematics", "drive", "pantograph", "whole"}
+    assert len(list((out / "figures").glob("*.png"))) >= 5
+    assert len(list((out / "figures").glob("*.svg"))) >= 5
