@@ -25,11 +25,10 @@ about 1 s of wall time), starting from uhp's state there; its real-time factor i
 second like uhp's.
 
 Over that stretch the script compares the two trajectories, state by state at every control
-period, and fails (exit 1, no ratio line) if the largest difference exceeds 1e-6 (rad, rad/s):
-RK4 at 0.25 ms changes by < 1e-7 when its step is halved (``tests/test_twin_simulator.py``:
-measured 3e-8 in the drum rates), so its own error is ~3e-8, and RK45 at rtol 1e-8 on states of
-at most ~5 rad, rad/s should agree with it well inside that bound (against RK45 at rtol 1e-12 the
-drum rates of uhp are off by 3.7e-8 rad/s and those of this baseline by 2.1e-8 rad/s).
+period, and fails (exit 1, no ratio line) if the largest difference exceeds 5e-6 (rad, rad/s):
+RK4 at its default 0.5 ms changes by 5e-7 rad/s in the drum rates when its step is halved
+(``tests/test_twin_simulator.py``), so its own error is ~5e-7, and RK45 at rtol 1e-8 on states of
+at most ~5 rad, rad/s should agree with it well inside that bound (measured: 7e-7 rad/s).
 
 Everything runs on one thread: ``NUMBA_NUM_THREADS``, ``OMP_NUM_THREADS``,
 ``OPENBLAS_NUM_THREADS``, ``MKL_NUM_THREADS`` and ``NUMEXPR_NUM_THREADS`` are set to 1 below,
@@ -79,7 +78,7 @@ from uhp.twin.truth import truth_params  # noqa: E402
 TARGET_RTF = 200.0  # simulated s per wall s, one core
 RTOL = 1e-8
 ATOL = 1e-10  # rad, rad/s
-TOL_STATE = 1e-6  # rad, rad/s: max state difference uhp vs baseline
+TOL_STATE = 5e-6  # rad, rad/s: 10 x uhp's own step error (docstring)
 SEED = 0  # the truth robot the experiments simulate by default
 
 
@@ -90,7 +89,7 @@ SEED = 0  # the truth robot the experiments simulate by default
 def run_uhp(p: Params, sc: Scenario, joint_damping: float, x0: np.ndarray) -> SimResult:
     """``simulate`` on scenario ``sc``, called as ``true_signals`` does."""
     res = simulate(
-        p, x0, len(sc.t), dt=float(sc.t[1] - sc.t[0]), substeps=4,
+        p, x0, len(sc.t), dt=float(sc.t[1] - sc.t[0]), substeps=2,
         q_m_ref=sc.q_m_ref, q_m_dot_ref=sc.q_m_dot_ref, controller=sc.controller, user=sc.user,
         P_ref=sc.P_ref, V_ref=sc.V_ref, F_ext=sc.F_ext, joint_damping=joint_damping,
         pantograph_locked=sc.pantograph_locked, t0=float(sc.t[0]),
@@ -130,7 +129,9 @@ def run_baseline(
         Pr, Vr, Fe = sc.P_ref[k], sc.V_ref[k], sc.F_ext[k]
 
         def f(_t, y, t1=t1, t2=t2, Pr=Pr, Vr=Vr, Fe=Fe):
-            return _rhs(y, t1, t2, Pr, Vr, Fe, d, mk, uc)[0]
+            out = np.empty(8)
+            _rhs(y, t1, t2, Pr, Vr, Fe, d, mk, uc, out)
+            return out
 
         t_k = float(sc.t[k])
         sol = solve_ivp(f, (t_k, t_k + dt), x, method="RK45", rtol=RTOL, atol=ATOL)

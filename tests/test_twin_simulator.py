@@ -44,10 +44,11 @@ def test_energy_with_the_arm_mass_and_stiffness():
 
 
 def test_halving_the_step_changes_little():
-    """RK4 at 0.25 ms against 0.125 ms over 5 s of the full robot (controller, friction, user)
-    on a smoothly ramped drive: the state differs by < 1e-7 (rad, rad/s; measured 3e-8 in
-    the drum rates, 1e-12 rad in the angles: fourth order), far below the sensors'
-    resolution.  (A step in the reference, through the torque saturation, converges only at
+    """RK4 at the default 0.5 ms against 0.25 ms over 5 s of the full robot (controller,
+    friction, user) on a smoothly ramped drive: the state differs by < 1e-6 (rad, rad/s;
+    measured 5e-7 rad/s in the drum rates, 1e-11 rad in the angles; 16 times less again at
+    0.25 against 0.125 ms: fourth order), far below the sensors' resolution (the encoder's
+    step is 1.2e-4 rad).  (A step in the reference, through the torque saturation, converges only at
     first order: the experiments ramp their references in.)"""
     t = np.arange(5000) * 1e-3
     ramp = np.clip(t / 2, 0, 1) ** 2 * (3 - 2 * np.clip(t / 2, 0, 1))
@@ -55,9 +56,12 @@ def test_halving_the_step_changes_little():
         [2.5 * np.sin(2 * np.pi * t / 5), 2.5 * np.cos(2 * np.pi * t / 5)], -1
     )
     kw = dict(q_m_ref=ref, user=User(1.5, 400.0, 20.0), joint_damping=0.02)
-    a = simulate(NOMINAL, np.zeros(8), 5000, substeps=4, **kw)
-    b = simulate(NOMINAL, np.zeros(8), 5000, substeps=8, **kw)
-    assert np.max(np.abs(a.x - b.x)) < 1e-7
+    a = simulate(NOMINAL, np.zeros(8), 5000, substeps=2, **kw)
+    b = simulate(NOMINAL, np.zeros(8), 5000, substeps=4, **kw)
+    c = simulate(NOMINAL, np.zeros(8), 5000, substeps=8, **kw)
+    assert np.max(np.abs(a.x - b.x)) < 1e-6
+    assert np.max(np.abs(a.x[:, :6] - b.x[:, :6])) < 1e-8  # angles
+    assert np.max(np.abs(b.x - c.x)) < np.max(np.abs(a.x - b.x)) / 8  # converging fast
 
 
 def test_dissipation_only_loses_energy():

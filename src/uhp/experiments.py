@@ -200,7 +200,7 @@ def static_equilibrium(p: Params, user: User | None = None) -> np.ndarray:
     return sol.x
 
 
-def true_signals(p: Params, sc: Scenario, joint_damping: float, substeps: int = 4) -> pd.DataFrame:
+def true_signals(p: Params, sc: Scenario, joint_damping: float, substeps: int = 2) -> pd.DataFrame:
     """Simulate scenario ``sc`` on robot ``p`` and return the true signals from ``t = 0``.
 
     Columns (SI): ``t``, ``q_m1``, ``q_m2``, ``q_m1_dot``, ``q_m2_dot``, ``tau_m1``, ``tau_m2``,

@@ -15,11 +15,12 @@ State ``x = (alpha, phi1, alpha', phi1', q_m1, q_m2, q_m1', q_m2')`` (rad, rad/s
   |Ṗ_Cn|²`` with ``Ṗ_Cn = -c J_Tr q̇``); ``P_ref``, ``Ṗ_ref`` and ``F_ext`` (e.g. tremor) are
   sampled at the control rate and held over each period.
 
-Integrator: classical fixed-step RK4 with ``substeps`` steps per control period (default 4,
-i.e. 0.25 ms at 1 kHz).  The fastest continuous dynamics are the Coulomb friction's
-``F_c c_f / I_m ≈ 770 1/s`` and the springs' ~30 rad/s, far inside RK4's stability region at
-that step; the tests check that halving the step changes the result by less than a stated
-bound and that the undamped, uncontrolled system conserves energy.
+Integrator: classical fixed-step RK4 with ``substeps`` steps per control period (default 2,
+i.e. 0.5 ms at 1 kHz).  The fastest continuous dynamics are the Coulomb friction's
+``F_c c_f / I_m ≈ 770 1/s`` (``h λ ≈ 0.4``) and the springs' ~30 rad/s, inside RK4's stability
+region (2.8) with a wide margin; the tests check that halving the step changes the result by
+less than a stated bound (fourth-order convergence: 1e-11 rad, 5e-7 rad/s in the drum rates
+over 5 s) and that the undamped, uncontrolled system conserves energy (3e-9 J of ~10 J).
 """
 
 from __future__ import annotations
@@ -94,8 +95,9 @@ class SimResult:
 
 
 @numba.njit(cache=True)
-def _rhs(x, tau1, tau2, Pr, Vr, Fe, d, mk, uc):
-    """Time derivative of the state (module docstring); also returns the user's force."""
+def _rhs(x, tau1, tau2, Pr, Vr, Fe, d, mk, uc, out):
+    """Time derivative of the state into ``out`` (module docstring); returns the force on the
+    handle."""
     a, f, ad, fd, q1, q2, w1, w2 = x[0], x[1], x[2], x[3], x[4], x[5], x[6], x[7]
     l1, l2, r1, r2, kA, kB, kC, kD, T0 = d[0], d[1], d[2], d[3], d[4], d[5], d[6], d[7], d[8]
     I_m, B_m, F_c, c_f, l3, L_C, g = d[9], d[10], d[11], d[12], d[13], d[14], d[15]
@@ -138,7 +140,6 @@ def _rhs(x, tau1, tau2, Pr, Vr, Fe, d, mk, uc):
         Fz -= T * gz
     tS1 = r1 * (TA - TC)
     tS2 = r1 * (TB - TD)
-    out = np.empty(8)
     out[4] = w1
     out[5] = w2
     out[6] = (tau1 - tS1 - B_m * w1 - F_c * np.tanh(c_f * w1)) / I_m
@@ -156,7 +157,7 @@ def _rhs(x, tau1, tau2, Pr, Vr, Fe, d, mk, uc):
     Uz = K_arm * (Pr[2] - Cz) + B_arm * (Vr[2] - Vz) + Fe[2]
     if locked != 0.0:
         out[0] = out[1] = out[2] = out[3] = 0.0
-        return out, Ux, Uy, Uz
+        return Ux, Uy, Uz
     M_a, M_p, dM_a, dM_p, S, dS, _ = K._mass_terms(s1, c1, mk)
     # the arm's mass at the handle: ½ m c² l3² (cos² phi1 α̇² + φ̇1²)
     ma = m_arm * cc * cc * l3 * l3
@@ -179,7 +180,7 @@ def _rhs(x, tau1, tau2, Pr, Vr, Fe, d, mk, uc):
     Ay = jf1 * fdd + l3 * s1 * fd * fd
     Az = ja2 * add + jf2 * fdd + l3 * (c1 * ca * (ad * ad + fd * fd) - 2.0 * s1 * sa * ad * fd)
     k_in = m_arm * cc
-    return out, Ux + k_in * Ax, Uy + k_in * Ay, Uz + k_in * Az
+    return Ux + k_in * Ax, Uy + k_in * Ay, Uz + k_in * Az
 
 
 @numba.njit(cache=True)
@@ -189,6 +190,8 @@ def _run(x0, qref, wref, Pref, Vref, Fext, dt, substeps, ctrl, d, mk, uc):
     TAU = np.empty((N, 2))
     FCN = np.empty((N, 3))
     x = x0.copy()
+    xs = np.empty(8)  # stage state
+    k1, k2, k3, k4 = np.empty(8), np.empty(8), np.empty(8), np.empty(8)
     h = dt / substeps
     Kp, Kd, tmax, on = ctrl[0], ctrl[1], ctrl[2], ctrl[3]
     for k in range(N):
@@ -202,16 +205,22 @@ def _run(x0, qref, wref, Pref, Vref, Fext, dt, substeps, ctrl, d, mk, uc):
         TAU[k, 0] = t1
         TAU[k, 1] = t2
         Pr, Vr, Fe = Pref[k], Vref[k], Fext[k]
-        _, ux, uy, uz = _rhs(x, t1, t2, Pr, Vr, Fe, d, mk, uc)
-        FCN[k, 0] = ux
-        FCN[k, 1] = uy
-        FCN[k, 2] = uz
-        for _ in range(substeps):
-            k1 = _rhs(x, t1, t2, Pr, Vr, Fe, d, mk, uc)[0]
-            k2 = _rhs(x + 0.5 * h * k1, t1, t2, Pr, Vr, Fe, d, mk, uc)[0]
-            k3 = _rhs(x + 0.5 * h * k2, t1, t2, Pr, Vr, Fe, d, mk, uc)[0]
-            k4 = _rhs(x + h * k3, t1, t2, Pr, Vr, Fe, d, mk, uc)[0]
-            x = x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+        # the first stage at the period's start also gives the logged force on the handle
+        FCN[k, 0], FCN[k, 1], FCN[k, 2] = _rhs(x, t1, t2, Pr, Vr, Fe, d, mk, uc, k1)
+        for j in range(substeps):
+            if j > 0:
+                _rhs(x, t1, t2, Pr, Vr, Fe, d, mk, uc, k1)
+            for i in range(8):
+                xs[i] = x[i] + 0.5 * h * k1[i]
+            _rhs(xs, t1, t2, Pr, Vr, Fe, d, mk, uc, k2)
+            for i in range(8):
+                xs[i] = x[i] + 0.5 * h * k2[i]
+            _rhs(xs, t1, t2, Pr, Vr, Fe, d, mk, uc, k3)
+            for i in range(8):
+                xs[i] = x[i] + h * k3[i]
+            _rhs(xs, t1, t2, Pr, Vr, Fe, d, mk, uc, k4)
+            for i in range(8):
+                x[i] += (h / 6.0) * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
     return X, TAU, FCN
 
 
@@ -231,7 +240,7 @@ def simulate(
     n_steps: int,
     *,
     dt: float = 1e-3,
-    substeps: int = 4,
+    substeps: int = 2,
     q_m_ref: np.ndarray | None = None,
     q_m_dot_ref: np.ndarray | None = None,
     controller: Controller | None = Controller(),
