@@ -97,18 +97,18 @@ def test_plotted_errors_are_the_metrics_per_sample(results):
 
     for name in ("kinematics", "pantograph", "whole"):
         r = results[name]
-        s = report._position_series(P, r.log)
+        s = ex.position_series(P, r.log)
         check(s.err_ref, stats(r, "P_Cn"), "reference")
         check(s.err_true, stats(r, "P_Cn"), "truth")
     for name in ("pantograph", "whole"):
         r = results[name]
-        s = report._force_series(P, r.log)
+        s = ex.force_series(P, r.log)
         check(s.F_Tr_err_ref, stats(r, "F_Tr"), "reference")
         check(s.F_Tr_err_true, stats(r, "F_Tr"), "truth")
         check(s.F_Cn_err_ref, stats(r, "F_Cn"), "reference")
         check(s.F_Cn_err_true, stats(r, "F_Cn"), "truth")
     r = results["drive"]
-    s = report._spring_series(P, r.log, np.asarray(ROBOT.params.drive.k_S))
+    s = ex.spring_series(P, r.log, np.asarray(ROBOT.params.drive.k_S))
     check(s.err_ref, stats(r, "F_S"), "reference")
     check(s.err_true, stats(r, "F_S"), "truth")
 

@@ -19,8 +19,9 @@ in which every reference ramps in smoothly from the static equilibrium):
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Literal
+from typing import Literal, NamedTuple
 
 import numpy as np
 import pandas as pd
@@ -28,23 +29,30 @@ from scipy.optimize import root
 
 from . import drive, pantograph
 from . import dynamics as dy
-from .differentiator import Differentiator, differentiate
+from .differentiator import OFFLINE_SPAN, Differentiator, differentiate
 from .flags import INVALIDATING
 from .io import estimate_log
 from .params import Params
 from .twin.simulator import Controller, User, simulate
 
 __all__ = [
+    "EDGE",
     "EXPERIMENTS",
     "EXTRA",
     "PAPER",
     "ExperimentResult",
+    "ForceSeries",
+    "PositionSeries",
     "Scenario",
+    "SpringSeries",
+    "force_series",
     "metrics",
+    "position_series",
     "run_all",
     "run_experiment",
     "scenario",
     "simulate_log",
+    "spring_series",
     "static_equilibrium",
     "table_markdown",
     "true_signals",
@@ -251,10 +259,161 @@ PAPER: dict[str, tuple[str, float, str]] = {
 }
 
 
+# ---------------------------------------------------------------------------------------------
+# per-sample series: the single source of the metrics and of the report's figures
+
+
+XYZ = ("x", "y", "z")
+
+
+def _cols(log: pd.DataFrame, stem: str, axes: Sequence[str] = XYZ) -> np.ndarray:
+    return log[[f"{stem}_{a}" for a in axes]].to_numpy(dtype=float)
+
+
+#: Rows this close to a log's ends [s] are left out of the force metrics: there the offline
+#: differentiator (of the estimate and of the force-sensor reference alike) fits one-sided
+#: windows, several times noisier (half its window span).
+EDGE = 0.5 * OFFLINE_SPAN
+
+
+def _good(log: pd.DataFrame, edge: float = 0.0) -> np.ndarray:
+    """Rows with valid kinematics, at least ``edge`` seconds from the log's ends."""
+    good = (log["flag"].to_numpy() & int(INVALIDATING)) == 0
+    if edge > 0:
+        t = log["t"].to_numpy()
+        good &= (t >= t[0] + edge - 1e-12) & (t <= t[-1] - edge + 1e-12)
+    return good
+
+
+def _masked(err: np.ndarray, good: np.ndarray) -> np.ndarray:
+    return np.where(good, err, np.nan)
+
+
 def _tangential(p: Params, q: np.ndarray, F: np.ndarray) -> np.ndarray:
+    """Part of ``F`` (N, 3) normal to the actuated bar at ``q = (alpha, phi1)`` (N, 2)."""
     P = pantograph.P_Tr_from_angles(p, q[:, 0], q[:, 1])
     e = (P - [0.0, 0.0, p.pantograph.l3]) / p.pantograph.l3
     return F - np.sum(F * e, -1, keepdims=True) * e
+
+
+class PositionSeries(NamedTuple):
+    """``P_Cn`` per sample [m]: estimate, inclinometer reference, truth, and the errors."""
+
+    est: np.ndarray  #: (N, 3)
+    ref: np.ndarray  #: (N, 3) from the inclinometer
+    true: np.ndarray  #: (N, 3)
+    err_ref: np.ndarray  #: (N,) horizontal |est - ref|, NaN on flagged rows
+    err_true: np.ndarray  #: (N,) horizontal |est - true|, NaN on flagged rows
+
+
+def position_series(p: Params, log: pd.DataFrame) -> PositionSeries:
+    """``P_Cn``: estimate against the inclinometer and the truth, per sample (metric ``P_Cn``).
+
+    The log is :attr:`ExperimentResult.log` (sensors, estimates, ``true_*`` columns).
+    """
+    good = _good(log)
+    est = _cols(log, "P_Cn")
+    # inclinometer reference: incl_y = alpha, incl_x = -phi1 (spec §6)
+    P_Tr_inc = pantograph.P_Tr_from_angles(p, log["incl_y"].to_numpy(), -log["incl_x"].to_numpy())
+    ref = pantograph.contact_from_transmission(p, P_Tr_inc)
+    true = _cols(log, "true_P_Cn")
+    err_ref = np.linalg.norm((est - ref)[:, :2], axis=1)
+    err_true = np.linalg.norm((est - true)[:, :2], axis=1)
+    return PositionSeries(est, ref, true, _masked(err_ref, good), _masked(err_true, good))
+
+
+class SpringSeries(NamedTuple):
+    """Upper-spring forces ``(F_SA, F_SB)`` per sample [N] and their absolute errors."""
+
+    est: np.ndarray  #: (N, 2) from the motor torque
+    ref: np.ndarray  #: (N, 2) nominal k times the potentiometer reading
+    true: np.ndarray  #: (N, 2) spring constant times true elongation
+    err_ref: np.ndarray  #: (N, 2) |est - ref|, NaN on flagged rows
+    err_true: np.ndarray  #: (N, 2) |est - true|, NaN on flagged rows
+
+
+def spring_series(p: Params, log: pd.DataFrame, k_true: np.ndarray) -> SpringSeries:
+    """Upper-spring forces from the motor torque against ``k n``, per sample (metric ``F_S``).
+
+    Eq 19 and the torque map at ``P_Tr = P0`` (``n_C = -n_A``):
+    ``F_SA = k_A tau_S1 / (r (k_A + k_C))``; ``k_true`` (4,) are the spring constants that
+    make the truth [N/m].
+    """
+    good = _good(log)
+    t = log["t"].to_numpy()
+    d = differentiate(t, log[["q_m1", "q_m2"]].to_numpy(), Differentiator(), valid=good)
+    good = _good(log, EDGE)
+    tau_S = drive.spring_torques_from_motor(
+        p, log[["tau_m1", "tau_m2"]].to_numpy(), d.x_dot, d.x_ddot
+    )
+    k = np.asarray(p.drive.k_S)
+    r = p.drive.r_p1
+    est = np.stack(
+        [k[0] * tau_S[:, 0] / (r * (k[0] + k[2])), k[1] * tau_S[:, 1] / (r * (k[1] + k[3]))], -1
+    )
+    ref = np.stack([k[0] * log["n_SA"].to_numpy(), k[1] * log["n_SB"].to_numpy()], -1)
+    true = np.stack(
+        [k_true[0] * log["true_n_SA"].to_numpy(), k_true[1] * log["true_n_SB"].to_numpy()], -1
+    )
+    g2 = good[:, None]
+    return SpringSeries(
+        est,
+        ref,
+        true,
+        np.where(g2, np.abs(est - ref), np.nan),
+        np.where(g2, np.abs(est - true), np.nan),
+    )
+
+
+class ForceSeries(NamedTuple):
+    """Tangential ``F_Tr`` and ``F_Cn`` per sample [N] and the errors (NaN on flagged rows)."""
+
+    F_Tr_est: np.ndarray  #: (N, 3) drive model, at the smoothed estimated pose
+    F_Tr_ref: np.ndarray  #: (N, 3) force sensor + Pantograph dynamics
+    F_Tr_true: np.ndarray  #: (N, 3)
+    F_Tr_err_ref: np.ndarray  #: (N,) |F_Tr_est - F_Tr_ref|
+    F_Tr_err_true: np.ndarray  #: (N,) |estimate at the true pose - F_Tr_true|
+    F_Cn_est: np.ndarray  #: (N, 3) uhp's tangential contact force
+    F_Cn_ref: np.ndarray  #: (N, 3) force sensor, tangential part at the estimated pose
+    F_Cn_true: np.ndarray  #: (N, 3)
+    F_Cn_err_ref: np.ndarray  #: (N,)
+    F_Cn_err_true: np.ndarray  #: (N,)
+
+
+def force_series(p: Params, log: pd.DataFrame) -> ForceSeries:
+    """Tangential ``F_Tr`` and ``F_Cn`` against the reference and the truth (metrics ``F_Tr``,
+    ``F_Cn``), per sample.
+
+    ``F_Tr`` from the force sensor and the dynamics is the tangential force with
+    ``J_Trᵀ F_Tr = Q + c J_Trᵀ F_Cn`` at the smoothed estimated pose.
+    """
+    good = _good(log)
+    t = log["t"].to_numpy()
+    q_est = log[["alpha", "phi1"]].to_numpy()
+    d = differentiate(t, q_est, Differentiator(), valid=good)
+    good = _good(log, EDGE)
+    F_meas = _cols(log, "F_Cn")
+    Q = dy.inverse_dynamics(p, d.x, d.x_dot, d.x_ddot)
+    J = pantograph.J_Tr(p, d.x[:, 0], d.x[:, 1])
+    JtJ_inv = np.linalg.inv(np.swapaxes(J, 1, 2) @ J)
+    rhs = Q + p.c * np.einsum("nij,ni->nj", J, F_meas)
+    F_ref = np.einsum("nij,njk,nk->ni", J, JtJ_inv, rhs)
+    F_Tr = _cols(log, "F_Tr")
+    F_est = _tangential(p, d.x, F_Tr)
+    q_true = log[["true_alpha", "true_phi1"]].to_numpy()
+    F_true = _tangential(p, q_true, _cols(log, "true_F_Tr"))
+    F_est_t = _tangential(p, q_true, F_Tr)
+    Fc_est = _cols(log, "F_Cn_est")
+    Fc_true = _tangential(p, q_true, _cols(log, "true_F_Cn"))
+    Fc_ref = _tangential(p, q_est, F_meas)
+
+    def err(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        return _masked(np.linalg.norm(a - b, axis=1), good)
+
+    return ForceSeries(
+        F_est, F_ref, F_true, err(F_est, F_ref), err(F_est_t, F_true),
+        Fc_est, Fc_ref, Fc_true, err(Fc_est, Fc_ref), err(Fc_est, Fc_true),
+    )  # fmt: skip
 
 
 def _stats(err: np.ndarray) -> tuple[float, float]:
@@ -262,95 +421,46 @@ def _stats(err: np.ndarray) -> tuple[float, float]:
     return (float(err.mean()), float(err.max())) if err.size else (math.nan, math.nan)
 
 
-def metrics(p: Params, name: ExperimentName, log: pd.DataFrame, truth: pd.DataFrame) -> dict:
+def metrics(p: Params, name: ExperimentName, log: pd.DataFrame, k_true: np.ndarray) -> dict:
     """The paper's figures for one experiment, against the reference sensors and the truth.
 
-    ``log`` is the sensor log with the estimates (:func:`uhp.io.estimate_log`, nominal
-    parameters ``p``); ``truth`` the true signals (:func:`true_signals`).  Returns
-    ``{"<quantity>.<stat>": {"reference": value, "truth": value}}`` in SI units, for the
-    quantities of :data:`PAPER` and the contact force ``F_Cn.mean``/``F_Cn.max`` (tangential
-    part), which the paper does not report.
+    ``log`` is the experiment's log (sensors, estimates with the nominal parameters ``p``,
+    ``true_*`` columns); ``k_true`` the truth robot's spring constants.  Returns
+    ``{"<quantity>.<stat>": {"reference": value, "truth": value}}`` in SI units for the
+    quantities of :data:`PAPER` and the contact force ``F_Cn`` (tangential part), which the
+    paper does not report; statistics over the rows with valid kinematics, and for the
+    differentiated quantities (``F_S``, ``F_Tr``, ``F_Cn``) at least :data:`EDGE` from the
+    log's ends.
     """
-    good = (log["flag"].to_numpy() & int(INVALIDATING)) == 0  # valid kinematics
     out: dict[str, dict[str, float]] = {}
 
     def put(key: str, ref: np.ndarray, tru: np.ndarray) -> None:
-        (rm, rx), (tm, tx) = _stats(ref[good]), _stats(tru[good])
+        (rm, rx), (tm, tx) = _stats(np.ravel(ref)), _stats(np.ravel(tru))
         out[f"{key}.mean"] = {"reference": rm, "truth": tm}
         out[f"{key}.max"] = {"reference": rx, "truth": tx}
 
-    xyz = ["x", "y", "z"]
-    P_est = log[[f"P_Cn_{a}" for a in xyz]].to_numpy()
     if name in ("kinematics", "whole", "pantograph"):
-        # inclinometer reference: incl_y = alpha, incl_x = -phi1 (spec §6)
-        P_inc = pantograph.contact_from_transmission(
-            p, pantograph.P_Tr_from_angles(p, log["incl_y"].to_numpy(), -log["incl_x"].to_numpy())
-        )
-        P_true = truth[[f"P_Cn_{a}" for a in xyz]].to_numpy()
-        put(
-            "P_Cn",
-            np.linalg.norm((P_est - P_inc)[:, :2], axis=1),
-            np.linalg.norm((P_est - P_true)[:, :2], axis=1),
-        )
-    q_est = np.stack([log["alpha"].to_numpy(), log["phi1"].to_numpy()], -1)
+        s = position_series(p, log)
+        put("P_Cn", s.err_ref, s.err_true)
     if name in ("pantograph", "whole"):
-        # F_Tr from the drive model against F_Tr from the force sensor and the dynamics
-        t = log["t"].to_numpy()
-        d = differentiate(t, q_est, Differentiator(), valid=good)
-        F_meas = log[[f"F_Cn_{a}" for a in xyz]].to_numpy()
-        Q = dy.inverse_dynamics(p, d.x, d.x_dot, d.x_ddot)
-        J = pantograph.J_Tr(p, d.x[:, 0], d.x[:, 1])
-        JtJ_inv = np.linalg.inv(np.swapaxes(J, 1, 2) @ J)
-        # tangential F_Tr with J_Trᵀ F_Tr = Q + c J_Trᵀ F_Cn
-        rhs = Q + p.c * np.einsum("nij,ni->nj", J, F_meas)
-        F_ref = np.einsum("nij,njk,nk->ni", J, JtJ_inv, rhs)
-        F_est = _tangential(p, d.x, log[[f"F_Tr_{a}" for a in xyz]].to_numpy())
-        q_true = truth[["alpha", "phi1"]].to_numpy()
-        F_true = _tangential(p, q_true, truth[[f"F_Tr_{a}" for a in xyz]].to_numpy())
-        F_est_t = _tangential(p, q_true, log[[f"F_Tr_{a}" for a in xyz]].to_numpy())
-        put("F_Tr", np.linalg.norm(F_est - F_ref, axis=1), np.linalg.norm(F_est_t - F_true, axis=1))
-        Fc_est = log[[f"F_Cn_est_{a}" for a in xyz]].to_numpy()
-        Fc_true = _tangential(p, q_true, truth[[f"F_Cn_{a}" for a in xyz]].to_numpy())
-        Fc_ref = _tangential(p, q_est, F_meas)
-        put(
-            "F_Cn",
-            np.linalg.norm(Fc_est - Fc_ref, axis=1),
-            np.linalg.norm(Fc_est - Fc_true, axis=1),
-        )
+        f = force_series(p, log)
+        put("F_Tr", f.F_Tr_err_ref, f.F_Tr_err_true)
+        put("F_Cn", f.F_Cn_err_ref, f.F_Cn_err_true)
     if name == "drive":
-        # Eq 19 and the torque map at P_Tr = P0 (n_C = -n_A): F_SA = k_A tau_S1 / (r (k_A + k_C))
-        t = log["t"].to_numpy()
-        qm = log[["q_m1", "q_m2"]].to_numpy()
-        d = differentiate(t, qm, Differentiator(), valid=good)
-        tau_m = log[["tau_m1", "tau_m2"]].to_numpy()
-        tau_S = drive.spring_torques_from_motor(p, tau_m, d.x_dot, d.x_ddot)
-        k = np.asarray(p.drive.k_S)
-        r = p.drive.r_p1
-        F_est = np.stack(
-            [k[0] * tau_S[:, 0] / (r * (k[0] + k[2])), k[1] * tau_S[:, 1] / (r * (k[1] + k[3]))],
-            -1,
-        )
-        F_ref = np.stack([k[0] * log["n_SA"].to_numpy(), k[1] * log["n_SB"].to_numpy()], -1)
-        out_truth = truth.attrs.get("k_S_true", k)
-        F_true = np.stack(
-            [out_truth[0] * truth["n_SA"].to_numpy(), out_truth[1] * truth["n_SB"].to_numpy()], -1
-        )
-        ref_err = np.abs(F_est - F_ref).reshape(-1)
-        tru_err = np.abs(F_est - F_true).reshape(-1)
-        g2 = np.repeat(good, 2)
-        (rm, rx), (tm, tx) = _stats(ref_err[g2]), _stats(tru_err[g2])
-        out["F_S.mean"] = {"reference": rm, "truth": tm}
-        out["F_S.max"] = {"reference": rx, "truth": tx}
+        d = spring_series(p, log, np.asarray(k_true, dtype=float))
+        put("F_S", d.err_ref, d.err_true)
     return out
 
 
 @dataclass(frozen=True)
 class ExperimentResult:
-    """One experiment: its log (sensors, estimates and ``true_*`` columns) and metrics."""
+    """One experiment: its log (sensors, estimates and ``true_*`` columns), metrics, and the
+    truth robot's parameters."""
 
     name: str
     log: pd.DataFrame
     metrics: dict
+    truth: Params | None = None
 
 
 def simulate_log(
@@ -398,13 +508,10 @@ def run_experiment(
     """
     log = simulate_log(name, truth_robot, sensor_config, seed=seed, duration=duration)
     true_cols = [c for c in log.columns if c.startswith("true_")]
-    tru = log[true_cols].rename(columns=lambda c: c[len("true_") :])
-    tru.insert(0, "t", log["t"])
-    tru.attrs["k_S_true"] = np.asarray(truth_robot.params.drive.k_S)
     est, _ = estimate_log(p, log.drop(columns=true_cols))
-    return ExperimentResult(
-        name, pd.concat([est, log[true_cols]], axis=1), metrics(p, name, est, tru)
-    )
+    full = pd.concat([est, log[true_cols]], axis=1)
+    k_true = np.asarray(truth_robot.params.drive.k_S)
+    return ExperimentResult(name, full, metrics(p, name, full, k_true), truth_robot.params)
 
 
 #: Rows of the validation table that the paper does not report: the contact force (target 1 N).
@@ -515,5 +622,6 @@ def write_validation(
         logs[name] = out / "logs" / f"{name}.parquet"
         write_log(r.log, logs[name])
     paths: dict[str, object] = {"table_md": md, "table_csv": csv, "logs": logs}
-    paths.update(write_report(results, table, p, out, meta=meta))
+    truth = next(iter(results.values())).truth if results else None
+    paths.update(write_report(results, table, p, out, meta=meta, truth=truth))
     return table, paths

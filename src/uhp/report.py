@@ -29,18 +29,22 @@ import html
 import math
 from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import Any, NamedTuple
+from typing import Any
 
 import numpy as np
 import pandas as pd
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
-from . import drive, pantograph
-from . import dynamics as dy
-from .differentiator import Differentiator, differentiate
-from .experiments import EXPERIMENTS, EXTRA, PAPER, ExperimentResult
-from .flags import INVALIDATING
+from .experiments import (
+    EXPERIMENTS,
+    EXTRA,
+    PAPER,
+    ExperimentResult,
+    force_series,
+    position_series,
+    spring_series,
+)
 from .params import Params
 
 __all__ = ["FIGURES", "MAX_PLOT_POINTS", "figures", "write_report"]
@@ -80,155 +84,16 @@ _TARGET = {"color": "C3", "lw": 0.9, "alpha": 0.7}
 _GRID_ALPHA = 0.3
 
 
-# ---------------------------------------------------------------------------------------------
-# per-sample series, mirroring uhp.experiments.metrics
-
-
-def _cols(log: pd.DataFrame, stem: str, axes: Sequence[str] = XYZ) -> np.ndarray:
-    return log[[f"{stem}_{a}" for a in axes]].to_numpy(dtype=float)
-
-
-def _good(log: pd.DataFrame) -> np.ndarray:
-    """Rows with valid kinematics, the rows :func:`uhp.experiments.metrics` measures on."""
-    return (log["flag"].to_numpy() & int(INVALIDATING)) == 0
-
-
-def _masked(err: np.ndarray, good: np.ndarray) -> np.ndarray:
-    return np.where(good, err, np.nan)
-
-
-def _tangential(p: Params, q: np.ndarray, F: np.ndarray) -> np.ndarray:
-    """Part of ``F`` (N, 3) normal to the actuated bar at ``q = (alpha, phi1)`` (N, 2).
-
-    Mirrors the private ``uhp.experiments._tangential``.
-    """
-    P = pantograph.P_Tr_from_angles(p, q[:, 0], q[:, 1])
-    e = (P - [0.0, 0.0, p.pantograph.l3]) / p.pantograph.l3
-    return F - np.sum(F * e, -1, keepdims=True) * e
-
-
-class _PositionSeries(NamedTuple):
-    """``P_Cn`` per sample [m]: estimate, inclinometer reference, truth, and the errors."""
-
-    est: np.ndarray  #: (N, 3)
-    ref: np.ndarray  #: (N, 3) from the inclinometer
-    true: np.ndarray  #: (N, 3)
-    err_ref: np.ndarray  #: (N,) horizontal |est - ref|, NaN on flagged rows
-    err_true: np.ndarray  #: (N,) horizontal |est - true|, NaN on flagged rows
-
-
-def _position_series(p: Params, log: pd.DataFrame) -> _PositionSeries:
-    """The ``P_Cn`` comparison of :func:`uhp.experiments.metrics` (key ``P_Cn``), per sample."""
-    good = _good(log)
-    est = _cols(log, "P_Cn")
-    # inclinometer reference: incl_y = alpha, incl_x = -phi1 (spec §6)
-    P_Tr_inc = pantograph.P_Tr_from_angles(p, log["incl_y"].to_numpy(), -log["incl_x"].to_numpy())
-    ref = pantograph.contact_from_transmission(p, P_Tr_inc)
-    true = _cols(log, "true_P_Cn")
-    err_ref = np.linalg.norm((est - ref)[:, :2], axis=1)
-    err_true = np.linalg.norm((est - true)[:, :2], axis=1)
-    return _PositionSeries(est, ref, true, _masked(err_ref, good), _masked(err_true, good))
-
-
-class _SpringSeries(NamedTuple):
-    """Upper-spring forces ``(F_SA, F_SB)`` per sample [N] and their absolute errors."""
-
-    est: np.ndarray  #: (N, 2) from the motor torque
-    ref: np.ndarray  #: (N, 2) nominal k times the potentiometer reading
-    true: np.ndarray  #: (N, 2) spring constant times true elongation
-    err_ref: np.ndarray  #: (N, 2) |est - ref|, NaN on flagged rows
-    err_true: np.ndarray  #: (N, 2) |est - true|, NaN on flagged rows
-
-
-def _spring_series(p: Params, log: pd.DataFrame, k_true: np.ndarray) -> _SpringSeries:
-    """The ``F_S`` comparison of :func:`uhp.experiments.metrics` (``drive``), per sample.
-
-    Eq 19 and the torque map at ``P_Tr = P0`` (``n_C = -n_A``):
-    ``F_SA = k_A tau_S1 / (r (k_A + k_C))``; ``k_true`` (4,) are the spring constants that
-    make the truth [N/m].
-    """
-    good = _good(log)
-    t = log["t"].to_numpy()
-    d = differentiate(t, log[["q_m1", "q_m2"]].to_numpy(), Differentiator(), valid=good)
-    tau_S = drive.spring_torques_from_motor(
-        p, log[["tau_m1", "tau_m2"]].to_numpy(), d.x_dot, d.x_ddot
-    )
-    k = np.asarray(p.drive.k_S)
-    r = p.drive.r_p1
-    est = np.stack(
-        [k[0] * tau_S[:, 0] / (r * (k[0] + k[2])), k[1] * tau_S[:, 1] / (r * (k[1] + k[3]))], -1
-    )
-    ref = np.stack([k[0] * log["n_SA"].to_numpy(), k[1] * log["n_SB"].to_numpy()], -1)
-    true = np.stack(
-        [k_true[0] * log["true_n_SA"].to_numpy(), k_true[1] * log["true_n_SB"].to_numpy()], -1
-    )
-    g2 = good[:, None]
-    return _SpringSeries(
-        est,
-        ref,
-        true,
-        np.where(g2, np.abs(est - ref), np.nan),
-        np.where(g2, np.abs(est - true), np.nan),
-    )
-
-
-class _ForceSeries(NamedTuple):
-    """Tangential ``F_Tr`` and ``F_Cn`` per sample [N] and the errors (NaN on flagged rows)."""
-
-    F_Tr_est: np.ndarray  #: (N, 3) drive model, at the smoothed estimated pose
-    F_Tr_ref: np.ndarray  #: (N, 3) force sensor + Pantograph dynamics
-    F_Tr_true: np.ndarray  #: (N, 3)
-    F_Tr_err_ref: np.ndarray  #: (N,) |F_Tr_est - F_Tr_ref|
-    F_Tr_err_true: np.ndarray  #: (N,) |estimate at the true pose - F_Tr_true|
-    F_Cn_est: np.ndarray  #: (N, 3) uhp's tangential contact force
-    F_Cn_ref: np.ndarray  #: (N, 3) force sensor, tangential part at the estimated pose
-    F_Cn_true: np.ndarray  #: (N, 3)
-    F_Cn_err_ref: np.ndarray  #: (N,)
-    F_Cn_err_true: np.ndarray  #: (N,)
-
-
-def _force_series(p: Params, log: pd.DataFrame) -> _ForceSeries:
-    """The ``F_Tr`` and ``F_Cn`` comparisons of :func:`uhp.experiments.metrics`, per sample.
-
-    ``F_Tr`` from the force sensor and the dynamics is the tangential force with
-    ``J_Trᵀ F_Tr = Q + c J_Trᵀ F_Cn`` at the smoothed estimated pose.
-    """
-    good = _good(log)
-    t = log["t"].to_numpy()
-    q_est = log[["alpha", "phi1"]].to_numpy()
-    d = differentiate(t, q_est, Differentiator(), valid=good)
-    F_meas = _cols(log, "F_Cn")
-    Q = dy.inverse_dynamics(p, d.x, d.x_dot, d.x_ddot)
-    J = pantograph.J_Tr(p, d.x[:, 0], d.x[:, 1])
-    JtJ_inv = np.linalg.inv(np.swapaxes(J, 1, 2) @ J)
-    rhs = Q + p.c * np.einsum("nij,ni->nj", J, F_meas)
-    F_ref = np.einsum("nij,njk,nk->ni", J, JtJ_inv, rhs)
-    F_Tr = _cols(log, "F_Tr")
-    F_est = _tangential(p, d.x, F_Tr)
-    q_true = log[["true_alpha", "true_phi1"]].to_numpy()
-    F_true = _tangential(p, q_true, _cols(log, "true_F_Tr"))
-    F_est_t = _tangential(p, q_true, F_Tr)
-    Fc_est = _cols(log, "F_Cn_est")
-    Fc_true = _tangential(p, q_true, _cols(log, "true_F_Cn"))
-    Fc_ref = _tangential(p, q_est, F_meas)
-
-    def err(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-        return _masked(np.linalg.norm(a - b, axis=1), good)
-
-    return _ForceSeries(
-        F_est, F_ref, F_true, err(F_est, F_ref), err(F_est_t, F_true),
-        Fc_est, Fc_ref, Fc_true, err(Fc_est, Fc_ref), err(Fc_est, Fc_true),
-    )  # fmt: skip
-
-
 def _spring_constants(
     result: ExperimentResult, p: Params, truth: Params | None
 ) -> tuple[np.ndarray, str]:
     """The truth's spring constants and the label of the truth line.
 
-    The log does not carry them; they come from ``log.attrs["k_S_true"]`` if set, else from
-    ``truth``, else the nominal ones stand in (and the label says so).
+    From the result's truth robot, else ``log.attrs["k_S_true"]`` if set, else ``truth``,
+    else the nominal ones stand in (and the label says so).
     """
+    if result.truth is not None:
+        return np.asarray(result.truth.drive.k_S, dtype=float), "truth"
     k = result.log.attrs.get("k_S_true")
     if k is not None:
         return np.asarray(k, dtype=float), "truth"
@@ -344,7 +209,7 @@ def _stacked(
 
 
 def _position_figure(p: Params, result: ExperimentResult, fig_no: int, test: str) -> Figure:
-    s = _position_series(p, result.log)
+    s = position_series(p, result.log)
     t = result.log["t"].to_numpy()
     panels = [
         (
@@ -369,7 +234,7 @@ def _position_figure(p: Params, result: ExperimentResult, fig_no: int, test: str
 
 
 def _transmission_figure(p: Params, result: ExperimentResult, fig_no: int, test: str) -> Figure:
-    s = _force_series(p, result.log)
+    s = force_series(p, result.log)
     t = result.log["t"].to_numpy()
     panels = [
         (
@@ -395,7 +260,7 @@ def _transmission_figure(p: Params, result: ExperimentResult, fig_no: int, test:
 
 def _drive_figure(p: Params, result: ExperimentResult, truth: Params | None) -> Figure:
     k_true, truth_label = _spring_constants(result, p, truth)
-    s = _spring_series(p, result.log, k_true)
+    s = spring_series(p, result.log, k_true)
     t = result.log["t"].to_numpy()
     panels = [
         (
@@ -431,7 +296,7 @@ def _contact_figure(p: Params, results: Mapping[str, ExperimentResult]) -> Figur
     axes = fig.subplots(3, len(names), sharex="col", squeeze=False)
     for col, name in enumerate(names):
         r = results[name]
-        s = _force_series(p, r.log)
+        s = force_series(p, r.log)
         t = r.log["t"].to_numpy()
         for j, a in enumerate(("x", "y")):
             traces = [
