@@ -316,8 +316,13 @@ def _cmd_validate(args: argparse.Namespace) -> int:
     except OSError as exc:
         raise _BadInput(f"{args.out}: cannot write: {exc.strerror or exc}") from exc
     print(ex.table_markdown(table))
-    beaten = table["beats_paper"].dropna()
-    print(f"\npaper results beaten: {int(beaten.sum())} of {len(beaten)}")
+    in_paper = ~table["quantity"].str.contains("not in the paper")
+    paper = table.loc[in_paper, "beats_paper"].dropna()
+    extra = table.loc[~in_paper, "beats_paper"].dropna()
+    print(
+        f"\npaper results beaten: {int(paper.sum())} of {len(paper)}; "
+        f"further targets met: {int(extra.sum())} of {len(extra)}"
+    )
     print(f"parameters: {p_source}; truth seed: {meta['truth seed']}")
     print(
         f"wrote: {paths['table_md']}, {paths['table_csv']}, {args.out}/logs/, "
