@@ -464,7 +464,7 @@ class ExperimentResult:
 
 
 def simulate_log(
-    name: ExperimentName,
+    name: ExperimentName | Scenario,
     truth_robot,
     sensor_config,
     *,
@@ -472,12 +472,21 @@ def simulate_log(
     duration: float = DURATION,
 ) -> pd.DataFrame:
     """The sensor log of experiment ``name`` on ``truth_robot`` (spec §8 columns) with the
-    true signals in ``true_*`` columns; no estimates (see :func:`run_experiment`)."""
+    true signals in ``true_*`` columns; no estimates (see :func:`run_experiment`).
+
+    ``name`` may also be a :class:`Scenario` of one's own (e.g. an identification
+    excitation); ``duration`` is then the scenario's own.
+    """
     from .twin.sensors import apply_sensors
 
-    sc = scenario(name, truth_robot.params, duration=duration, seed=seed)
+    if isinstance(name, Scenario):
+        sc = name
+        stream = len(EXPERIMENTS) + sum(map(ord, sc.name))  # its own noise stream
+    else:
+        sc = scenario(name, truth_robot.params, duration=duration, seed=seed)
+        stream = EXPERIMENTS.index(name)
     tru = true_signals(truth_robot.params, sc, truth_robot.joint_damping)
-    rng = np.random.default_rng([seed, EXPERIMENTS.index(name)])
+    rng = np.random.default_rng([seed, stream])
     true_for_sensors = {
         "t": tru["t"].to_numpy(),
         "q_m": tru[["q_m1", "q_m2"]].to_numpy(),
