@@ -57,3 +57,21 @@ def random_workspace(p: Params, n: int, seed: int = 0, q_max: float = 2.5):
 fractions = st.floats(0.0, 1.0)
 angles = st.floats(0.0, 2.0 * np.pi)
 drum = st.floats(-3.5, 3.5)
+
+
+def run_cli(capsys, *argv: str) -> tuple[int, str, str]:
+    """Run ``uhp`` in-process; return the exit code, stdout and stderr."""
+    from uhp.cli import main
+
+    code = main(list(argv))
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def assert_error_line(err: str, *needles: str) -> None:
+    """``err`` is one line ``uhp: error: ...`` (no traceback) that contains every needle."""
+    lines = err.strip().splitlines()
+    assert len(lines) == 1, err  # one line, no traceback
+    assert lines[0].startswith("uhp: error: "), err
+    for needle in needles:
+        assert needle in lines[0], (needle, err)

@@ -13,26 +13,13 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from conftest import assert_error_line, run_cli
 from uhp import io as uhp_io
 from uhp.cli import PARAMETER_UNITS, main
 from uhp.flags import Flag
 from uhp.params import dump_params, nominal, params_to_dict
 
 N_EXAMPLE = 1007  # rows of the shipped example (1001 good + 6 bad)
-
-
-def _run(capsys, *argv: str) -> tuple[int, str, str]:
-    code = main(list(argv))
-    out, err = capsys.readouterr()
-    return code, out, err
-
-
-def _assert_error_line(err: str, *needles: str) -> None:
-    lines = err.strip().splitlines()
-    assert len(lines) == 1, err  # one line, no traceback
-    assert lines[0].startswith("uhp: error: "), err
-    for needle in needles:
-        assert needle in lines[0], (needle, err)
 
 
 def _bad_params_file(tmp_path: Path) -> Path:
@@ -60,7 +47,7 @@ def test_units_cover_every_parameter():
 
 
 def test_params_show_nominal(capsys):
-    code, out, err = _run(capsys, "params", "show")
+    code, out, err = run_cli(capsys, "params", "show")
     assert code == 0 and err == ""
     assert "built-in nominal" in out
     assert re.search(r"^\s+c\s+= 3\.2\s+\[-\]", out, flags=re.MULTILINE)
@@ -77,7 +64,7 @@ def test_params_show_nominal(capsys):
 
 
 def test_params_show_d1_zero_and_file(capsys, tmp_path):
-    code, out, _ = _run(capsys, "params", "show", "--d1-zero")
+    code, out, _ = run_cli(capsys, "params", "show", "--d1-zero")
     assert code == 0
     assert re.search(r"^\s+d1\s+= 0\.0\s", out, flags=re.MULTILINE)
     assert re.search(r"^\s+l7\s+= 0\.34\s", out, flags=re.MULTILINE)
@@ -85,7 +72,7 @@ def test_params_show_d1_zero_and_file(capsys, tmp_path):
 
     path = tmp_path / "mine.toml"
     path.write_text(dump_params(nominal()).replace("T0 = 130.0", "T0 = 100.0"))
-    code, out, _ = _run(capsys, "params", "show", str(path))
+    code, out, _ = run_cli(capsys, "params", "show", str(path))
     assert code == 0 and str(path) in out
     assert re.search(r"^\s+T0\s+= 100\.0\s+\[N\]", out, flags=re.MULTILINE)
     assert re.search(r"^\s+T_min\s+= -20\s+\[N\]", out, flags=re.MULTILINE)
@@ -94,29 +81,29 @@ def test_params_show_d1_zero_and_file(capsys, tmp_path):
 def test_params_check(capsys, tmp_path):
     good = tmp_path / "good.toml"
     good.write_text(dump_params(nominal()))
-    code, out, err = _run(capsys, "params", "check", str(good))
+    code, out, err = run_cli(capsys, "params", "check", str(good))
     assert (code, out.strip(), err) == (0, "ok", "")
 
     bad = _bad_params_file(tmp_path)
-    code, out, err = _run(capsys, "params", "check", str(bad))
+    code, out, err = run_cli(capsys, "params", "check", str(bad))
     assert code == 1 and out == ""
-    _assert_error_line(err, str(bad), "drive.r_p1", "0.3")
+    assert_error_line(err, str(bad), "drive.r_p1", "0.3")
 
-    code, _, err = _run(capsys, "params", "check", str(tmp_path / "nope.toml"))
+    code, _, err = run_cli(capsys, "params", "check", str(tmp_path / "nope.toml"))
     assert code == 1
-    _assert_error_line(err, "nope.toml", "cannot read")
+    assert_error_line(err, "nope.toml", "cannot read")
 
     broken = tmp_path / "broken.toml"
     broken.write_text("[drive\nl1 = ")
-    code, _, err = _run(capsys, "params", "check", str(broken))
+    code, _, err = run_cli(capsys, "params", "check", str(broken))
     assert code == 1
-    _assert_error_line(err, "broken.toml", "TOML")
+    assert_error_line(err, "broken.toml", "TOML")
 
 
 def test_params_show_bad_file_is_an_error(capsys, tmp_path):
-    code, out, err = _run(capsys, "params", "show", str(_bad_params_file(tmp_path)))
+    code, out, err = run_cli(capsys, "params", "show", str(_bad_params_file(tmp_path)))
     assert code == 1 and out == ""
-    _assert_error_line(err, "drive.r_p1")
+    assert_error_line(err, "drive.r_p1")
 
 
 # --------------------------------------------------------------------------------------------
@@ -126,7 +113,7 @@ def test_params_show_bad_file_is_an_error(capsys, tmp_path):
 @pytest.mark.parametrize("name", ["out.csv", "out.parquet"])
 def test_estimate_example_summary_matches_output(capsys, tmp_path, name):
     out_path = tmp_path / name
-    code, out, err = _run(capsys, "estimate", "--example", "-o", str(out_path))
+    code, out, err = run_cli(capsys, "estimate", "--example", "-o", str(out_path))
     assert code == 0 and err == ""
     result = uhp_io.read_log(out_path)
     assert len(result) == N_EXAMPLE
@@ -152,7 +139,7 @@ def test_estimate_log_with_params(capsys, tmp_path):
     params.write_text(dump_params(nominal()))
     out_path = tmp_path / "est.parquet"
     argv = ["estimate", str(log), "-o", str(out_path), "--params", str(params)]
-    code, out, err = _run(capsys, *argv)
+    code, out, err = run_cli(capsys, *argv)
     assert code == 0 and err == ""
     assert f"input: {log}" in out and f"parameters: {params}" in out
     result = uhp_io.read_log(out_path)
@@ -162,42 +149,44 @@ def test_estimate_log_with_params(capsys, tmp_path):
 
     # Estimating the output again replaces the estimate columns, and says so.
     again = tmp_path / "again.csv"
-    code, out, _ = _run(capsys, "estimate", str(out_path), "-o", str(again))
+    code, out, _ = run_cli(capsys, "estimate", str(out_path), "-o", str(again))
     assert code == 0 and "replaced existing column(s) P_Tr_x" in out
     assert list(uhp_io.read_log(again).columns) == list(result.columns)
 
 
 def test_estimate_bad_inputs(capsys, tmp_path):
     bad_ext = tmp_path / "out.txt"
-    code, out, err = _run(capsys, "estimate", "--example", "-o", str(bad_ext))
+    code, out, err = run_cli(capsys, "estimate", "--example", "-o", str(bad_ext))
     assert code == 1 and out == "" and not bad_ext.exists()
-    _assert_error_line(err, "out.txt", "unknown log format")
+    assert_error_line(err, "out.txt", "unknown log format")
 
     out_csv = tmp_path / "out.csv"
-    code, _, err = _run(capsys, "estimate", str(tmp_path / "missing.csv"), "-o", str(out_csv))
+    code, _, err = run_cli(capsys, "estimate", str(tmp_path / "missing.csv"), "-o", str(out_csv))
     assert code == 1 and not out_csv.exists()
-    _assert_error_line(err, "missing.csv", "No such file")
+    assert_error_line(err, "missing.csv", "No such file")
 
     no_col = tmp_path / "no_col.csv"
     no_col.write_text("t,q_m1,q_m2,n_SA\n0,0,0,0\n")
-    code, _, err = _run(capsys, "estimate", str(no_col), "-o", str(out_csv))
+    code, _, err = run_cli(capsys, "estimate", str(no_col), "-o", str(out_csv))
     assert code == 1
-    _assert_error_line(err, "no_col.csv", "n_SB")
+    assert_error_line(err, "no_col.csv", "n_SB")
 
     corrupt = tmp_path / "corrupt.parquet"
     corrupt.write_bytes(b"not parquet at all")
-    code, _, err = _run(capsys, "estimate", str(corrupt), "-o", str(out_csv))
+    code, _, err = run_cli(capsys, "estimate", str(corrupt), "-o", str(out_csv))
     assert code == 1
-    _assert_error_line(err, "corrupt.parquet")
+    assert_error_line(err, "corrupt.parquet")
 
     bad = _bad_params_file(tmp_path)
-    code, _, err = _run(capsys, "estimate", "--example", "-o", str(out_csv), "--params", str(bad))
+    code, _, err = run_cli(
+        capsys, "estimate", "--example", "-o", str(out_csv), "--params", str(bad)
+    )
     assert code == 1 and not out_csv.exists()
-    _assert_error_line(err, "bad.toml", "drive.r_p1")
+    assert_error_line(err, "bad.toml", "drive.r_p1")
 
-    code, _, err = _run(capsys, "estimate", "--example", "-o", str(tmp_path / "no" / "x.csv"))
+    code, _, err = run_cli(capsys, "estimate", "--example", "-o", str(tmp_path / "no" / "x.csv"))
     assert code == 1
-    _assert_error_line(err, "x.csv", "cannot write")
+    assert_error_line(err, "x.csv", "cannot write")
 
 
 @pytest.mark.parametrize(
@@ -212,7 +201,7 @@ def test_estimate_bad_inputs(capsys, tmp_path):
     ],
 )
 def test_usage_errors_exit_2(capsys, argv):
-    code, out, err = _run(capsys, *argv)
+    code, out, err = run_cli(capsys, *argv)
     assert code == 2 and out == ""
     assert "usage: uhp" in err and "Traceback" not in err
 
@@ -220,13 +209,13 @@ def test_usage_errors_exit_2(capsys, argv):
 @pytest.mark.parametrize("verb", [[], ["params"], ["params", "show"], ["params", "check"],
                                   ["estimate"]])  # fmt: skip
 def test_help_has_an_example(capsys, verb):
-    code, out, _ = _run(capsys, *verb, "--help")
+    code, out, _ = run_cli(capsys, *verb, "--help")
     assert code == 0
     assert "example" in out and "uhp " in out.split("example", 1)[1]
 
 
 def test_version(capsys):
-    code, out, _ = _run(capsys, "--version")
+    code, out, _ = run_cli(capsys, "--version")
     assert code == 0 and re.fullmatch(r"uhp \d+\.\d+\.\d+\S*\n", out)
 
 
@@ -267,7 +256,7 @@ def test_python_m_uhp_reports_errors_without_traceback(tmp_path):
         check=False,
     )
     assert proc.returncode == 1
-    _assert_error_line(proc.stderr, "x.xlsx", "unknown log format")
+    assert_error_line(proc.stderr, "x.xlsx", "unknown log format")
 
 
 @pytest.mark.parametrize("force", ["inverse-dynamics", "momentum", "none"])

@@ -13,23 +13,10 @@ import xml.etree.ElementTree as ET
 import numpy as np
 import pytest
 
+from conftest import assert_error_line, run_cli
 from uhp import mjcf
 from uhp.cli import main
 from uhp.params import dump_params, nominal, nominal_d1_zero
-
-
-def _run(capsys, *argv: str) -> tuple[int, str, str]:
-    code = main(list(argv))
-    out, err = capsys.readouterr()
-    return code, out, err
-
-
-def _assert_error_line(err: str, *needles: str) -> None:
-    lines = err.strip().splitlines()
-    assert len(lines) == 1, err  # one line, no traceback
-    assert lines[0].startswith("uhp: error: "), err
-    for needle in needles:
-        assert needle in lines[0], (needle, err)
 
 
 def _floats(text: str) -> np.ndarray:
@@ -38,7 +25,7 @@ def _floats(text: str) -> np.ndarray:
 
 def test_export_writes_the_model(capsys, tmp_path):
     out = tmp_path / "uhp.xml"
-    code, text, err = _run(capsys, "export-mjcf", str(out))
+    code, text, err = run_cli(capsys, "export-mjcf", str(out))
     assert code == 0 and err == ""
     assert "built-in nominal" in text and "2 DoF" in text and str(out) in text
     root = ET.parse(out).getroot()
@@ -64,7 +51,9 @@ def test_export_options(capsys, tmp_path):
     params = tmp_path / "d1_zero.toml"
     params.write_text(dump_params(nominal_d1_zero()))
     out = tmp_path / "robot.XML"  # the suffix check ignores case
-    code, text, _ = _run(capsys, "export-mjcf", str(out), "--params", str(params), "--no-tendons")
+    code, text, _ = run_cli(
+        capsys, "export-mjcf", str(out), "--params", str(params), "--no-tendons"
+    )
     assert code == 0 and str(params) in text and "tendons: none" in text
     root = ET.parse(out).getroot()
     assert root.find("tendon") is None
@@ -79,24 +68,24 @@ def test_export_bad_inputs(capsys, tmp_path):
     bad = tmp_path / "bad.toml"
     bad.write_text(dump_params(nominal()).replace("r_p1 = 0.01\n", "r_p1 = 0.3\n"))
     out = tmp_path / "x.xml"
-    code, _, err = _run(capsys, "export-mjcf", str(out), "--params", str(bad))
+    code, _, err = run_cli(capsys, "export-mjcf", str(out), "--params", str(bad))
     assert code == 1 and not out.exists()
-    _assert_error_line(err, "bad.toml", "drive.r_p1")
+    assert_error_line(err, "bad.toml", "drive.r_p1")
 
-    code, _, err = _run(capsys, "export-mjcf", str(tmp_path / "missing.toml"))
+    code, _, err = run_cli(capsys, "export-mjcf", str(tmp_path / "missing.toml"))
     assert code == 1
-    _assert_error_line(err, "missing.toml", ".xml")  # never overwrite a parameter file
+    assert_error_line(err, "missing.toml", ".xml")  # never overwrite a parameter file
 
-    code, _, err = _run(capsys, "export-mjcf", str(tmp_path / "no" / "dir" / "x.xml"))
+    code, _, err = run_cli(capsys, "export-mjcf", str(tmp_path / "no" / "dir" / "x.xml"))
     assert code == 1
-    _assert_error_line(err, "x.xml", "cannot write")
+    assert_error_line(err, "x.xml", "cannot write")
 
-    code, out_text, err = _run(capsys, "export-mjcf")
+    code, out_text, err = run_cli(capsys, "export-mjcf")
     assert code == 2 and out_text == "" and "usage: uhp export-mjcf" in err
 
 
 def test_export_help_has_an_example(capsys):
-    code, out, _ = _run(capsys, "export-mjcf", "--help")
+    code, out, _ = run_cli(capsys, "export-mjcf", "--help")
     assert code == 0
     assert "example" in out and "uhp export-mjcf " in out.split("example", 1)[1]
 
