@@ -259,6 +259,7 @@ examples:
   uhp validate
   uhp validate --truth-seed 3 --out runs/seed3
   uhp validate --params my_robot.toml --truth-seed none
+  uhp validate --params identified.toml --truth-params nominal --truth-seed 0
 """
 
 _EPILOG_SIMULATE = """\
@@ -302,10 +303,19 @@ def _cmd_validate(args: argparse.Namespace) -> int:
     from . import experiments as ex
 
     p, p_source = _load(args.params)
+    if args.truth_params is None:
+        base, base_source = p, p_source
+    elif str(args.truth_params) == "nominal":
+        base, base_source = nominal(), "built-in nominal (spec §5)"
+    else:
+        base, base_source = _load(args.truth_params)
     t0 = time.perf_counter()
-    results = ex.run_all(p, args.truth_seed, duration=args.duration, progress=_progress)
+    results = ex.run_all(
+        p, args.truth_seed, truth_base=base, duration=args.duration, progress=_progress
+    )
     meta = {
-        "parameters": p_source,
+        "parameters (estimators)": p_source,
+        "truth robot": f"{base_source} with the seeded tolerances",
         "truth seed": "none (nominal robot)" if args.truth_seed is None else args.truth_seed,
         "command": " ".join(["uhp", *sys.argv[1:]]) if sys.argv else "uhp validate",
         "uhp version": __version__,
@@ -323,7 +333,7 @@ def _cmd_validate(args: argparse.Namespace) -> int:
         f"\npaper results beaten: {int(paper.sum())} of {len(paper)}; "
         f"further targets met: {int(extra.sum())} of {len(extra)}"
     )
-    print(f"parameters: {p_source}; truth seed: {meta['truth seed']}")
+    print(f"parameters: {p_source}; truth robot: {base_source}, seed {meta['truth seed']}")
     print(
         f"wrote: {paths['table_md']}, {paths['table_csv']}, {args.out}/logs/, "
         f"{args.out}/figures/, {paths.get('html', args.out / 'report.html')}"
@@ -451,6 +461,11 @@ def build_parser() -> argparse.ArgumentParser:
     val.add_argument(
         "--out", type=Path, default=Path("uhp-validation"), metavar="DIR",
         help="output directory (default: uhp-validation)",
+    )  # fmt: skip
+    val.add_argument(
+        "--truth-params", type=Path, metavar="FILE",
+        help="parameter set the truth robot is drawn around ('nominal' for the built-in set; "
+        "default: the --params set). Use it to judge identified parameters.",
     )  # fmt: skip
     val.add_argument(
         "--duration", type=_positive_float, default=20.0, metavar="S",

@@ -577,19 +577,23 @@ def run_all(
     p: Params,
     truth_seed: int | None = 0,
     *,
+    truth_base: Params | None = None,
     sensor_config=None,
     duration: float = DURATION,
     progress=None,
 ) -> dict[str, ExperimentResult]:
-    """All four experiments on the truth robot of ``truth_seed`` (None: the nominal robot).
+    """All four experiments, estimated with ``p``, on the truth robot of ``truth_seed``.
 
+    The truth robot is ``truth_base`` (default ``p``) with the seeded tolerances (None: no
+    tolerances).  To judge identified parameters, estimate with them and keep the truth robot
+    of the set they were identified from: ``run_all(p_identified, seed, truth_base=p_nominal)``.
     ``sensor_config`` defaults to the spec §6 sensors; ``progress(i, n, name)`` is called
     before each experiment and once at the end (``i == n``).
     """
     from .twin.sensors import SPEC_SENSORS
     from .twin.truth import truth_params
 
-    robot = truth_params(p, truth_seed)
+    robot = truth_params(p if truth_base is None else truth_base, truth_seed)
     cfg = SPEC_SENSORS if sensor_config is None else sensor_config
     seed = 0 if truth_seed is None else int(truth_seed)
     out: dict[str, ExperimentResult] = {}
