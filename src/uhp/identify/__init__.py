@@ -1,0 +1,1 @@
+"""Grey-box identification of the UHP's parameters from logs."""
