@@ -353,7 +353,18 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     p, p_source = _load(args.params)
     robot = truth_params(p, args.truth_seed)
     seed = 0 if args.truth_seed is None else args.truth_seed
-    log = ex.simulate_log(args.scenario, robot, SPEC_SENSORS, seed=seed, duration=args.duration)
+    scenario = args.scenario
+    if scenario == "excite-motor":
+        from .identify.motor import excitation_scenario
+
+        scenario = excitation_scenario(robot.params, duration=args.duration, seed=seed)
+    elif scenario == "excite-pantograph":
+        from .identify.pantograph import excitation_scenario
+
+        scenario = excitation_scenario(robot.params, duration=args.duration, seed=seed)
+    log = ex.simulate_log(
+        scenario, robot, SPEC_SENSORS, seed=seed, duration=args.duration, noise_seed=args.noise_seed
+    )
     try:
         uhp_io.write_log(log, args.out)
     except OSError as exc:
@@ -361,6 +372,70 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     print(f"scenario: {args.scenario}, {args.duration:g} s at 1 kHz ({len(log)} rows)")
     print(f"robot: truth seed {args.truth_seed} of {p_source}")
     print(f"output: {args.out}")
+    return 0
+
+
+_EPILOG_IDENTIFY = """\
+Identifies parameters from logs (CSV or Parquet, spec §8 columns): the motors' Eq 19
+(I_m, B_m, F_c, c_f), torque gain and drum radius from logs with the Pantograph locked at P0
+(`uhp simulate excite-motor` on the twin), and the Pantograph's base inertial parameters from
+logs with the handle's force sensor (`uhp simulate excite-pantograph`).  Each fit is validated
+on the next log of its kind (or on the last 30 % of its only log).  Writes a complete, valid
+parameter file: identified values replace those of --params.
+
+examples:
+  uhp identify motor1.parquet motor2.parquet --what motor -o identified.toml
+  uhp identify m1.parquet m2.parquet p1.parquet p2.parquet -o identified.toml
+"""
+
+
+def _cmd_identify(args: argparse.Namespace) -> int:
+    from .identify import IdentificationError, identify_logs
+    from .params import dump_params
+
+    if args.output.suffix.lower() != ".toml":
+        raise _BadInput(f"{args.output}: the parameter file must end in .toml")
+    p, p_source = _load(args.params)
+    logs = [(str(path), uhp_io.read_log(path)) for path in args.logs]
+    try:
+        res = identify_logs(logs, p, args.what)
+    except IdentificationError as exc:
+        raise _BadInput(f"cannot identify: {exc}") from exc
+    print(f"starting parameters: {p_source}")
+    if res.motor is not None:
+        print("\nmotors (Eq 19), per drum: estimate ± standard error")
+        t = res.motor.table()
+        for drum, row in t.iterrows():
+            print(
+                f"  drum {drum}: I_m = {row.I_m:.5g} ± {row.I_m_se:.2g} kg m^2, "
+                f"B_m = {row.B_m:.4g} ± {row.B_m_se:.2g} N m s/rad, "
+                f"F_c = {row.F_c:.4g} ± {row.F_c_se:.2g} N m, c_f = {row.c_f:.3g} ± "
+                f"{row.c_f_se:.2g} s/rad, k_t = {row.k_t:.4g} ± {row.k_t_se:.2g} N m/A, "
+                f"r_p1 = {row.r_p1 * 1e3:.4g} ± {row.r_p1_se * 1e3:.2g} mm; "
+                f"fit residual {row.rms_residual * 1e3:.3g} mN m"
+            )
+        for note in res.motor.notes:
+            print(f"  note: {note}")
+    if res.pantograph is not None:
+        pi = res.pantograph
+        print("\nPantograph base parameters: estimate ± standard error")
+        for name, unit, v, se, ex in zip(
+            pi.names, pi.units, pi.base, pi.base_se, pi.excited, strict=True
+        ):
+            flag = "" if ex else "  (poorly excited)"
+            print(f"  {name:<12} = {v: .6g} ± {se:.2g} {unit}{flag}")
+        print(f"  fit residual {pi.rms_residual * 1e3:.3g} mN m over {pi.rows} rows")
+        for note in pi.notes:
+            print(f"  note: {note}")
+    print("\nvalidation on data not used for fitting (RMS prediction error):")
+    for kind, v in res.validation.items():
+        unit = "N m" if kind == "motor" else "N m (generalised force)"
+        print(
+            f"  {kind}: {v['identified']:.4g} {unit} with the identified set, "
+            f"{v['before']:.4g} before, on {v['log']}"
+        )
+    args.output.write_text(dump_params(res.params), encoding="utf-8")
+    print(f"\nwrote {args.output} (a complete, valid parameter set)")
     return 0
 
 
@@ -481,14 +556,36 @@ def build_parser() -> argparse.ArgumentParser:
         formatter_class=_Formatter,
     )
     sim.add_argument(
-        "scenario", choices=("kinematics", "drive", "pantograph", "whole"), metavar="SCENARIO",
-        help="kinematics, drive, pantograph or whole",
-    )  # fmt: skip
+        "scenario",
+        choices=("kinematics", "drive", "pantograph", "whole", "excite-motor", "excite-pantograph"),
+        metavar="SCENARIO",
+        help="kinematics, drive, pantograph, whole (spec §7), or the identification "
+        "excitations excite-motor (Pantograph locked) and excite-pantograph",
+    )
     sim.add_argument("--duration", type=float, required=True, metavar="S", help="seconds to log")
     sim.add_argument("--out", type=Path, required=True, metavar="LOG", help="log (.csv/.parquet)")
     sim.add_argument("--params", type=Path, metavar="FILE", help="parameter file (TOML)")
-    sim.add_argument("--truth-seed", type=_truth_seed, default=0, metavar="N", help="seed")
+    sim.add_argument(
+        "--truth-seed", type=_truth_seed, default=0, metavar="N",
+        help="seed of the truth robot (and of the noise, unless --noise-seed)",
+    )  # fmt: skip
+    sim.add_argument("--noise-seed", type=int, metavar="N", help="seed of the sensor noise")
     sim.set_defaults(func=_cmd_simulate)
+
+    ide = verbs.add_parser(
+        "identify",
+        help="identify motor and Pantograph parameters from logs",
+        description="Identify motor and Pantograph parameters from logs.",
+        epilog=_EPILOG_IDENTIFY,
+        formatter_class=_Formatter,
+    )
+    ide.add_argument("logs", nargs="+", type=Path, metavar="LOG", help="logs (.csv/.parquet)")
+    ide.add_argument(
+        "--what", choices=("motor", "pantograph", "all"), default="all", help="what to identify"
+    )
+    ide.add_argument("-o", "--output", type=Path, required=True, metavar="PARAMS.toml")
+    ide.add_argument("--params", type=Path, metavar="FILE", help="starting parameter set")
+    ide.set_defaults(func=_cmd_identify)
     return parser
 
 

@@ -332,19 +332,24 @@ class SpringSeries(NamedTuple):
     err_true: np.ndarray  #: (N, 2) |est - true|, NaN on flagged rows
 
 
-def spring_series(p: Params, log: pd.DataFrame, k_true: np.ndarray) -> SpringSeries:
+def spring_series(
+    p: Params, log: pd.DataFrame, k_true: np.ndarray, k_t_reported: float | None = None
+) -> SpringSeries:
     """Upper-spring forces from the motor torque against ``k n``, per sample (metric ``F_S``).
 
     Eq 19 and the torque map at ``P_Tr = P0`` (``n_C = -n_A``):
     ``F_SA = k_A tau_S1 / (r (k_A + k_C))``; ``k_true`` (4,) are the spring constants that
-    make the truth [N/m].
+    make the truth [N/m].  The logged torque is what the drive reports with its torque constant
+    ``k_t_reported`` (default: ``p``'s); with ``p.motor.k_t`` the motor's own (identified)
+    constant, the drum torque is ``tau_m p.motor.k_t / k_t_reported``.
     """
     good = _good(log)
     t = log["t"].to_numpy()
     d = differentiate(t, log[["q_m1", "q_m2"]].to_numpy(), Differentiator(), valid=good)
     good = _good(log, EDGE)
+    scale = 1.0 if k_t_reported is None else p.motor.k_t / k_t_reported
     tau_S = drive.spring_torques_from_motor(
-        p, log[["tau_m1", "tau_m2"]].to_numpy(), d.x_dot, d.x_ddot
+        p, scale * log[["tau_m1", "tau_m2"]].to_numpy(), d.x_dot, d.x_ddot
     )
     k = np.asarray(p.drive.k_S)
     r = p.drive.r_p1
@@ -421,11 +426,18 @@ def _stats(err: np.ndarray) -> tuple[float, float]:
     return (float(err.mean()), float(err.max())) if err.size else (math.nan, math.nan)
 
 
-def metrics(p: Params, name: ExperimentName, log: pd.DataFrame, k_true: np.ndarray) -> dict:
+def metrics(
+    p: Params,
+    name: ExperimentName,
+    log: pd.DataFrame,
+    k_true: np.ndarray,
+    k_t_reported: float | None = None,
+) -> dict:
     """The paper's figures for one experiment, against the reference sensors and the truth.
 
     ``log`` is the experiment's log (sensors, estimates with the nominal parameters ``p``,
-    ``true_*`` columns); ``k_true`` the truth robot's spring constants.  Returns
+    ``true_*`` columns); ``k_true`` the truth robot's spring constants; ``k_t_reported`` the
+    torque constant the drive reports ``tau_m`` with (see :func:`spring_series`).  Returns
     ``{"<quantity>.<stat>": {"reference": value, "truth": value}}`` in SI units for the
     quantities of :data:`PAPER` and the contact force ``F_Cn`` (tangential part), which the
     paper does not report; statistics over the rows with valid kinematics, and for the
@@ -447,7 +459,7 @@ def metrics(p: Params, name: ExperimentName, log: pd.DataFrame, k_true: np.ndarr
         put("F_Tr", f.F_Tr_err_ref, f.F_Tr_err_true)
         put("F_Cn", f.F_Cn_err_ref, f.F_Cn_err_true)
     if name == "drive":
-        d = spring_series(p, log, np.asarray(k_true, dtype=float))
+        d = spring_series(p, log, np.asarray(k_true, dtype=float), k_t_reported)
         put("F_S", d.err_ref, d.err_true)
     return out
 
@@ -461,6 +473,7 @@ class ExperimentResult:
     log: pd.DataFrame
     metrics: dict
     truth: Params | None = None
+    k_t_reported: float | None = None  #: torque constant the logged ``tau_m`` is reported with
 
 
 def simulate_log(
@@ -470,12 +483,14 @@ def simulate_log(
     *,
     seed: int = 0,
     duration: float = DURATION,
+    noise_seed: int | None = None,
 ) -> pd.DataFrame:
     """The sensor log of experiment ``name`` on ``truth_robot`` (spec §8 columns) with the
     true signals in ``true_*`` columns; no estimates (see :func:`run_experiment`).
 
     ``name`` may also be a :class:`Scenario` of one's own (e.g. an identification
-    excitation); ``duration`` is then the scenario's own.
+    excitation); ``duration`` is then the scenario's own.  ``seed`` draws the scenario's
+    tremor and, unless ``noise_seed`` is given, the sensor noise.
     """
     from .twin.sensors import apply_sensors
 
@@ -486,7 +501,7 @@ def simulate_log(
         sc = scenario(name, truth_robot.params, duration=duration, seed=seed)
         stream = EXPERIMENTS.index(name)
     tru = true_signals(truth_robot.params, sc, truth_robot.joint_damping)
-    rng = np.random.default_rng([seed, stream])
+    rng = np.random.default_rng([seed if noise_seed is None else noise_seed, stream])
     true_for_sensors = {
         "t": tru["t"].to_numpy(),
         "q_m": tru[["q_m1", "q_m2"]].to_numpy(),
@@ -520,7 +535,8 @@ def run_experiment(
     est, _ = estimate_log(p, log.drop(columns=true_cols))
     full = pd.concat([est, log[true_cols]], axis=1)
     k_true = np.asarray(truth_robot.params.drive.k_S)
-    return ExperimentResult(name, full, metrics(p, name, full, k_true), truth_robot.params)
+    m = metrics(p, name, full, k_true, truth_robot.k_t_nominal)
+    return ExperimentResult(name, full, m, truth_robot.params, truth_robot.k_t_nominal)
 
 
 #: Rows of the validation table that the paper does not report: the contact force (target 1 N).

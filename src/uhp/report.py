@@ -260,7 +260,7 @@ def _transmission_figure(p: Params, result: ExperimentResult, fig_no: int, test:
 
 def _drive_figure(p: Params, result: ExperimentResult, truth: Params | None) -> Figure:
     k_true, truth_label = _spring_constants(result, p, truth)
-    s = spring_series(p, result.log, k_true)
+    s = spring_series(p, result.log, k_true, result.k_t_reported)
     t = result.log["t"].to_numpy()
     panels = [
         (

@@ -1,1 +1,151 @@
-"""Grey-box identification of the UHP's parameters from logs."""
+"""Grey-box identification of the UHP's parameters from logs.
+
+* :mod:`uhp.identify.motor`: Eq 19 per drum (``I_m``, ``B_m``, ``F_c``, ``c_f``), the torque
+  gain and the drum radius, from logs with the Pantograph locked at ``P0``.
+* :mod:`uhp.identify.pantograph`: the Pantograph's base inertial parameters (regressor form),
+  from logs with the handle's force sensor, and a physically consistent parameter set.
+* :func:`identify_logs`: both, from a list of logs sorted by kind, each validated on a log (or
+  the part of one) not used for fitting; this is what ``uhp identify`` runs.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import pandas as pd
+
+from ..params import Params
+from .motor import (
+    IdentificationError,
+    MotorIdentification,
+    apply_motor,
+    identify_motor,
+    validate_motor,
+)
+from .pantograph import (
+    PantographIdentification,
+    apply_pantograph,
+    identify_pantograph,
+    validate_pantograph,
+)
+
+__all__ = [
+    "IdentificationError",
+    "IdentifyResult",
+    "MotorIdentification",
+    "PantographIdentification",
+    "identify_logs",
+    "is_locked",
+]
+
+#: A log is "locked" (Pantograph held at P0) when the potentiometers follow the drums,
+#: ``n_S ≈ r_p1 q_m``, to this RMS [m]: ten times the potentiometer's noise and bow (spec §6),
+#: far below the millimetres a free Pantograph adds.
+LOCKED_RMS = 0.5e-3
+#: Fraction of a single log used for fitting when no second log of its kind is given; the
+#: rest validates.
+FIT_FRACTION = 0.7
+
+
+def is_locked(log: pd.DataFrame, p: Params) -> bool:
+    """Whether a log was taken with the Pantograph locked at ``P0`` (module constant)."""
+    r = p.drive.r_p1
+    a = log["n_SA"].to_numpy(float) - r * log["q_m1"].to_numpy(float)
+    b = log["n_SB"].to_numpy(float) - r * log["q_m2"].to_numpy(float)
+    ok = np.isfinite(a) & np.isfinite(b)
+    if not ok.any():
+        return False
+    return bool(
+        np.sqrt(np.mean(a[ok] ** 2)) < LOCKED_RMS and np.sqrt(np.mean(b[ok] ** 2)) < LOCKED_RMS
+    )
+
+
+@dataclass
+class IdentifyResult:
+    """What :func:`identify_logs` found, and the parameter set it makes."""
+
+    params: Params
+    motor: MotorIdentification | None = None
+    pantograph: PantographIdentification | None = None
+    validation: dict[str, dict[str, float]] = field(default_factory=dict)
+    notes: list[str] = field(default_factory=list)
+
+
+def _split(
+    logs: list[tuple[str, pd.DataFrame]],
+) -> tuple[tuple[str, pd.DataFrame], tuple[str, pd.DataFrame]]:
+    """Fit on the first log, validate on the second; one log: its first 70 % and the rest."""
+    if len(logs) >= 2:
+        return logs[0], logs[1]
+    name, log = logs[0]
+    n = int(FIT_FRACTION * len(log))
+    return (f"{name} [first {FIT_FRACTION:.0%}]", log.iloc[:n].reset_index(drop=True)), (
+        f"{name} [last {1 - FIT_FRACTION:.0%}]",
+        log.iloc[n:].reset_index(drop=True),
+    )
+
+
+def identify_logs(
+    logs: list[tuple[str, pd.DataFrame]],
+    p: Params,
+    what: str = "all",
+) -> IdentifyResult:
+    """Identify from ``logs`` (``(name, DataFrame)``) and return the identified parameter set.
+
+    Locked-Pantograph logs (:func:`is_locked`) serve the motor identification, logs with the
+    force sensor and a free Pantograph the Pantograph's; the drive and motors come first, since
+    the Pantograph's fit uses the drive's force.  Each fit uses the first log of its kind and
+    is validated on the second (or, with one log, on its last 30 %).
+
+    Parameters
+    ----------
+    what : {"motor", "pantograph", "all"}
+
+    Raises
+    ------
+    IdentificationError
+        No log of a kind that ``what`` needs, or a fit fails (its message says why).
+    """
+    if what not in ("motor", "pantograph", "all"):
+        raise ValueError(f"what must be motor, pantograph or all, got {what!r}")
+    locked = [(n, g) for n, g in logs if is_locked(g, p)]
+    forced = [
+        (n, g)
+        for n, g in logs
+        if not is_locked(g, p) and {"F_Cn_x", "F_Cn_y", "F_Cn_z"} <= set(g.columns)
+    ]
+    res = IdentifyResult(params=p)
+    if what in ("motor", "all"):
+        if not locked:
+            raise IdentificationError(
+                "motor identification needs a log with the Pantograph locked at P0 "
+                "(e.g. `uhp simulate excite-motor`); none of the logs is"
+            )
+        (fn, fit), (vn, val) = _split(locked)
+        res.motor = identify_motor(fit, p)
+        p_new = apply_motor(p, res.motor)
+        res.validation["motor"] = {
+            "log": vn,
+            "identified": validate_motor(val, p_new),
+            "before": validate_motor(val, p),
+            "fit": fn,
+        }
+        res.params = p_new
+    if what in ("pantograph", "all"):
+        if not forced:
+            raise IdentificationError(
+                "Pantograph identification needs a log with the handle's force sensor "
+                "(F_Cn_x/y/z) and a free Pantograph (e.g. `uhp simulate excite-pantograph`)"
+            )
+        (fn, fit), (vn, val) = _split(forced)
+        res.pantograph = identify_pantograph(fit, res.params)
+        p_new = apply_pantograph(res.params, res.pantograph)
+        res.validation["pantograph"] = {
+            "log": vn,
+            "identified": validate_pantograph(val, p_new),
+            "before": validate_pantograph(val, res.params),
+            "fit": fn,
+        }
+        res.params = p_new
+    return res

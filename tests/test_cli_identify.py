@@ -1,0 +1,62 @@
+"""uhp identify: logs in, a complete parameter file out; clear errors on bad logs."""
+
+from __future__ import annotations
+
+import pandas as pd
+import pytest
+
+from conftest import assert_error_line, run_cli
+from uhp.params import load_params, nominal
+
+
+@pytest.fixture(scope="module")
+def logs(tmp_path_factory):
+    d = tmp_path_factory.mktemp("ident")
+    for kind in ("motor", "pantograph"):
+        for n in (1, 2):
+            out = d / f"{kind}{n}.parquet"
+            from uhp.cli import main
+
+            assert main(["simulate", f"excite-{kind}", "--duration", "12", "--out", str(out),
+                         "--noise-seed", str(n)]) == 0  # fmt: skip
+    return d
+
+
+@pytest.mark.slow
+def test_identify_writes_a_valid_parameter_file_and_validates(logs, tmp_path, capsys):
+    out = tmp_path / "id.toml"
+    files = [str(logs / f) for f in ("motor1.parquet", "motor2.parquet",
+                                      "pantograph1.parquet", "pantograph2.parquet")]  # fmt: skip
+    code, text, _ = run_cli(capsys, "identify", *files, "-o", str(out))
+    assert code == 0, text
+    p = load_params(out)  # complete and valid
+    assert p != nominal()
+    assert "validation on data not used for fitting" in text and "± " in text
+    # the identified motors predict the held-out log better than the nominal ones
+    line = next(ln for ln in text.splitlines() if ln.strip().startswith("motor:"))
+    ident, before = (float(w) for w in (line.split()[1], line.split(",")[1].split()[0]))
+    assert ident < before
+
+
+def test_identify_bad_input(logs, tmp_path, capsys):
+    out = tmp_path / "id.toml"
+    bad = tmp_path / "bad.csv"
+    pd.DataFrame({"t": [0.0, 0.001], "q_m1": [0.0, 0.0]}).to_csv(bad, index=False)
+    code, _, err = run_cli(capsys, "identify", str(bad), "-o", str(out))
+    assert code == 1 and "missing required column" in err
+    # a free-Pantograph log cannot identify the motors
+    code, _, err = run_cli(
+        capsys, "identify", str(logs / "pantograph1.parquet"), "--what", "motor", "-o", str(out)
+    )
+    assert code == 1
+    assert_error_line(err, "cannot identify", "locked")
+    # a too-short locked log
+    short = tmp_path / "short.parquet"
+    pd.read_parquet(logs / "motor1.parquet").iloc[:2000].to_parquet(short)
+    code, _, err = run_cli(capsys, "identify", str(short), "--what", "motor", "-o", str(out))
+    assert code == 1 and "cannot identify" in err
+    code, _, err = run_cli(
+        capsys, "identify", str(logs / "motor1.parquet"), "-o", str(tmp_path / "x.txt")
+    )
+    assert code == 1 and ".toml" in err
+    assert not out.exists()
