@@ -364,3 +364,42 @@ def test_held_drums_cannot_tell_force_gain_from_gravity(pantograph_log):
     assert np.all(np.isnan(res.force_gain))
     assert any("gain errors not fitted" in n for n in res.notes)
     assert any(n.startswith("not excited by this log") for n in res.notes)
+
+
+# ----------------------------------------------------------------------------- pretension
+
+# Pretension fit: T0 is confounded with the gravity terms, which are held to the prior of the
+# nominal bodies (gravity_prior: ≈ 2.9 % on S[0]).  T0's error then follows the bodies' error in
+# S, ≈ 0.22 N per 1 % of S[0], so its standard error (≈ 0.66 N, nearly all from the prior) is the
+# scale: PRETENSION_SIGMAS of it, against the spec's ±10 % (13 N) tolerance.  Seeds 0 and 1 land
+# within 0.6-0.7 N (about one standard error).
+PRETENSION_SIGMAS = 3.0
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_pretension_fit_recovers_T0(spec_fits, seed):
+    """Nominal T0 (130 N) where the truth robot's is drawn within ±10 %: "fixed" takes the
+    missing centring force for gravity (S off by ~40 %), "fit" finds T0 and keeps S."""
+    robot, p_fit, log, _ = spec_fits[seed]
+    truth = robot.params
+    p_t0 = dataclasses.replace(p_fit, drive=dataclasses.replace(p_fit.drive, T0=NOMINAL.drive.T0))
+    assert abs(truth.drive.T0 - NOMINAL.drive.T0) > 5.0  # the seeds are informative
+    tb = ip.base_parameters(truth)
+    fixed = ip.identify_pantograph(log, p_t0, physical=False)
+    assert np.isnan(fixed.pretension)
+    i_S = ip.gravity_prior(p_t0)[0]
+    assert np.all(np.abs(fixed.base[i_S] / tb[i_S] - 1.0) > 0.2), _table(fixed, tb)
+    res = ip.identify_pantograph(log, p_t0, pretension="fit")
+    msg = f"T0 {res.pretension} ± {res.pretension_se} truth {truth.drive.T0}\n" + _table(res, tb)
+    assert 0.3 < res.pretension_se < 1.5, msg
+    assert abs(res.pretension - truth.drive.T0) < PRETENSION_SIGMAS * res.pretension_se, msg
+    np.testing.assert_array_less(np.abs(res.base[i_S] / tb[i_S] - 1.0), REL_TOL, err_msg=msg)
+    # the inertias are not disturbed by the extra column
+    for k in (0, 1):
+        assert res.base[k] == pytest.approx(fixed.base[k], rel=2e-3), msg
+    p_id = ip.apply_pantograph(p_t0, res)
+    assert p_id.drive.T0 == res.pretension
+    assert dataclasses.replace(p_id.drive, T0=p_t0.drive.T0) == p_t0.drive
+    assert ip.apply_pantograph(p_t0, fixed).drive == p_t0.drive
+    with pytest.raises(ValueError, match="pretension"):
+        ip.identify_pantograph(log, p_t0, pretension="free")

@@ -73,6 +73,16 @@ Identifiability
   pose, and the gains become identifiable) and the handle faster (accelerations 15 times the
   paper's experiment's); use it for identification and the ``pantograph`` experiment for
   validation.
+* The drive's pretension ``T0`` (±10 % tolerance; locked-Pantograph logs cannot see it) makes
+  a centring force on ``P_Tr`` linear in its displacement (≈ ``T0 (1/l1 + 1/l2)`` per
+  horizontal axis), which to first order is a gravity stiffness: ``S`` and ``T0`` are
+  confounded.  With ``p``'s ``T0`` (``pretension="fixed"``) a 7 % error in ``T0`` moves ``S[0]``
+  and ``S[2]`` by ~44 % (truth seeds 0 and 1) and leaves the inertias alone.
+  ``pretension="fit"`` adds the column ``-J_Trᵀ ∂F_Tr/∂T0 = J_Trᵀ Σ l̂_i`` (span form, at the
+  estimated ``P_Tr``; ``F_Tr`` is linear in ``T0``) and holds the ``S`` terms to the prior of
+  ``p``'s bodies (:func:`gravity_prior`, ≈ 3 % on ``S[0]``) by regularisation rows: ``T0`` comes
+  out within ≈ 0.7 N (standard error ≈ 0.66 N, nearly all the prior's) on seeds 0 and 1, and
+  ``S`` within the bodies' tolerance.
 
 Method
 ------
@@ -87,7 +97,8 @@ alone biases ``M_alpha[0]`` by +8 % on noiseless twin logs, against 0.6 % here.)
 squares fit nuisance columns, each optional: viscous joint damping per coordinate (``q̇``), the
 force sensor's gain errors on ``x`` and ``y`` (``-c J_Tr[k]ᵀ F_Cn,k``: ``Q`` with the true force
 minus ``Q`` with the measured one is linear in ``1 - 1/gain_k``), and constant torque offsets
-(the potentiometers' zero errors move ``F_Tr`` by a nearly constant force).  The fit is weighted
+(the potentiometers' zero errors move ``F_Tr`` by a nearly constant force), and optionally the
+pretension error (above; with prior rows on ``S``).  The fit is weighted
 by each coordinate's residual standard deviation (two passes).  Standard errors assume the
 filtered residual has ``2 f_c`` independent samples per second; they do not contain the
 systematic errors.
@@ -127,6 +138,7 @@ from numpy.polynomial import chebyshev
 from scipy.optimize import least_squares
 from scipy.signal import butter, sosfiltfilt
 
+from .. import drive as dr
 from .. import dynamics as dy
 from .. import pantograph as pg
 from ..differentiator import runs, sample_period
@@ -160,6 +172,7 @@ __all__ = [
     "base_map",
     "base_parameters",
     "excitation_scenario",
+    "gravity_prior",
     "identify_pantograph",
     "regressor",
     "standard_parameters",
@@ -626,6 +639,9 @@ class PantographIdentification:
         The physically consistent fit (``physical=True``).
     notes : tuple of str
         What is not identifiable, structurally and from this log.
+    pretension, pretension_se : float
+        The drive's identified pretension ``T0`` [N] and its standard error
+        (``pretension="fit"``; NaN otherwise).
     """
 
     names: tuple[str, ...]
@@ -646,6 +662,8 @@ class PantographIdentification:
     condition: float
     physical: PhysicalEstimate | None
     notes: tuple[str, ...]
+    pretension: float = math.nan
+    pretension_se: float = math.nan
 
     def table(self) -> pd.DataFrame:
         """Base parameters as a table: unit, estimate, standard error, excited, physical fit."""
@@ -665,6 +683,7 @@ class _Rows(NamedTuple):
     qdd: np.ndarray  # (N, 2) rad/s^2
     Q: np.ndarray  # (N, 2) N m, from the drive and the force sensor
     gain_cols: np.ndarray  # (N, 2 coordinates, 2 axes) N m, force-gain nuisance columns
+    t0_col: np.ndarray  # (N, 2) N m / N, dQ/dT0 = J_Trᵀ (-Σ l̂_i) at the estimated P_Tr
     duration: float  # s
 
 
@@ -706,6 +725,11 @@ def _prepare(log: pd.DataFrame, p: Params, cutoff: float) -> _Rows:
     Q = np.einsum("nij,ni->nj", J, est.F_Tr - p.c * F_Cn)
     gain_cols = -p.c * J[:, :2, :] * F_Cn[:, :2, None]  # (N, axis, coordinate)
     gain_cols = np.swapaxes(gain_cols, 1, 2)  # (N, coordinate, axis)
+    # pretension column: F_Tr = -Σ (T0 + k_i n_i) l̂_i is linear in T0, dF_Tr/dT0 = -Σ l̂_i
+    P_safe = np.where(good[:, None], est.P_Tr, pg.P_Tr_from_angles(p, 0.0, 0.0))
+    geo = dr.cable_geometry(p, P_safe)
+    dF_dT0 = -np.sum(geo.l / geo.length[..., None], axis=-2)
+    t0_col = np.einsum("nij,ni->nj", J, dF_dT0)
     sos = butter(FILTER_ORDER, cutoff, fs=1.0 / dt, output="sos")
     trim = round(EDGE_TIME / dt)
     parts: list[tuple[np.ndarray, ...]] = []
@@ -717,8 +741,9 @@ def _prepare(log: pd.DataFrame, p: Params, cutoff: float) -> _Rows:
         qdd = np.gradient(qd, dt, axis=0)
         Qf = sosfiltfilt(sos, Q[a:b], axis=0)
         Gf = sosfiltfilt(sos, gain_cols[a:b], axis=0)
+        Tf = sosfiltfilt(sos, t0_col[a:b], axis=0)
         keep = slice(trim, b - a - trim)
-        parts.append((qf[keep], qd[keep], qdd[keep], Qf[keep], Gf[keep]))
+        parts.append((qf[keep], qd[keep], qdd[keep], Qf[keep], Gf[keep], Tf[keep]))
     n = sum(len(x[0]) for x in parts)
     duration = n * dt
     if duration < MIN_DURATION:
@@ -727,11 +752,13 @@ def _prepare(log: pd.DataFrame, p: Params, cutoff: float) -> _Rows:
             f"{EDGE_TIME:g} s trimmed at each end of a run), fewer than the {MIN_DURATION:g} s "
             "the identification needs"
         )
-    cat = [np.concatenate([x[k] for x in parts]) for k in range(5)]
+    cat = [np.concatenate([x[k] for x in parts]) for k in range(6)]
     return _Rows(*cat, duration=duration)
 
 
-def _design(p: Params, rows: _Rows, damping: bool, force_gain: bool, offset: bool):
+def _design(
+    p: Params, rows: _Rows, damping: bool, force_gain: bool, offset: bool, pretension: bool = False
+):
     """Columns (N, 2, n) of the base parameters and the chosen nuisances, and their groups."""
     Y = regressor(p, rows.q, rows.qd, rows.qdd)
     blocks, groups = [Y], [("base", Y.shape[-1])]
@@ -747,6 +774,10 @@ def _design(p: Params, rows: _Rows, damping: bool, force_gain: bool, offset: boo
     if offset:
         blocks.append(np.broadcast_to(np.eye(2), (N, 2, 2)))
         groups.append(("offset", 2))
+    if pretension:
+        # (Q is computed with p's T0: Q(p.T0) = Y θ - ΔT0 dQ/dT0, so the column is -dQ/dT0)
+        blocks.append(-rows.t0_col[:, :, None])
+        groups.append(("pretension", 1))
     return np.concatenate(blocks, axis=-1), groups
 
 
@@ -758,13 +789,33 @@ class _Fit(NamedTuple):
     null: np.ndarray  # (n,) bool: columns in the regressor's null space
 
 
-def _solve(A: np.ndarray, b: np.ndarray, weighted: bool, n_eff: float) -> _Fit:
-    """(Weighted) least squares via the SVD of the column-normalised design (N, 2, n)."""
+def _solve(
+    A: np.ndarray,
+    b: np.ndarray,
+    weighted: bool,
+    n_eff: float,
+    prior: tuple[np.ndarray, np.ndarray] | None = None,
+) -> _Fit:
+    """(Weighted) least squares via the SVD of the column-normalised design (N, 2, n).
+
+    ``prior = (R, r)``: extra whitened rows ``R x ≈ r`` (unit variance each), scaled to the
+    data rows' variance of the previous pass (a Gaussian prior on ``R x``).
+    """
     N, _, n = A.shape
     w = np.ones(2)
+    sigma2 = None
     for _ in range(2 if weighted else 1):
         Aw = (A * w[None, :, None]).reshape(-1, n)
         bw = (b * w[None, :]).reshape(-1)
+        if prior is not None:
+            if sigma2 is None:  # variance of a data row in this pass's weighting, first guess
+                x0 = np.linalg.lstsq(Aw, bw, rcond=None)[0]
+                r0 = bw - Aw @ x0
+                sigma2 = float(r0 @ r0) / max(Aw.shape[0] - n, 1)
+                sigma2 *= max(Aw.shape[0] / (2.0 * n_eff), 1.0)
+            c = math.sqrt(sigma2)
+            Aw = np.concatenate([Aw, c * prior[0]])
+            bw = np.concatenate([bw, c * prior[1]])
         scale = np.linalg.norm(Aw, axis=0)
         scale[scale == 0.0] = 1.0
         U, s, Vt = np.linalg.svd(Aw / scale, full_matrices=False)
@@ -772,10 +823,16 @@ def _solve(A: np.ndarray, b: np.ndarray, weighted: bool, n_eff: float) -> _Fit:
         x = (Vt[ok].T @ ((U[:, ok].T @ bw) / s[ok])) / scale
         res = (b - np.einsum("nij,j->ni", A, x)).reshape(N, 2)
         sd = np.sqrt(np.mean(res**2, axis=0))
-        w = 1.0 / np.where(sd > 0, sd, 1.0)
-    dof = max(Aw.shape[0] - int(ok.sum()), 1)
-    rw = bw - Aw @ x
-    sigma2 = float(rw @ rw) / dof * max(Aw.shape[0] / (2.0 * n_eff), 1.0)
+        w_old, w = w, 1.0 / np.where(sd > 0, sd, 1.0)
+        if sigma2 is not None:  # the data rows' variance in the next pass's weighting
+            rw_data = (res * w[None, :]).reshape(-1)
+            sigma2 = float(rw_data @ rw_data) / max(2 * N - int(ok.sum()), 1)
+            sigma2 *= max(2 * N / (2.0 * n_eff), 1.0)
+    w = w_old  # the weighting of the last solve
+    dof = max(2 * N - int(ok.sum()), 1)
+    rw = (b * w[None, :]).reshape(-1) - (A * w[None, :, None]).reshape(-1, n) @ x
+    # (with a prior, its rows were scaled by this pass's first guess of the same variance)
+    sigma2 = float(rw @ rw) / dof * max(2 * N / (2.0 * n_eff), 1.0)
     V = Vt[ok].T / scale[:, None]
     cov = sigma2 * (V / s[ok] ** 2) @ V.T
     # a column with a share in the null space has no information: infinite variance
@@ -808,6 +865,7 @@ def identify_pantograph(
     damping: bool = True,
     force_gain: bool = True,
     offset: bool = True,
+    pretension: str = "fixed",
     cutoff: float = FILTER_CUTOFF,
 ) -> PantographIdentification:
     """Identify the Pantograph's base inertial parameters from a log with the force sensor.
@@ -831,6 +889,14 @@ def identify_pantograph(
     damping, force_gain, offset : bool
         Fit the viscous joint damping, the force sensor's ``x``/``y`` gain errors, constant
         generalised-force offsets.
+    pretension : {"fixed", "fit"}
+        ``"fixed"``: the drive's ``T0`` is ``p``'s.  ``"fit"``: also fit the pretension error
+        ``ΔT0`` (column ``J_Trᵀ ∂F_Tr/∂T0 = J_Trᵀ (-Σ l̂_i)`` at the estimated ``P_Tr``).  Its
+        centring force on ``P_Tr`` is nearly the negative of gravity's stiffness, so ``ΔT0``
+        and the gravity terms ``S[k]`` are confounded; they are then held to :func:`gravity_prior`
+        (``p``'s bodies, spec tolerances) by regularisation rows, and the result reports
+        ``pretension = p.T0 + ΔT0`` with its standard error (:func:`apply_pantograph` writes
+        it into the drive).
     cutoff : float
         Cutoff of the zero-phase low-pass applied to ``q`` and ``Q`` [Hz].
 
@@ -845,11 +911,23 @@ def identify_pantograph(
         samples), or it does not excite the leading base parameters (the message names every
         base parameter it does not excite and the regressor's condition number).
     """
+    if pretension not in ("fixed", "fit"):
+        raise ValueError(f"pretension must be 'fixed' or 'fit', got {pretension!r}")
+    fit_t0 = pretension == "fit"
     rows = _prepare(log, p, cutoff)
-    A, groups = _design(p, rows, damping, force_gain, offset)
-    fit = _solve(A, rows.Q, weighted, n_eff=2.0 * cutoff * rows.duration)
+    A, groups = _design(p, rows, damping, force_gain, offset, pretension=fit_t0)
     bm = base_map(p)
     nb = len(bm.names)
+    prior = None
+    if fit_t0:
+        index, mean, pcov = gravity_prior(p)
+        lam, V = np.linalg.eigh(pcov)
+        keep = lam > 1e-12 * lam.max()
+        Wp = (V[:, keep] / np.sqrt(lam[keep])).T  # whitening: Wp pcov Wpᵀ = I
+        E = np.zeros((len(index), A.shape[-1]))
+        E[np.arange(len(index)), index] = 1.0
+        prior = (Wp @ E, Wp @ mean)
+    fit = _solve(A, rows.Q, weighted, n_eff=2.0 * cutoff * rows.duration, prior=prior)
     theta, cov = fit.theta[:nb], fit.cov[:nb, :nb]
     se = np.sqrt(np.diag(cov))
     nominal = base_parameters(p)
@@ -857,6 +935,8 @@ def identify_pantograph(
     excited = (se <= POOR_EXCITATION * lead) & ~fit.null[:nb]
     poor = [n for n, e in zip(bm.names, excited, strict=True) if not e]
     leading = [i for i, n in enumerate(bm.names) if n.endswith("[0]")]
+    if fit_t0:  # the gravity terms are the prior's (gravity_prior): not the log's to excite
+        leading = [i for i in leading if i not in set(index.tolist())]
     if not all(excited[i] for i in leading):
         hint = ""
         inertia_seen = all(excited[i] for i in leading if bm.names[i].startswith("M_"))
@@ -901,6 +981,16 @@ def identify_pantograph(
             "force-sensor gain errors not fitted: with the drums held a gain error e biases "
             "S[0] and S[2] by about 30 e (the quasi-static force torques are ~50 times gravity's)"
         )
+    T0, T0_se = math.nan, math.nan
+    if fit_t0:
+        dT0, dT0_se = extra.pop("pretension")
+        T0, T0_se = p.drive.T0 + float(dT0[0]), float(dT0_se[0])
+        notes.append(
+            f"pretension fitted: T0 = {T0:.4g} ± {T0_se:.2g} N (p: {p.drive.T0:.4g} N); it is "
+            "confounded with the gravity terms S[k], which are held to the prior of p's bodies "
+            "(gravity_prior), so T0's error follows the bodies' error in S (≈ 0.2 N per 1 % "
+            "of S[0] on the nominal robot)"
+        )
     phys = None
     if physical:
         phys = _physical_fit(p, theta, cov)
@@ -912,6 +1002,7 @@ def identify_pantograph(
         offset=extra.get("offset", nan2)[0], offset_se=extra.get("offset", nan2)[1],
         rms_residual=fit.rms, rows=int(rows.q.shape[0]), duration=float(rows.duration),
         condition=fit.condition, physical=phys, notes=tuple(notes),
+        pretension=T0, pretension_se=T0_se,
     )  # fmt: skip
 
 
@@ -930,10 +1021,10 @@ def _inertias(S: np.ndarray) -> np.ndarray:
     return S.sum(axis=1, keepdims=True) - S
 
 
-def _physical_fit(p: Params, theta: np.ndarray, cov: np.ndarray) -> PhysicalEstimate:
-    """Bodies whose base parameters are nearest ``theta`` in its metric, near ``p`` a priori."""
+def _body_prior(p: Params) -> tuple[np.ndarray, np.ndarray]:
+    """Prior mean and standard deviations of ``(m, lcm, second moments)``: ``p``'s bodies and
+    the spec §6 tolerances (:data:`PRIOR_MASS_REL` etc.)."""
     pp = p.pantograph
-    bm = base_map(p)
     m0, c0 = np.asarray(pp.m, float), np.asarray(pp.lcm, float)
     S0 = _second_moments(pp.I_E)
     x0 = np.concatenate([m0, c0, S0.ravel()])
@@ -944,6 +1035,44 @@ def _physical_fit(p: Params, theta: np.ndarray, cov: np.ndarray) -> PhysicalEsti
             PRIOR_SECOND_MOMENT_REL * np.maximum(S0.ravel(), _SECOND_MOMENT_FLOOR),
         ]
     )
+    return x0, sd
+
+
+def gravity_prior(p: Params) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Prior of the gravity base parameters ``S[k]`` from ``p``'s bodies (CAD) and tolerances.
+
+    The body prior of the physical fit (masses ±:data:`PRIOR_MASS_REL`, centres of mass
+    ±:data:`PRIOR_CM_OFFSET`) propagated linearly through the base map (``S`` is linear in
+    ``m`` and in ``m · lcm``; the product's curvature is second order).
+
+    Returns
+    -------
+    index : (k,) int array
+        Positions of the ``S[...]`` terms among :func:`base_map`'s names.
+    mean, cov : (k,) and (k, k) arrays
+        ``p``'s values and their prior covariance [kg·m, (kg·m)²].
+    """
+    bm = base_map(p)
+    index = np.array([i for i, n in enumerate(bm.names) if n.startswith("S[")], dtype=int)
+    x0, sd = _body_prior(p)
+
+    def base_of(x: np.ndarray) -> np.ndarray:
+        return bm.matrix @ _standard(p, x[:5], x[5:10], _inertias(x[10:].reshape(5, 3)))
+
+    J = np.empty((len(index), x0.size))
+    for j in range(x0.size):
+        h = 1e-3 * sd[j]
+        e = np.zeros_like(x0)
+        e[j] = h
+        J[:, j] = (base_of(x0 + e) - base_of(x0 - e))[index] / (2.0 * h)
+    cov = (J * sd**2) @ J.T
+    return index, base_of(x0)[index], cov
+
+
+def _physical_fit(p: Params, theta: np.ndarray, cov: np.ndarray) -> PhysicalEstimate:
+    """Bodies whose base parameters are nearest ``theta`` in its metric, near ``p`` a priori."""
+    bm = base_map(p)
+    x0, sd = _body_prior(p)
     # metric of the estimate: W with Wᵀ W = cov⁻¹ (directions without information get weight 0)
     lam, V = np.linalg.eigh(np.where(np.isfinite(cov), cov, 0.0))
     big = ~np.isfinite(np.diag(cov))
@@ -975,7 +1104,8 @@ def apply_pantograph(p: Params, ident: PantographIdentification) -> Params:
     Uses the physically consistent fit of ``ident`` (computed here, with ``p`` as the prior,
     when ``ident`` has none): a valid set whose base parameters are the identified ones as
     closely as the constraints and the data's precision allow, and nominal (``p``'s) in the
-    directions the log does not determine.  The geometry, the drive and the motor are ``p``'s.
+    directions the log does not determine.  The geometry, the drive and the motor are ``p``'s,
+    except the drive's pretension ``T0`` when ``ident`` fitted it (``pretension="fit"``).
 
     Raises
     ------
@@ -995,8 +1125,11 @@ def apply_pantograph(p: Params, ident: PantographIdentification) -> Params:
         lcm=tuple(float(v) for v in phys.lcm),
         I_E=tuple(tuple(float(v) for v in row) for row in phys.I_E),
     )
+    drive = p.drive
+    if math.isfinite(ident.pretension):
+        drive = dataclasses.replace(p.drive, T0=float(ident.pretension))
     try:
-        return dataclasses.replace(p, pantograph=pan)
+        return dataclasses.replace(p, pantograph=pan, drive=drive)
     except ParameterError as exc:  # pragma: no cover - the bounds make every fit valid
         raise IdentificationError(f"the identified bodies are not physical: {exc}") from exc
 
