@@ -27,6 +27,8 @@ from collections.abc import Sequence
 from dataclasses import fields
 from pathlib import Path
 
+import numpy as np
+
 from . import __version__, mjcf
 from . import io as uhp_io
 from .estimate import MOMENTUM_GAIN
@@ -424,6 +426,8 @@ def _cmd_identify(args: argparse.Namespace) -> int:
         ):
             flag = "" if ex else "  (poorly excited)"
             print(f"  {name:<12} = {v: .6g} ± {se:.2g} {unit}{flag}")
+        if np.isfinite(pi.pretension):
+            print(f"  T0 (pretension) = {pi.pretension:.5g} ± {pi.pretension_se:.2g} N")
         print(f"  fit residual {pi.rms_residual * 1e3:.3g} mN m over {pi.rows} rows")
         for note in pi.notes:
             print(f"  note: {note}")

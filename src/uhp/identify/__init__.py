@@ -95,8 +95,10 @@ def identify_logs(
 
     Locked-Pantograph logs (:func:`is_locked`) serve the motor identification, logs with the
     force sensor and a free Pantograph the Pantograph's; the drive and motors come first, since
-    the Pantograph's fit uses the drive's force.  Each fit uses the first log of its kind and
-    is validated on the second (or, with one log, on its last 30 %).
+    the Pantograph's fit uses the drive's force.  The Pantograph's fit also identifies the
+    pretension ``T0`` (with the gravity moment held at the parameter set's value: the two are
+    confounded, see :mod:`uhp.identify.pantograph`).  Each fit uses the first log of its kind
+    and is validated on the second (or, with one log, on its last 30 %).
 
     Parameters
     ----------
@@ -139,7 +141,9 @@ def identify_logs(
                 "(F_Cn_x/y/z) and a free Pantograph (e.g. `uhp simulate excite-pantograph`)"
             )
         (fn, fit), (vn, val) = _split(forced)
-        res.pantograph = identify_pantograph(fit, res.params)
+        # T0 is not identifiable from locked logs and is confounded with gravity on the
+        # Pantograph: fit it with the gravity moment held at the parameter set's (CAD) value.
+        res.pantograph = identify_pantograph(fit, res.params, pretension="fit")
         p_new = apply_pantograph(res.params, res.pantograph)
         res.validation["pantograph"] = {
             "log": vn,
