@@ -311,16 +311,39 @@ def fourbar_sc(s1, c1, L_G, l8, l9, l10):
     return yG, wG, yH, wH, phi2, phi3, h2
 
 
-def fourbar_rates(phi1, phi2, phi3, L_G, l8, l9):
-    """``dphi2/dphi1`` and ``dphi3/dphi1`` from the derivative of the loop closure.
+def fourbar_solve_sc(sn2, cs2, sn3, cs3, b0, b1, l8, l9):
+    """``(phi2^(k), phi3^(k))`` from the k-th derivative of the loop closure, ``A u + b = 0``.
 
     Closure ``L_G (sin phi1, cos phi1) + l8 (cos phi3, sin phi3) = (l10, 0) + l9 (sin phi2,
-    cos phi2)``; its derivative gives ``phi2' = L_G cos(phi1 + phi3) / (l9 cos(phi2 + phi3))``
-    and ``phi3' = L_G sin(phi1 - phi2) / (l8 cos(phi2 + phi3))``, singular where the bars
-    ``P_I P_H`` and ``P_H P_G`` are aligned (the closure limit).
+    cos phi2)``; every order has the same matrix ``A = [[-l9 cos phi2, -l8 sin phi3],
+    [l9 sin phi2, l8 cos phi3]]``, ``det A = -l8 l9 cos(phi2 + phi3)``, singular where the
+    bars ``P_I P_H`` and ``P_H P_G`` are aligned (the closure limit).  From the sines and
+    cosines of ``phi2``, ``phi3``.
     """
-    c23 = np.cos(phi2 + phi3)
-    return L_G * np.cos(phi1 + phi3) / (l9 * c23), L_G * np.sin(phi1 - phi2) / (l8 * c23)
+    c23 = cs2 * cs3 - sn2 * sn3
+    return (cs3 * b0 + sn3 * b1) / (l9 * c23), -(sn2 * b0 + cs2 * b1) / (l8 * c23)
+
+
+def fourbar_derivatives_sc(s1, c1, sn2, cs2, sn3, cs3, L_G, l8, l9):
+    """``phi2'``, ``phi3'``, ``phi2''``, ``phi3''`` (d/dphi1) from the sines and cosines.
+
+    First order ``b = L_G (cos phi1, -sin phi1)``: ``phi2' = L_G cos(phi1 + phi3) / (l9
+    cos(phi2 + phi3))``, ``phi3' = L_G sin(phi1 - phi2) / (l8 cos(phi2 + phi3))``; second order
+    ``b = L_G (-sin phi1, -cos phi1) - l8 phi3'² (cos phi3, sin phi3) + l9 phi2'² (sin phi2,
+    cos phi2)`` (:func:`fourbar_solve_sc`).
+    """
+    p2, p3 = fourbar_solve_sc(sn2, cs2, sn3, cs3, L_G * c1, -L_G * s1, l8, l9)
+    b0 = -L_G * s1 - l8 * p3 * p3 * cs3 + l9 * p2 * p2 * sn2
+    b1 = -L_G * c1 - l8 * p3 * p3 * sn3 + l9 * p2 * p2 * cs2
+    pp2, pp3 = fourbar_solve_sc(sn2, cs2, sn3, cs3, b0, b1, l8, l9)
+    return p2, p3, pp2, pp3
+
+
+def fourbar_rates(phi1, phi2, phi3, L_G, l8, l9):
+    """``dphi2/dphi1`` and ``dphi3/dphi1`` at the angles (:func:`fourbar_derivatives_sc`)."""
+    s1, c1 = np.sin(phi1), np.cos(phi1)
+    sn2, cs2, sn3, cs3 = np.sin(phi2), np.cos(phi2), np.sin(phi3), np.cos(phi3)
+    return fourbar_solve_sc(sn2, cs2, sn3, cs3, L_G * c1, -L_G * s1, l8, l9)
 
 
 _fourbar_sc = _compiled(fourbar_sc)
@@ -518,64 +541,23 @@ def kinematic_chain(q1, q2, nA, nB, c, tol, max_iter):
 # Pantograph dynamics: four-bar derivatives and body kinematics (see uhp.dynamics)
 
 
-def fourbar_solve(phi2, phi3, b0, b1, l8, l9):
-    """``(phi2^(k), phi3^(k))`` from the k-th derivative of the loop closure, ``A u + b = 0``.
-
-    ``A = [[-l9 cos phi2, -l8 sin phi3], [l9 sin phi2, l8 cos phi3]]`` (the same for every
-    order), ``det A = -l8 l9 cos(phi2 + phi3)``.
-    """
-    c23 = np.cos(phi2 + phi3)
-    u2 = (np.cos(phi3) * b0 + np.sin(phi3) * b1) / (l9 * c23)
-    u3 = -(np.sin(phi2) * b0 + np.cos(phi2) * b1) / (l8 * c23)
-    return u2, u3
-
-
-def fourbar_second(phi1, phi2, phi3, d2, d3, L_G, l8, l9):
-    """``phi2''``, ``phi3''`` (d²/dphi1²) from the twice-differentiated closure.
-
-    ``b = L_G (-sin phi1, -cos phi1) - l8 phi3'² (cos phi3, sin phi3) + l9 phi2'² (sin phi2,
-    cos phi2)``.
-    """
-    b0 = -L_G * np.sin(phi1) - l8 * d3 * d3 * np.cos(phi3) + l9 * d2 * d2 * np.sin(phi2)
-    b1 = -L_G * np.cos(phi1) - l8 * d3 * d3 * np.sin(phi3) + l9 * d2 * d2 * np.cos(phi2)
-    return fourbar_solve(phi2, phi3, b0, b1, l8, l9)
-
-
 def mass_terms(s1, c1, k):
     """``M_alpha``, ``M_phi``, their phi1-derivatives, ``S = Σ m w`` and ``S'`` (uhp.dynamics).
 
-    From ``sin phi1, cos phi1`` only: the four-bar's ``P_H`` by the circle intersection, and
-    the sines and cosines of ``phi2`` and ``phi3`` from the bars' directions
-    (``H = I + l9 (sin phi2, cos phi2) = G + l8 (cos phi3, sin phi3)``), so no trigonometric
-    call is made.  ``k`` is :func:`mass_constants`.  Also returns ``h2 > 0`` where the
-    four-bar closes (see :func:`fourbar_sc`).
+    From ``sin phi1, cos phi1`` only: the four-bar's ``P_H`` (:func:`fourbar_sc`), and the
+    sines and cosines of ``phi2`` and ``phi3`` from the bars' directions (``H = I + l9 (sin
+    phi2, cos phi2) = G + l8 (cos phi3, sin phi3)``), so no trigonometric call is needed.
+    ``k`` is :func:`mass_constants`.  Also returns ``h2``, positive where the four-bar closes.
     """
     L_G, l8, l9, l10, sA, sB, sC, l84, lcm5 = k[0], k[1], k[2], k[3], k[4], k[5], k[6], k[7], k[8]
     m1, m2, m3, m4, m5 = k[9], k[10], k[11], k[12], k[13]
     Ia1, Ib1, In1, Ia2, Ib2, In2 = k[14], k[15], k[16], k[17], k[18], k[19]
     Ia3, Ib3, In3, Ia4, Ib4, In4 = k[20], k[21], k[22], k[23], k[24], k[25]
     Ia5, Ib5, In5 = k[26], k[27], k[28]
-    yG = L_G * s1
-    wG = L_G * c1
-    dy = l10 - yG
-    dw = -wG
-    d2 = dy * dy + dw * dw
-    d = np.sqrt(d2)
-    a = (l8 * l8 - l9 * l9 + d2) / (2.0 * d)
-    h2 = l8 * l8 - a * a
-    h = np.sqrt(h2)
-    yH = yG + (a * dy - h * dw) / d
-    wH = wG + (a * dw + h * dy) / d
+    yG, wG, yH, wH, _, _, h2 = fourbar_sc(s1, c1, L_G, l8, l9, l10)  # (angles unused)
     sn2, cs2 = (yH - l10) / l9, wH / l9
     cs3, sn3 = (yH - yG) / l8, (wH - wG) / l8
-    c23 = cs2 * cs3 - sn2 * sn3  # cos(phi2 + phi3)
-    # phi2', phi3' and phi2'', phi3'' from the closure (fourbar_rates, fourbar_second)
-    p2 = L_G * (c1 * cs3 - s1 * sn3) / (l9 * c23)
-    p3 = L_G * (s1 * cs2 - c1 * sn2) / (l8 * c23)
-    b0 = -L_G * s1 - l8 * p3 * p3 * cs3 + l9 * p2 * p2 * sn2
-    b1 = -L_G * c1 - l8 * p3 * p3 * sn3 + l9 * p2 * p2 * cs2
-    pp2 = (cs3 * b0 + sn3 * b1) / (l9 * c23)
-    pp3 = -(sn2 * b0 + cs2 * b1) / (l8 * c23)
+    p2, p3, pp2, pp3 = fourbar_derivatives_sc(s1, c1, sn2, cs2, sn3, cs3, L_G, l8, l9)
     # E1-E3 on the actuated bar at s (sin phi1, cos phi1): psi = phi1, psi' = 1
     ms = m1 * sA + m2 * sB + m3 * sC
     mss = m1 * sA * sA + m2 * sB * sB + m3 * sC * sC
@@ -700,8 +682,21 @@ def contact_row(a, f, Fx, Fy, Fz, Q_a, Q_f, l3, cc):
     )
 
 
-_mass_terms = _compiled(mass_terms)
-_mass_terms_v = _compiled(mass_terms, simd=True)
+_fourbar_solve_sc = _compiled(fourbar_solve_sc)
+_fourbar_solve_sc_v = _compiled(fourbar_solve_sc, simd=True)
+_fourbar_derivatives_sc = _compiled(fourbar_derivatives_sc, fourbar_solve_sc=_fourbar_solve_sc)
+_fourbar_derivatives_sc_v = _compiled(
+    fourbar_derivatives_sc, simd=True, fourbar_solve_sc=_fourbar_solve_sc_v
+)
+_mass_terms = _compiled(
+    mass_terms, fourbar_sc=_fourbar_sc, fourbar_derivatives_sc=_fourbar_derivatives_sc
+)
+_mass_terms_v = _compiled(
+    mass_terms,
+    simd=True,
+    fourbar_sc=_fourbar_sc_v,
+    fourbar_derivatives_sc=_fourbar_derivatives_sc_v,
+)
 _dynamics_row = _compiled(dynamics_row, mass_terms=_mass_terms)
 _dynamics_row_v = _compiled(
     dynamics_row, simd=True, mass_terms=_mass_terms_v, sin=_sin_series, cos=_cos_series

@@ -84,8 +84,10 @@ def fourbar_derivatives(p: Params, phi1: np.ndarray) -> FourBarDerivatives:
     pp = p.pantograph
     f = np.asarray(phi1, dtype=float)
     fb = pg.fourbar(p, f)
-    d2, d3 = pg.fourbar_rates(p, f, fb.phi2, fb.phi3)
-    dd2, dd3 = K.fourbar_second(f, fb.phi2, fb.phi3, d2, d3, p.L_G, pp.l8, pp.l9)
+    d2, d3, dd2, dd3 = K.fourbar_derivatives_sc(
+        np.sin(f), np.cos(f), np.sin(fb.phi2), np.cos(fb.phi2), np.sin(fb.phi3), np.cos(fb.phi3),
+        p.L_G, pp.l8, pp.l9,
+    )  # fmt: skip
     return FourBarDerivatives(fb.phi2, fb.phi3, d2, d3, dd2, dd3, fb.flags)
 
 
