@@ -651,6 +651,5 @@ def write_validation(
         logs[name] = out / "logs" / f"{name}.parquet"
         write_log(r.log, logs[name])
     paths: dict[str, object] = {"table_md": md, "table_csv": csv, "logs": logs}
-    truth = next(iter(results.values())).truth if results else None
-    paths.update(write_report(results, table, p, out, meta=meta, truth=truth))
+    paths.update(write_report(results, table, p, out, meta=meta))  # results carry the truth
     return table, paths

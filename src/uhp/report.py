@@ -89,14 +89,11 @@ def _spring_constants(
 ) -> tuple[np.ndarray, str]:
     """The truth's spring constants and the label of the truth line.
 
-    From the result's truth robot, else ``log.attrs["k_S_true"]`` if set, else ``truth``,
-    else the nominal ones stand in (and the label says so).
+    From the result's truth robot, else ``truth``, else the nominal ones stand in (and the
+    label says so).
     """
     if result.truth is not None:
         return np.asarray(result.truth.drive.k_S, dtype=float), "truth"
-    k = result.log.attrs.get("k_S_true")
-    if k is not None:
-        return np.asarray(k, dtype=float), "truth"
     if truth is not None:
         return np.asarray(truth.drive.k_S, dtype=float), "truth"
     return np.asarray(p.drive.k_S, dtype=float), "true n × nominal k (true k not given)"
@@ -343,7 +340,7 @@ def figures(
     truth : Params, optional
         The truth robot's parameters (``TruthRobot.params``): only its spring constants are
         used, for the truth line of Fig 16 (the log has the true elongations but not the true
-        ``k_S``).  Without it (and without ``log.attrs["k_S_true"]``) the nominal ``k_S``
+        ``k_S``) when the results do not carry it.  Without either the nominal ``k_S``
         stands in and the line says so; the titles always show the results' metrics.
 
     Returns
