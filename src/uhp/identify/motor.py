@@ -335,14 +335,15 @@ class _Channel(NamedTuple):
     r_se: float
 
 
-def _check_columns(log: pd.DataFrame) -> None:
+def require_columns(log: pd.DataFrame, required: tuple[str, ...], purpose: str) -> None:
+    """Raise :class:`IdentificationError` unless ``log`` is a DataFrame with ``required``."""
     if not isinstance(log, pd.DataFrame):
         raise IdentificationError(f"need a pandas DataFrame log, got {type(log).__name__}")
-    missing = [c for c in REQUIRED_COLUMNS if c not in log.columns]
+    missing = [c for c in required if c not in log.columns]
     if missing:
         raise IdentificationError(
-            f"the log lacks the column(s) {', '.join(missing)}; the identification with the "
-            f"Pantograph locked needs {', '.join(REQUIRED_COLUMNS)} (spec §8)"
+            f"the log lacks the column(s) {', '.join(missing)}; {purpose} needs "
+            f"{', '.join(required)} (spec §8)"
         )
 
 
@@ -350,7 +351,7 @@ def _prepare(
     log: pd.DataFrame, p: Params, diff: Differentiator, timing: TorqueTiming
 ) -> tuple[float, list[_Channel]]:
     """Check a log (columns, duration, excitation, lock) and build both drums' rows."""
-    _check_columns(log)
+    require_columns(log, REQUIRED_COLUMNS, "the identification with the Pantograph locked")
     if timing not in ("hold", "sample"):
         raise ValueError(f"torque_timing must be 'hold' or 'sample', got {timing!r}")
     if diff.causal:

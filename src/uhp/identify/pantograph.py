@@ -146,7 +146,7 @@ from ..estimate import estimate_kinematics
 from ..experiments import DT, FIRM_ARM, PREROLL, Scenario, _ramp, _tremor
 from ..flags import INVALIDATING
 from ..params import ParameterError, Params
-from .motor import IdentificationError
+from .motor import IdentificationError, require_columns
 
 __all__ = [
     "EDGE_TIME",
@@ -687,20 +687,11 @@ class _Rows(NamedTuple):
     duration: float  # s
 
 
-def _check_log(log: pd.DataFrame) -> None:
-    if not isinstance(log, pd.DataFrame):
-        raise IdentificationError(f"need a pandas DataFrame log, got {type(log).__name__}")
-    missing = [c for c in REQUIRED_COLUMNS if c not in log.columns]
-    if missing:
-        raise IdentificationError(
-            f"the log lacks the column(s) {', '.join(missing)}; the Pantograph identification "
-            f"needs {', '.join(REQUIRED_COLUMNS)} (spec §8: the handle's force sensor included)"
-        )
-
-
 def _prepare(log: pd.DataFrame, p: Params, cutoff: float) -> _Rows:
     """Kinematics, ``Q`` and the parallel-filtered rows of a log (module docstring)."""
-    _check_log(log)
+    require_columns(
+        log, REQUIRED_COLUMNS, "the Pantograph identification (the handle's force sensor included)"
+    )
     col = {
         c: pd.to_numeric(log[c], errors="coerce").to_numpy(dtype=float) for c in REQUIRED_COLUMNS
     }
