@@ -19,7 +19,7 @@ from typing import Literal, NamedTuple
 import numpy as np
 
 from . import _kernels as K
-from .flags import Flag
+from .flags import Flag, describe_flags
 from .params import Params
 
 __all__ = [
@@ -342,8 +342,6 @@ def solve_transmission_point(
             where = f"sample {tuple(int(j) for j in np.unravel_index(i, shape))}"
         else:
             where = "the sample"
-        from .flags import describe_flags
-
         raise DriveSolveError(
             f"forward drive solve failed at {where}: "
             f"{describe_flags(int(flags.ravel()[i]))} (q_m = {q[i].tolist()}, "

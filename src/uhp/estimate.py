@@ -17,6 +17,7 @@ import numpy as np
 from scipy.signal import lfilter
 
 from . import _kernels as K
+from . import dynamics as dy
 from .differentiator import Differentiator, differentiate, runs, sample_period
 from .flags import Flag
 from .params import Params
@@ -209,8 +210,6 @@ def estimate_contact_force(
     -------
     ForceEstimate
     """
-    from . import dynamics as dy
-
     t = np.asarray(t, dtype=float)
     q = np.asarray(q, dtype=float)
     F_Tr = np.asarray(F_Tr, dtype=float)
