@@ -368,18 +368,19 @@ def test_held_drums_cannot_tell_force_gain_from_gravity(pantograph_log):
 
 # ----------------------------------------------------------------------------- pretension
 
-# Pretension fit: T0 is confounded with the gravity terms, which are held to the prior of the
-# nominal bodies (gravity_prior: ≈ 2.9 % on S[0]).  T0's error then follows the bodies' error in
-# S, ≈ 0.22 N per 1 % of S[0], so its standard error (≈ 0.66 N, nearly all from the prior) is the
-# scale: PRETENSION_SIGMAS of it, against the spec's ±10 % (13 N) tolerance.  Seeds 0 and 1 land
-# within 0.6-0.7 N (about one standard error).
+# Pretension with the gravity prior ("gravity-prior"): on the excitation log alone T0 and the
+# gravity terms are confounded, so the latter follow the prior of the nominal bodies
+# (gravity_prior: ≈ 2.9 % on S[0]) and T0's error the bodies' error in S, ≈ 0.22 N per 1 % of
+# S[0]: its standard error (≈ 0.66 N, nearly all from the prior) is the scale: PRETENSION_SIGMAS
+# of it, against the spec's ±10 % (13 N) tolerance.
 PRETENSION_SIGMAS = 3.0
 
 
 @pytest.mark.parametrize("seed", [0, 1])
-def test_pretension_fit_recovers_T0(spec_fits, seed):
+def test_pretension_with_gravity_prior_recovers_T0(spec_fits, seed):
     """Nominal T0 (130 N) where the truth robot's is drawn within ±10 %: "fixed" takes the
-    missing centring force for gravity (S off by ~40 %), "fit" finds T0 and keeps S."""
+    missing centring force for gravity (S off by ~40 %); "fit" finds the log cannot separate
+    them; "gravity-prior" finds T0 and keeps S, and says that the log barely informs S."""
     robot, p_fit, log, _ = spec_fits[seed]
     truth = robot.params
     p_t0 = dataclasses.replace(p_fit, drive=dataclasses.replace(p_fit.drive, T0=NOMINAL.drive.T0))
@@ -389,11 +390,14 @@ def test_pretension_fit_recovers_T0(spec_fits, seed):
     assert np.isnan(fixed.pretension)
     i_S = ip.gravity_prior(p_t0)[0]
     assert np.all(np.abs(fixed.base[i_S] / tb[i_S] - 1.0) > 0.2), _table(fixed, tb)
-    res = ip.identify_pantograph(log, p_t0, pretension="fit")
+    with pytest.raises(ip.PretensionNotSeparated, match="excite-workspace"):
+        ip.identify_pantograph(log, p_t0, pretension="fit", physical=False)
+    res = ip.identify_pantograph(log, p_t0, pretension="gravity-prior")
     msg = f"T0 {res.pretension} ± {res.pretension_se} truth {truth.drive.T0}\n" + _table(res, tb)
     assert 0.3 < res.pretension_se < 1.5, msg
     assert abs(res.pretension - truth.drive.T0) < PRETENSION_SIGMAS * res.pretension_se, msg
     np.testing.assert_array_less(np.abs(res.base[i_S] / tb[i_S] - 1.0), REL_TOL, err_msg=msg)
+    assert any("barely separate T0 from gravity" in n for n in res.notes), res.notes
     # the inertias are not disturbed by the extra column
     for k in (0, 1):
         assert res.base[k] == pytest.approx(fixed.base[k], rel=2e-3), msg
@@ -403,3 +407,87 @@ def test_pretension_fit_recovers_T0(spec_fits, seed):
     assert ip.apply_pantograph(p_t0, fixed).drive == p_t0.drive
     with pytest.raises(ValueError, match="pretension"):
         ip.identify_pantograph(log, p_t0, pretension="free")
+
+
+# A sweep of the whole workspace separates T0 from gravity (their generalised forces agree to
+# second order in the pose; the rest is ≈ 3 % of T0's at the edge).  With the truth robot's
+# drive and geometry, T0 and the bodies' base parameters free, the data alone give:
+#   ideal sensors: T0 to < 0.01 N, S to 0.02 % (the model is the twin's: the check of the
+#   separation itself; the span form of F_Tr instead of the gradient form would bias T0 by ≈ 1 N)
+#   spec sensors: T0 within 0.5 N, S within 2 % (seeds 0, 1; standard error of S[0] ≈ 1.4 %).
+SWEEP_IDEAL_T0_TOL = 0.05  # N
+SWEEP_IDEAL_REL_TOL = 1e-3
+SWEEP_SPEC_T0_TOL = 1.0  # N
+SWEEP_SPEC_REL_TOL = 0.03
+
+
+@pytest.fixture(scope="module")
+def sweep_logs():
+    out = {}
+    for seed in (0, 1):
+        robot = truth_params(NOMINAL, seed)
+        sc = ip.workspace_scenario(robot.params, seed=seed)
+        out[seed] = robot, {
+            name: simulate_log(sc, robot, cfg, seed=seed)
+            for name, cfg in (("ideal", IDEAL_SENSORS), ("spec", SPEC_SENSORS))
+        }
+    return out
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("seed", [0, 1])
+@pytest.mark.parametrize("sensors", ["ideal", "spec"])
+def test_workspace_sweep_separates_pretension_from_gravity(sweep_logs, seed, sensors):
+    robot, logs = sweep_logs[seed]
+    truth = robot.params
+    p_fit = _with_nominal_bodies(truth, NOMINAL)
+    p_fit = dataclasses.replace(p_fit, drive=dataclasses.replace(p_fit.drive, T0=NOMINAL.drive.T0))
+    res = ip.identify_pantograph(
+        logs[sensors], p_fit, pretension="fit", force_gain=False, physical=False
+    )
+    tb = ip.base_parameters(truth)
+    msg = f"T0 {res.pretension} ± {res.pretension_se} truth {truth.drive.T0}\n" + _table(res, tb)
+    t0_tol, rel = (
+        (SWEEP_IDEAL_T0_TOL, SWEEP_IDEAL_REL_TOL)
+        if sensors == "ideal"
+        else (SWEEP_SPEC_T0_TOL, SWEEP_SPEC_REL_TOL)
+    )
+    assert abs(res.pretension - truth.drive.T0) < t0_tol, msg
+    for name in ("M_alpha[0]", "M_phi[0]", "S[0]", "S[2]"):
+        i = res.names.index(name)
+        assert abs(res.base[i] / tb[i] - 1.0) < rel, f"{name}\n{msg}"
+    assert any("separated from gravity" in n for n in res.notes)
+
+
+@pytest.mark.slow
+def test_spring_split_recovered_from_the_sweep(sweep_logs):
+    """Each drum's spring sum kept, its split made even: the fit finds the truth's split."""
+    robot, logs = sweep_logs[0]
+    truth = robot.params
+    k = np.asarray(truth.drive.k_S)
+    even = ((k[0] + k[2]) / 2, (k[1] + k[3]) / 2, (k[0] + k[2]) / 2, (k[1] + k[3]) / 2)
+    p_fit = _with_nominal_bodies(truth, NOMINAL)
+    p_fit = dataclasses.replace(p_fit, drive=dataclasses.replace(p_fit.drive, k_S=even))
+    res = ip.identify_pantograph(
+        logs["ideal"], p_fit, pretension="fit", springs=True, force_gain=False, physical=False
+    )
+    want = np.array([(k[0] - k[2]) / 2, (k[1] - k[3]) / 2])
+    assert np.all(np.abs(want) > 5.0)  # the seed's split is informative (N/m)
+    np.testing.assert_allclose(res.spring_split, want, atol=0.5)
+    p_id = ip.apply_pantograph(p_fit, res)
+    np.testing.assert_allclose(p_id.drive.k_S, k, atol=0.5)
+    assert abs(res.pretension - truth.drive.T0) < SWEEP_IDEAL_T0_TOL
+
+
+def test_workspace_scenario_stays_in_the_workspace():
+    """The sweep reaches the workspace's edge (it must, to separate T0) without leaving it."""
+    for seed in (0, 1, 2):
+        robot = truth_params(NOMINAL, seed)
+        sc = ip.workspace_scenario(robot.params, seed=seed)
+        tru = true_signals(robot.params, sc, robot.joint_damping)
+        r = np.hypot(tru["P_Tr_x"], tru["P_Tr_y"]).to_numpy()
+        assert 0.9 * NOMINAL.r_Tr_max < r.max() < NOMINAL.r_Tr_max, r.max()
+        n = tru[["n_SA", "n_SB", "n_SC", "n_SD"]].to_numpy()
+        assert np.abs(n).max() < NOMINAL.drive.n_max
+    with pytest.raises(ValueError, match="duration"):
+        ip.workspace_scenario(NOMINAL, duration=0.0)

@@ -364,6 +364,10 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         from .identify.pantograph import excitation_scenario
 
         scenario = excitation_scenario(robot.params, duration=args.duration, seed=seed)
+    elif scenario == "excite-workspace":
+        from .identify.pantograph import workspace_scenario
+
+        scenario = workspace_scenario(robot.params, duration=args.duration, seed=seed)
     log = ex.simulate_log(
         scenario, robot, SPEC_SENSORS, seed=seed, duration=args.duration, noise_seed=args.noise_seed
     )
@@ -380,14 +384,17 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
 _EPILOG_IDENTIFY = """\
 Identifies parameters from logs (CSV or Parquet, spec §8 columns): the motors' Eq 19
 (I_m, B_m, F_c, c_f), torque gain and drum radius from logs with the Pantograph locked at P0
-(`uhp simulate excite-motor` on the twin), and the Pantograph's base inertial parameters from
-logs with the handle's force sensor (`uhp simulate excite-pantograph`).  Each fit is validated
-on the next log of its kind (or on the last 30 % of its only log).  Writes a complete, valid
-parameter file: identified values replace those of --params.
+(`uhp simulate excite-motor` on the twin), and the Pantograph's base inertial parameters, the
+pretension T0 and the spring split from logs with the handle's force sensor and a free
+Pantograph (`uhp simulate excite-workspace` separates T0 from gravity, `uhp simulate
+excite-pantograph` adds the user's force).  The motor fit is validated on the second locked
+log, the Pantograph fit (all its other logs) on the last of its logs; a kind with one log on
+the last 30 % of it.  Writes a complete, valid parameter file: identified values replace those
+of --params.
 
 examples:
   uhp identify motor1.parquet motor2.parquet --what motor -o identified.toml
-  uhp identify m1.parquet m2.parquet p1.parquet p2.parquet -o identified.toml
+  uhp identify m1.parquet m2.parquet w1.parquet p1.parquet p2.parquet -o identified.toml
 """
 
 
@@ -428,6 +435,18 @@ def _cmd_identify(args: argparse.Namespace) -> int:
             print(f"  {name:<12} = {v: .6g} ± {se:.2g} {unit}{flag}")
         if np.isfinite(pi.pretension):
             print(f"  T0 (pretension) = {pi.pretension:.5g} ± {pi.pretension_se:.2g} N")
+        if np.all(np.isfinite(pi.spring_split)):
+            k = res.params.drive.k_S
+            print(
+                "  spring constants (each drum's split of its sum) = "
+                + ", ".join(f"k_{c} {v:.5g}" for c, v in zip("ABCD", k, strict=True))
+                + " N/m; split δ = "
+                + ", ".join(
+                    f"{v:+.4g} ± {e:.2g}"
+                    for v, e in zip(pi.spring_split, pi.spring_split_se, strict=True)
+                )
+                + " N/m"
+            )
         print(f"  fit residual {pi.rms_residual * 1e3:.3g} mN m over {pi.rows} rows")
         for note in pi.notes:
             print(f"  note: {note}")
@@ -561,10 +580,19 @@ def build_parser() -> argparse.ArgumentParser:
     )
     sim.add_argument(
         "scenario",
-        choices=("kinematics", "drive", "pantograph", "whole", "excite-motor", "excite-pantograph"),
+        choices=(
+            "kinematics",
+            "drive",
+            "pantograph",
+            "whole",
+            "excite-motor",
+            "excite-pantograph",
+            "excite-workspace",
+        ),
         metavar="SCENARIO",
         help="kinematics, drive, pantograph, whole (spec §7), or the identification "
-        "excitations excite-motor (Pantograph locked) and excite-pantograph",
+        "excitations excite-motor (Pantograph locked), excite-pantograph (the user moves the "
+        "handle) and excite-workspace (the drums sweep the workspace, nobody at the handle)",
     )
     sim.add_argument("--duration", type=float, required=True, metavar="S", help="seconds to log")
     sim.add_argument("--out", type=Path, required=True, metavar="LOG", help="log (.csv/.parquet)")

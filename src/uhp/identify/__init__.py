@@ -86,6 +86,16 @@ def _split(
     )
 
 
+def _split_many(
+    logs: list[tuple[str, pd.DataFrame]],
+) -> tuple[list[tuple[str, pd.DataFrame]], tuple[str, pd.DataFrame]]:
+    """Fit on every log but the last, validate on the last; one log: as :func:`_split`."""
+    if len(logs) >= 2:
+        return logs[:-1], logs[-1]
+    fit, val = _split(logs)
+    return [fit], val
+
+
 def identify_logs(
     logs: list[tuple[str, pd.DataFrame]],
     p: Params,
@@ -96,9 +106,13 @@ def identify_logs(
     Locked-Pantograph logs (:func:`is_locked`) serve the motor identification, logs with the
     force sensor and a free Pantograph the Pantograph's; the drive and motors come first, since
     the Pantograph's fit uses the drive's force.  The Pantograph's fit also identifies the
-    pretension ``T0`` (with the gravity moment held at the parameter set's value: the two are
-    confounded, see :mod:`uhp.identify.pantograph`).  Each fit uses the first log of its kind
-    and is validated on the second (or, with one log, on its last 30 %).
+    pretension ``T0`` and each drum's split of its spring sum; ``T0`` is separated from gravity
+    only by a log that sweeps the workspace (``uhp simulate excite-workspace``), and the
+    gravity terms carry the prior of the parameter set's bodies (``pretension="gravity-prior"``
+    of :func:`~uhp.identify.pantograph.identify_pantograph`; its notes say how much the logs
+    added).  The motor fit uses the first locked log and is validated on the second; the
+    Pantograph fit uses every log with the force sensor but the last, which validates it.  A
+    kind with one log is fitted on its first 70 % and validated on the rest.
 
     Parameters
     ----------
@@ -140,10 +154,14 @@ def identify_logs(
                 "Pantograph identification needs a log with the handle's force sensor "
                 "(F_Cn_x/y/z) and a free Pantograph (e.g. `uhp simulate excite-pantograph`)"
             )
-        (fn, fit), (vn, val) = _split(forced)
-        # T0 is not identifiable from locked logs and is confounded with gravity on the
-        # Pantograph: fit it with the gravity moment held at the parameter set's (CAD) value.
-        res.pantograph = identify_pantograph(fit, res.params, pretension="fit")
+        fits, (vn, val) = _split_many(forced)
+        fn = ", ".join(n for n, _ in fits)
+        # T0 is not identifiable from locked logs, and on the Pantograph only a sweep of the
+        # whole workspace separates it from gravity: fit both, with the bodies' (CAD) prior on
+        # gravity, so that logs without such a sweep still give a valid set (notes say which).
+        res.pantograph = identify_pantograph(
+            [g for _, g in fits], res.params, pretension="gravity-prior", springs=True
+        )
         p_new = apply_pantograph(res.params, res.pantograph)
         res.validation["pantograph"] = {
             "log": vn,

@@ -128,6 +128,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import lru_cache
 from typing import NamedTuple
@@ -158,16 +159,21 @@ __all__ = [
     "MIN_DURATION",
     "POOR_EXCITATION",
     "PRIOR_CM_OFFSET",
+    "PRIOR_INFORMED",
     "PRIOR_MASS_REL",
     "PRIOR_SECOND_MOMENT_REL",
     "REQUIRED_COLUMNS",
     "STANDARD_NAMES",
     "STANDARD_UNITS",
     "STRUCTURAL_NOTES",
+    "WORKSPACE_SWEEP_FAST",
+    "WORKSPACE_SWEEP_FREQUENCIES",
+    "WORKSPACE_SWEEP_RADIUS",
     "BaseMap",
     "IdentificationError",
     "PantographIdentification",
     "PhysicalEstimate",
+    "PretensionNotSeparated",
     "apply_pantograph",
     "base_map",
     "base_parameters",
@@ -178,6 +184,7 @@ __all__ = [
     "standard_parameters",
     "standard_regressor",
     "validate_pantograph",
+    "workspace_scenario",
 ]
 
 #: Log columns the identification needs (spec §8): time, drive sensors and the force sensor.
@@ -238,6 +245,9 @@ MIN_DURATION = 5.0
 #: the leading term of its quantity (``M_alpha[0]``, ``M_phi[0]`` or ``S[0]`` of the parameter
 #: set): the log then cannot tell its effect at the workspace edge to 2 % of the whole.
 POOR_EXCITATION = 0.02
+#: With ``pretension="gravity-prior"``, the logs count as separating the pretension from gravity
+#: when they shrink the standard error of ``S[0]`` below this fraction of the prior's alone.
+PRIOR_INFORMED = 0.8
 #: Prior standard deviations of the physically consistent fit: the spec §6 tolerances (masses
 #: ±5 %, centre-of-mass offsets ±5 mm, inertias ±10 %) that the truth robot is drawn within.
 PRIOR_MASS_REL = 0.05
@@ -582,8 +592,81 @@ def excitation_scenario(
     return Scenario("pantograph-excitation", t, q_ref, q_dot_ref, P_ref, V_ref, F_ext, FIRM_ARM)
 
 
+#: Drum sweep of :func:`workspace_scenario`: the drums' references are a spiral ``ρ(t) (cos θ,
+#: sin θ)`` with ``ρ = WORKSPACE_SWEEP_RADIUS (0.55 + 0.45 sin(2π f_ρ t))`` [rad] and ``θ = 2π
+#: f_θ t`` (:data:`WORKSPACE_SWEEP_FREQUENCIES` = ``(f_ρ, f_θ)`` [Hz]), so ``P_Tr`` covers the
+#: disc out to ≈ 95 % of the workspace's 46.9 mm in one ``1/f_ρ`` ≈ 14 s, plus
+#: :data:`WORKSPACE_SWEEP_FAST` (per drum ``(frequency [Hz], amplitude [rad])``) for the
+#: accelerations.  Nobody touches the handle.
+WORKSPACE_SWEEP_RADIUS = 4.4
+WORKSPACE_SWEEP_FREQUENCIES = (0.07, 0.2)
+WORKSPACE_SWEEP_FAST = (((1.3, 0.25), (2.9, 0.12)), ((1.5, 0.25), (3.1, 0.12)))
+
+
+def workspace_scenario(
+    p: Params, duration: float = 40.0, seed: int = 0, *, dt: float = DT
+) -> Scenario:
+    """A drum sweep over the whole workspace, nobody at the handle (a twin :class:`Scenario`).
+
+    It separates the drive's pretension from gravity (module docstring, "Pretension"): the
+    pretension's centring force and gravity's stiffness agree to second order in the pose and
+    differ by ≈ 3 % of the pretension's part at the workspace's edge, which only a sweep of the
+    whole disc sees.  The drums follow :data:`WORKSPACE_SWEEP_RADIUS` etc. after a 3 s
+    unlogged ramp-in; phases are seeded.  Like every log for :func:`identify_pantograph` it
+    needs the handle's force sensor (which then reads only its noise).
+
+    Parameters
+    ----------
+    p : Params
+        Unused but for symmetry with the other excitations (the sweep is in drum angles).
+    duration : float
+        Logged duration [s] after the pre-roll (40 s: about three turns of the spiral's radius).
+    seed : int
+        Seed of the phases.
+    dt : float
+        Control (and sample) period [s].
+
+    Returns
+    -------
+    Scenario
+        Named ``"workspace-excitation"``; run it with :func:`uhp.experiments.simulate_log`.
+    """
+    if not duration > 0:
+        raise ValueError(f"duration must be positive, got {duration!r} s")
+    n = round((duration + PREROLL) / dt)
+    t = -PREROLL + dt * np.arange(n)
+    r, rd = _ramp(t, PREROLL)
+    rng = np.random.default_rng(seed)
+    f_rho, f_theta = WORKSPACE_SWEEP_FREQUENCIES
+    ph_rho, ph_theta = rng.uniform(0.0, 2.0 * np.pi, 2)
+    w_rho, w_theta = 2.0 * np.pi * f_rho, 2.0 * np.pi * f_theta
+    rho = WORKSPACE_SWEEP_RADIUS * (0.55 + 0.45 * np.sin(w_rho * t + ph_rho))
+    rho_d = WORKSPACE_SWEEP_RADIUS * 0.45 * w_rho * np.cos(w_rho * t + ph_rho)
+    th = w_theta * t + ph_theta
+    q = np.stack([rho * np.cos(th), rho * np.sin(th)], axis=-1)
+    qd = np.stack(
+        [rho_d * np.cos(th) - rho * w_theta * np.sin(th),
+         rho_d * np.sin(th) + rho * w_theta * np.cos(th)], axis=-1,
+    )  # fmt: skip
+    for drum, terms in enumerate(WORKSPACE_SWEEP_FAST):
+        for f, amp in terms:
+            w, ph = 2.0 * np.pi * f, rng.uniform(0.0, 2.0 * np.pi)
+            q[:, drum] += amp * np.sin(w * t + ph)
+            qd[:, drum] += amp * w * np.cos(w * t + ph)
+    q_ref = r[:, None] * q
+    q_dot_ref = r[:, None] * qd + rd[:, None] * q
+    P_ref = np.tile([0.0, 0.0, p.pantograph.l3 + p.L_C], (n, 1))
+    zeros = np.zeros((n, 3))
+    return Scenario("workspace-excitation", t, q_ref, q_dot_ref, P_ref, zeros, zeros.copy())
+
+
 # ---------------------------------------------------------------------------------------------
 # identification
+
+
+class PretensionNotSeparated(IdentificationError):
+    """The logs do not separate the drive's pretension from gravity (:func:`identify_pantograph`
+    with ``pretension="fit"``)."""
 
 
 class PhysicalEstimate(NamedTuple):
@@ -618,9 +701,9 @@ class PantographIdentification:
         Their covariance (the nuisance parameters profiled out).
     excited : (n_base,) bool array
         False where the standard error exceeds :data:`POOR_EXCITATION` of the leading term.
-    damping, damping_se : (2,) arrays
-        Viscous damping on ``alpha`` and ``phi1`` [N·m·s/rad] (NaN when not fitted; see the
-        module's twin caveat).
+    damping, damping_se : (2,) arrays, or (n_logs, 2) for several logs
+        Viscous damping on ``alpha`` and ``phi1`` [N·m·s/rad], one pair per log (NaN when not
+        fitted; see the module's twin caveat).
     force_gain, force_gain_se : (2,) arrays
         ``1 - 1/gain`` of the force sensor's ``x`` and ``y`` axes [-] (NaN when not fitted).
     offset, offset_se : (2,) arrays
@@ -641,7 +724,10 @@ class PantographIdentification:
         What is not identifiable, structurally and from this log.
     pretension, pretension_se : float
         The drive's identified pretension ``T0`` [N] and its standard error
-        (``pretension="fit"``; NaN otherwise).
+        (``pretension="fit"`` or ``"gravity-prior"``; NaN otherwise).
+    spring_split, spring_split_se : (2,) arrays
+        Per drum, ``δ`` added to the upper and taken from the lower spring constant [N/m]
+        (``springs=True``; NaN otherwise).
     """
 
     names: tuple[str, ...]
@@ -664,6 +750,8 @@ class PantographIdentification:
     notes: tuple[str, ...]
     pretension: float = math.nan
     pretension_se: float = math.nan
+    spring_split: np.ndarray = dataclasses.field(default_factory=lambda: np.full(2, np.nan))
+    spring_split_se: np.ndarray = dataclasses.field(default_factory=lambda: np.full(2, np.nan))
 
     def table(self) -> pd.DataFrame:
         """Base parameters as a table: unit, estimate, standard error, excited, physical fit."""
@@ -683,7 +771,8 @@ class _Rows(NamedTuple):
     qdd: np.ndarray  # (N, 2) rad/s^2
     Q: np.ndarray  # (N, 2) N m, from the drive and the force sensor
     gain_cols: np.ndarray  # (N, 2 coordinates, 2 axes) N m, force-gain nuisance columns
-    t0_col: np.ndarray  # (N, 2) N m / N, dQ/dT0 = J_Trᵀ (-Σ l̂_i) at the estimated P_Tr
+    t0_col: np.ndarray  # (N, 2) N m / N, dQ/dT0 = J_Trᵀ (-Σ ∂n_i/∂P_Tr) at the estimated P_Tr
+    split_cols: np.ndarray  # (N, 2 coordinates, 2 drums) N m / (N/m), dQ/dδ_j of the split
     duration: float  # s
 
 
@@ -711,16 +800,24 @@ def _prepare(log: pd.DataFrame, p: Params, cutoff: float) -> _Rows:
     F_Cn = np.stack([col["F_Cn_x"], col["F_Cn_y"], col["F_Cn_z"]], axis=-1)
     good = (est.flags & int(INVALIDATING)) == 0
     good &= np.all(np.isfinite(F_Cn), axis=1) & np.all(np.isfinite(q), axis=1)
-    good &= np.all(np.isfinite(est.F_Tr), axis=1)
+    good &= np.all(np.isfinite(est.T), axis=1)
     J = pg.J_Tr(p, np.where(good, q[:, 0], 0.0), np.where(good, q[:, 1], 0.0))
-    Q = np.einsum("nij,ni->nj", J, est.F_Tr - p.c * F_Cn)
+    # Gradient form F_Tr = -Σ T_i ∂n_i/∂P_Tr: the force of the potential U_s whose Lagrangian
+    # is fitted (module docstring, "Pretension"); the span form differs by up to 0.86 N.
+    P_safe = np.where(good[:, None], est.P_Tr, pg.P_Tr_from_angles(p, 0.0, 0.0))
+    grad = dr.cable_geometry(p, P_safe).grad  # (N, 4, 3)
+    T = np.where(good[:, None], est.T, 0.0)
+    n_S = np.where(good[:, None], est.n_S, 0.0)
+    F_Tr = -np.einsum("ni,nij->nj", T, grad)
+    Q = np.einsum("nij,ni->nj", J, F_Tr - p.c * F_Cn)
     gain_cols = -p.c * J[:, :2, :] * F_Cn[:, :2, None]  # (N, axis, coordinate)
     gain_cols = np.swapaxes(gain_cols, 1, 2)  # (N, coordinate, axis)
-    # pretension column: F_Tr = -Σ (T0 + k_i n_i) l̂_i is linear in T0, dF_Tr/dT0 = -Σ l̂_i
-    P_safe = np.where(good[:, None], est.P_Tr, pg.P_Tr_from_angles(p, 0.0, 0.0))
-    geo = dr.cable_geometry(p, P_safe)
-    dF_dT0 = -np.sum(geo.l / geo.length[..., None], axis=-2)
-    t0_col = np.einsum("nij,ni->nj", J, dF_dT0)
+    # F_Tr is linear in T0 and in each k_i: dF_Tr/dT0 = -Σ ∂n_i/∂P_Tr, dF_Tr/dk_i = -n_i ∂n_i/∂P_Tr
+    t0_col = np.einsum("nij,nj->ni", np.swapaxes(J, 1, 2), -grad.sum(axis=1))
+    dF_dk = -n_S[..., None] * grad  # (N, 4, 3)
+    # a drum's split: k_upper + δ, k_lower - δ (cables A, C on drum 1; B, D on drum 2)
+    dF_split = np.stack([dF_dk[:, 0] - dF_dk[:, 2], dF_dk[:, 1] - dF_dk[:, 3]], axis=1)
+    split_cols = np.einsum("nij,nkj->nik", np.swapaxes(J, 1, 2), dF_split)  # (N, coord, drum)
     sos = butter(FILTER_ORDER, cutoff, fs=1.0 / dt, output="sos")
     trim = round(EDGE_TIME / dt)
     parts: list[tuple[np.ndarray, ...]] = []
@@ -733,8 +830,9 @@ def _prepare(log: pd.DataFrame, p: Params, cutoff: float) -> _Rows:
         Qf = sosfiltfilt(sos, Q[a:b], axis=0)
         Gf = sosfiltfilt(sos, gain_cols[a:b], axis=0)
         Tf = sosfiltfilt(sos, t0_col[a:b], axis=0)
+        Kf = sosfiltfilt(sos, split_cols[a:b], axis=0)
         keep = slice(trim, b - a - trim)
-        parts.append((qf[keep], qd[keep], qdd[keep], Qf[keep], Gf[keep], Tf[keep]))
+        parts.append((qf[keep], qd[keep], qdd[keep], Qf[keep], Gf[keep], Tf[keep], Kf[keep]))
     n = sum(len(x[0]) for x in parts)
     duration = n * dt
     if duration < MIN_DURATION:
@@ -743,22 +841,32 @@ def _prepare(log: pd.DataFrame, p: Params, cutoff: float) -> _Rows:
             f"{EDGE_TIME:g} s trimmed at each end of a run), fewer than the {MIN_DURATION:g} s "
             "the identification needs"
         )
-    cat = [np.concatenate([x[k] for x in parts]) for k in range(6)]
+    cat = [np.concatenate([x[k] for x in parts]) for k in range(7)]
     return _Rows(*cat, duration=duration)
 
 
 def _design(
-    p: Params, rows: _Rows, damping: bool, force_gain: bool, offset: bool, pretension: bool = False
+    p: Params,
+    rows: _Rows,
+    damping: bool,
+    force_gain: bool,
+    offset: bool,
+    pretension: bool = False,
+    springs: bool = False,
+    log_index: np.ndarray | None = None,
 ):
     """Columns (N, 2, n) of the base parameters and the chosen nuisances, and their groups."""
     Y = regressor(p, rows.q, rows.qd, rows.qdd)
     blocks, groups = [Y], [("base", Y.shape[-1])]
     N = rows.q.shape[0]
-    if damping:
-        D = np.zeros((N, 2, 2))
-        D[:, 0, 0], D[:, 1, 1] = rows.qd[:, 0], rows.qd[:, 1]
+    if damping:  # one pair per log (on twin logs it absorbs a scenario-dependent lead)
+        li = np.zeros(N, dtype=int) if log_index is None else np.asarray(log_index)
+        n_logs = int(li.max()) + 1
+        D = np.zeros((N, 2, 2 * n_logs))
+        rng = np.arange(N)
+        D[rng, 0, 2 * li], D[rng, 1, 2 * li + 1] = rows.qd[:, 0], rows.qd[:, 1]
         blocks.append(D)
-        groups.append(("damping", 2))
+        groups.append(("damping", 2 * n_logs))
     if force_gain:
         blocks.append(rows.gain_cols)
         groups.append(("force_gain", 2))
@@ -769,6 +877,9 @@ def _design(
         # (Q is computed with p's T0: Q(p.T0) = Y θ - ΔT0 dQ/dT0, so the column is -dQ/dT0)
         blocks.append(-rows.t0_col[:, :, None])
         groups.append(("pretension", 1))
+    if springs:  # likewise: Q(p) = Y θ - Σ δ_j dQ/dδ_j
+        blocks.append(-rows.split_cols)
+        groups.append(("spring_split", 2))
     return np.concatenate(blocks, axis=-1), groups
 
 
@@ -786,18 +897,23 @@ def _solve(
     weighted: bool,
     n_eff: float,
     prior: tuple[np.ndarray, np.ndarray] | None = None,
+    group: np.ndarray | None = None,
 ) -> _Fit:
     """(Weighted) least squares via the SVD of the column-normalised design (N, 2, n).
 
+    ``weighted``: each coordinate's rows of each ``group`` (e.g. each log: ``(N,)`` ints) are
+    weighted by the inverse of their residual standard deviation (two passes).
     ``prior = (R, r)``: extra whitened rows ``R x ≈ r`` (unit variance each), scaled to the
     data rows' variance of the previous pass (a Gaussian prior on ``R x``).
     """
     N, _, n = A.shape
-    w = np.ones(2)
+    group = np.zeros(N, dtype=int) if group is None else np.asarray(group)
+    labels, inverse = np.unique(group, return_inverse=True)
+    w = np.ones((N, 2))
     sigma2 = None
     for _ in range(2 if weighted else 1):
-        Aw = (A * w[None, :, None]).reshape(-1, n)
-        bw = (b * w[None, :]).reshape(-1)
+        Aw = (A * w[:, :, None]).reshape(-1, n)
+        bw = (b * w).reshape(-1)
         if prior is not None:
             if sigma2 is None:  # variance of a data row in this pass's weighting, first guess
                 x0 = np.linalg.lstsq(Aw, bw, rcond=None)[0]
@@ -813,15 +929,17 @@ def _solve(
         ok = s > _RANK_RTOL * s[0]
         x = (Vt[ok].T @ ((U[:, ok].T @ bw) / s[ok])) / scale
         res = (b - np.einsum("nij,j->ni", A, x)).reshape(N, 2)
-        sd = np.sqrt(np.mean(res**2, axis=0))
-        w_old, w = w, 1.0 / np.where(sd > 0, sd, 1.0)
+        sd = np.sqrt(
+            np.stack([np.mean(res[inverse == k] ** 2, axis=0) for k in range(labels.size)])
+        )  # (groups, 2)
+        w_old, w = w, (1.0 / np.where(sd > 0, sd, 1.0))[inverse]
         if sigma2 is not None:  # the data rows' variance in the next pass's weighting
-            rw_data = (res * w[None, :]).reshape(-1)
+            rw_data = (res * w).reshape(-1)
             sigma2 = float(rw_data @ rw_data) / max(2 * N - int(ok.sum()), 1)
             sigma2 *= max(2 * N / (2.0 * n_eff), 1.0)
     w = w_old  # the weighting of the last solve
     dof = max(2 * N - int(ok.sum()), 1)
-    rw = (b * w[None, :]).reshape(-1) - (A * w[None, :, None]).reshape(-1, n) @ x
+    rw = (b * w).reshape(-1) - (A * w[:, :, None]).reshape(-1, n) @ x
     # (with a prior, its rows were scaled by this pass's first guess of the same variance)
     sigma2 = float(rw @ rw) / dof * max(2 * N / (2.0 * n_eff), 1.0)
     V = Vt[ok].T / scale[:, None]
@@ -848,7 +966,7 @@ def _leading(names: tuple[str, ...], nominal_base: np.ndarray) -> np.ndarray:
 
 
 def identify_pantograph(
-    log: pd.DataFrame,
+    log: pd.DataFrame | Sequence[pd.DataFrame],
     p: Params,
     *,
     physical: bool = True,
@@ -857,20 +975,23 @@ def identify_pantograph(
     force_gain: bool = True,
     offset: bool = True,
     pretension: str = "fixed",
+    springs: bool = False,
     cutoff: float = FILTER_CUTOFF,
 ) -> PantographIdentification:
-    """Identify the Pantograph's base inertial parameters from a log with the force sensor.
+    """Identify the Pantograph's base inertial parameters from logs with the force sensor.
 
     Least squares on ``J_Trᵀ (F_Tr - c F_Cn) = Y(q, q̇, q̈) θ`` plus nuisance columns (module
-    docstring, "Method").  The geometry and the drive of ``p`` are kept fixed: ``F_Tr`` is the
-    drive model's with ``p``'s springs, so identify the drive first.
+    docstring, "Method").  The geometry and the drive of ``p`` are kept fixed (except what
+    ``pretension`` and ``springs`` fit): ``F_Tr`` is the drive model's, so identify the drive
+    first.
 
     Parameters
     ----------
-    log : DataFrame
-        Spec §8 log with :data:`REQUIRED_COLUMNS` (e.g. from :func:`excitation_scenario` or the
-        ``pantograph`` experiment); uniform ``t``.  Rows with invalid kinematics or force are
-        gaps.
+    log : DataFrame or sequence of DataFrames
+        Spec §8 logs with :data:`REQUIRED_COLUMNS` (e.g. from :func:`excitation_scenario`,
+        :func:`workspace_scenario` or the ``pantograph`` experiment), each with a uniform
+        ``t``; several are fitted together (one set of parameters and nuisances).  Rows with
+        invalid kinematics or force are gaps.
     p : Params
         Geometry, drive, and the nominal bodies (the physical fit's prior).
     physical : bool
@@ -880,14 +1001,19 @@ def identify_pantograph(
     damping, force_gain, offset : bool
         Fit the viscous joint damping, the force sensor's ``x``/``y`` gain errors, constant
         generalised-force offsets.
-    pretension : {"fixed", "fit"}
+    pretension : {"fixed", "fit", "gravity-prior"}
         ``"fixed"``: the drive's ``T0`` is ``p``'s.  ``"fit"``: also fit the pretension error
-        ``ΔT0`` (column ``J_Trᵀ ∂F_Tr/∂T0 = J_Trᵀ (-Σ l̂_i)`` at the estimated ``P_Tr``).  Its
-        centring force on ``P_Tr`` is nearly the negative of gravity's stiffness, so ``ΔT0``
-        and the gravity terms ``S[k]`` are confounded; they are then held to :func:`gravity_prior`
-        (``p``'s bodies, spec tolerances) by regularisation rows, and the result reports
-        ``pretension = p.T0 + ΔT0`` with its standard error (:func:`apply_pantograph` writes
-        it into the drive).
+        ``ΔT0`` (column ``J_Trᵀ ∂F_Tr/∂T0 = -J_Trᵀ Σ ∂n_i/∂P_Tr``).  Its centring force on
+        ``P_Tr`` is, to second order in the pose, a gravity stiffness, so only a log that sweeps
+        the workspace separates the two (:func:`workspace_scenario`; module docstring,
+        "Pretension"); when the logs do not, the fit raises.  ``"gravity-prior"``: fit ``ΔT0``
+        with the gravity terms ``S[k]`` held to :func:`gravity_prior` (``p``'s bodies, spec
+        tolerances) by regularisation rows, for logs that cannot separate them.  The result
+        reports ``pretension = p.T0 + ΔT0`` with its standard error (:func:`apply_pantograph`
+        writes it into the drive).
+    springs : bool
+        Also fit each drum's split of its spring sum (``k_upper + δ_j``, ``k_lower - δ_j``; the
+        sums are the motor identification's, :func:`uhp.identify.motor.apply_motor`).
     cutoff : float
         Cutoff of the zero-phase low-pass applied to ``q`` and ``Q`` [Hz].
 
@@ -898,19 +1024,41 @@ def identify_pantograph(
     Raises
     ------
     IdentificationError
-        A required column is missing, the log is too short (:data:`MIN_DURATION` of usable
-        samples), or it does not excite the leading base parameters (the message names every
-        base parameter it does not excite and the regressor's condition number).
+        A required column is missing, a log is too short (:data:`MIN_DURATION` of usable
+        samples), the logs do not excite the leading base parameters (the message names every
+        base parameter they do not excite and the regressor's condition number), or, with
+        ``pretension="fit"``, they do not separate the pretension from gravity
+        (:class:`PretensionNotSeparated`: the gravity terms are then not excited).
     """
-    if pretension not in ("fixed", "fit"):
-        raise ValueError(f"pretension must be 'fixed' or 'fit', got {pretension!r}")
-    fit_t0 = pretension == "fit"
-    rows = _prepare(log, p, cutoff)
-    A, groups = _design(p, rows, damping, force_gain, offset, pretension=fit_t0)
+    if pretension not in ("fixed", "fit", "gravity-prior"):
+        raise ValueError(
+            f"pretension must be 'fixed', 'fit' or 'gravity-prior', got {pretension!r}"
+        )
+    fit_t0 = pretension != "fixed"
+    use_prior = pretension == "gravity-prior"
+    logs = [log] if isinstance(log, pd.DataFrame) else list(log)
+    if not logs:
+        raise IdentificationError("no log given for the Pantograph identification")
+    parts = []
+    for i, one in enumerate(logs):
+        try:
+            parts.append(_prepare(one, p, cutoff))
+        except IdentificationError as exc:
+            if len(logs) == 1:
+                raise
+            raise IdentificationError(f"log {i + 1} of {len(logs)}: {exc}") from exc
+    rows = _Rows(
+        *(np.concatenate([getattr(r, f) for r in parts]) for f in _Rows._fields[:-1]),
+        duration=sum(r.duration for r in parts),
+    )
+    group = np.concatenate([np.full(len(r.q), i) for i, r in enumerate(parts)])
+    A, groups = _design(
+        p, rows, damping, force_gain, offset, pretension=fit_t0, springs=springs, log_index=group
+    )
     bm = base_map(p)
     nb = len(bm.names)
     prior = None
-    if fit_t0:
+    if use_prior:
         index, mean, pcov = gravity_prior(p)
         lam, V = np.linalg.eigh(pcov)
         keep = lam > 1e-12 * lam.max()
@@ -918,7 +1066,7 @@ def identify_pantograph(
         E = np.zeros((len(index), A.shape[-1]))
         E[np.arange(len(index)), index] = 1.0
         prior = (Wp @ E, Wp @ mean)
-    fit = _solve(A, rows.Q, weighted, n_eff=2.0 * cutoff * rows.duration, prior=prior)
+    fit = _solve(A, rows.Q, weighted, n_eff=2.0 * cutoff * rows.duration, prior=prior, group=group)
     theta, cov = fit.theta[:nb], fit.cov[:nb, :nb]
     se = np.sqrt(np.diag(cov))
     nominal = base_parameters(p)
@@ -926,11 +1074,20 @@ def identify_pantograph(
     excited = (se <= POOR_EXCITATION * lead) & ~fit.null[:nb]
     poor = [n for n, e in zip(bm.names, excited, strict=True) if not e]
     leading = [i for i, n in enumerate(bm.names) if n.endswith("[0]")]
-    if fit_t0:  # the gravity terms are the prior's (gravity_prior): not the log's to excite
+    if use_prior:  # the gravity terms are the prior's (gravity_prior): not the log's to excite
         leading = [i for i in leading if i not in set(index.tolist())]
     if not all(excited[i] for i in leading):
         hint = ""
         inertia_seen = all(excited[i] for i in leading if bm.names[i].startswith("M_"))
+        if fit_t0 and not use_prior and inertia_seen and "S[0]" in poor:
+            raise PretensionNotSeparated(
+                f"the logs do not separate the pretension T0 from gravity (S[0] standard error "
+                f"{se[bm.names.index('S[0]')]:.2g} kg m with T0 fitted, above "
+                f"{POOR_EXCITATION:.0%} of S[0]): the centring force of T0 is a gravity "
+                "stiffness to second order in the pose, so add a log that sweeps the whole "
+                "workspace with the drums (workspace_scenario, `uhp simulate excite-workspace`), "
+                "or hold gravity to the bodies' prior (pretension='gravity-prior')"
+            )
         if force_gain and inertia_seen and "S[0]" in poor:
             hint = (
                 "; with the drums held (as in the pantograph experiment) the user's force is a "
@@ -976,24 +1133,50 @@ def identify_pantograph(
     if fit_t0:
         dT0, dT0_se = extra.pop("pretension")
         T0, T0_se = p.drive.T0 + float(dT0[0]), float(dT0_se[0])
+        if use_prior:
+            i0 = bm.names.index("S[0]")
+            se_prior = math.sqrt(pcov[list(index).index(i0), list(index).index(i0)])
+            informed = se[i0] < PRIOR_INFORMED * se_prior
+            notes.append(
+                f"pretension fitted: T0 = {T0:.4g} ± {T0_se:.2g} N (p: {p.drive.T0:.4g} N), with "
+                f"the bodies' prior on the gravity terms (gravity_prior): S[0] = {theta[i0]:.4g} "
+                f"± {se[i0]:.2g} kg m, the prior alone ± {se_prior:.2g}; "
+                + (
+                    "the logs separate T0 from gravity (a workspace sweep)"
+                    if informed
+                    else "the logs barely separate T0 from gravity, so T0 and S follow the "
+                    "prior (≈ 0.2 N of T0 per 1 % of S[0]): add a log that sweeps the "
+                    "workspace (workspace_scenario, `uhp simulate excite-workspace`)"
+                )
+            )
+        else:
+            notes.append(
+                f"pretension fitted: T0 = {T0:.4g} ± {T0_se:.2g} N (p: {p.drive.T0:.4g} N), "
+                "separated from gravity by the shape of its centring force over the poses "
+                "visited"
+            )
+    split, split_se = np.full(2, np.nan), np.full(2, np.nan)
+    if springs:
+        split, split_se = extra.pop("spring_split")
         notes.append(
-            f"pretension fitted: T0 = {T0:.4g} ± {T0_se:.2g} N (p: {p.drive.T0:.4g} N); it is "
-            "confounded with the gravity terms S[k], which are held to the prior of p's bodies "
-            "(gravity_prior), so T0's error follows the bodies' error in S (≈ 0.2 N per 1 % "
-            "of S[0] on the nominal robot)"
+            "spring split fitted (k_upper + δ, k_lower - δ per drum): δ = "
+            + ", ".join(f"{v:+.4g} ± {e:.2g} N/m" for v, e in zip(split, split_se, strict=True))
         )
+    damp = extra.get("damping", nan2)
+    if len(parts) > 1 and damping:
+        damp = (damp[0].reshape(-1, 2), damp[1].reshape(-1, 2))
     phys = None
     if physical:
         phys = _physical_fit(p, theta, cov)
     return PantographIdentification(
         names=bm.names, units=bm.units, base=theta, base_se=se, covariance=cov, excited=excited,
-        damping=extra.get("damping", nan2)[0], damping_se=extra.get("damping", nan2)[1],
+        damping=damp[0], damping_se=damp[1],
         force_gain=extra.get("force_gain", nan2)[0],
         force_gain_se=extra.get("force_gain", nan2)[1],
         offset=extra.get("offset", nan2)[0], offset_se=extra.get("offset", nan2)[1],
         rms_residual=fit.rms, rows=int(rows.q.shape[0]), duration=float(rows.duration),
         condition=fit.condition, physical=phys, notes=tuple(notes),
-        pretension=T0, pretension_se=T0_se,
+        pretension=T0, pretension_se=T0_se, spring_split=split, spring_split_se=split_se,
     )  # fmt: skip
 
 
@@ -1096,7 +1279,7 @@ def apply_pantograph(p: Params, ident: PantographIdentification) -> Params:
     when ``ident`` has none): a valid set whose base parameters are the identified ones as
     closely as the constraints and the data's precision allow, and nominal (``p``'s) in the
     directions the log does not determine.  The geometry, the drive and the motor are ``p``'s,
-    except the drive's pretension ``T0`` when ``ident`` fitted it (``pretension="fit"``).
+    except the drive's pretension ``T0`` and the spring split when ``ident`` fitted them.
 
     Raises
     ------
@@ -1118,7 +1301,11 @@ def apply_pantograph(p: Params, ident: PantographIdentification) -> Params:
     )
     drive = p.drive
     if math.isfinite(ident.pretension):
-        drive = dataclasses.replace(p.drive, T0=float(ident.pretension))
+        drive = dataclasses.replace(drive, T0=float(ident.pretension))
+    if np.all(np.isfinite(ident.spring_split)):
+        d1, d2 = (float(v) for v in ident.spring_split)
+        kA, kB, kC, kD = drive.k_S
+        drive = dataclasses.replace(drive, k_S=(kA + d1, kB + d2, kC - d1, kD - d2))
     try:
         return dataclasses.replace(p, pantograph=pan, drive=drive)
     except ParameterError as exc:  # pragma: no cover - the bounds make every fit valid
