@@ -17,9 +17,7 @@ def test_simulate_writes_a_sensor_log_that_estimates(tmp_path, capsys):
     log = pd.read_csv(out)
     assert len(log) == 1500 and all(c in log.columns for c in REQUIRED_COLUMNS)
     assert {"tau_m1", "incl_x", "F_Cn_x", "true_P_Cn_x", "true_F_Cn_x"} <= set(log.columns)
-    est, _ = estimate_log(
-        nominal(), log.drop(columns=[c for c in log if c.startswith("true_")])
-    )
+    est, _ = estimate_log(nominal(), log.drop(columns=[c for c in log if c.startswith("true_")]))
     assert (est["flag"] == 0).mean() > 0.9  # a short log: the causal start-up rows are few
     err = (
         (est["P_Cn_x"] - log["true_P_Cn_x"]) ** 2 + (est["P_Cn_y"] - log["true_P_Cn_y"]) ** 2

@@ -427,10 +427,13 @@ def sweep_logs():
     for seed in (0, 1):
         robot = truth_params(NOMINAL, seed)
         sc = ip.workspace_scenario(robot.params, seed=seed)
-        out[seed] = robot, {
-            name: simulate_log(sc, robot, cfg, seed=seed)
-            for name, cfg in (("ideal", IDEAL_SENSORS), ("spec", SPEC_SENSORS))
-        }
+        out[seed] = (
+            robot,
+            {
+                name: simulate_log(sc, robot, cfg, seed=seed)
+                for name, cfg in (("ideal", IDEAL_SENSORS), ("spec", SPEC_SENSORS))
+            },
+        )
     return out
 
 
