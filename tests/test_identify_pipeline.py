@@ -1,4 +1,4 @@
-"""identify_logs end to end on twin logs of two truth seeds (spec §6 sensors, 20 s each)."""
+"""identify_logs end to end on twin logs of two truth seeds (spec §6 sensors)."""
 
 from __future__ import annotations
 
@@ -14,14 +14,22 @@ from uhp.twin.sensors import SPEC_SENSORS
 from uhp.twin.truth import truth_params
 
 P = nominal()
+# The issue's bound on I_m, B_m, F_c and on the base inertial parameters.
+REL_TOL = 0.05
+# T0: the truth robot's is drawn within ±10 % (±13 N) of the nominal 130 N.
+T0_TOL = 2.0  # N
 
 
 def _logs(seed):
     robot = truth_params(P, seed)
     out = []
-    for kind, mod in (("motor", im), ("pantograph", ip)):
-        sc = mod.excitation_scenario(robot.params, duration=20.0, seed=seed)
-        for n in (1, 2):  # two noise realisations: fit and held-out validation
+    scenarios = (
+        ("motor", im.excitation_scenario(robot.params, duration=20.0, seed=seed), (1, 2)),
+        ("workspace", ip.workspace_scenario(robot.params, duration=40.0, seed=seed), (1,)),
+        ("pantograph", ip.excitation_scenario(robot.params, duration=20.0, seed=seed), (1, 2)),
+    )
+    for kind, sc, noises in scenarios:
+        for n in noises:  # pantograph2, motor2: held-out validation
             log = ex.simulate_log(sc, robot, SPEC_SENSORS, seed=seed, noise_seed=10 * seed + n)
             out.append((f"{kind}{n}", log.drop(columns=[c for c in log if c.startswith("true_")])))
     return robot, out
@@ -30,24 +38,26 @@ def _logs(seed):
 @pytest.mark.slow
 @pytest.mark.parametrize("seed", [0, 1])
 def test_pipeline_recovers_the_truth(seed):
-    """Motors: I_m, B_m, F_c within 5 % (the issue's bound; measured < 0.5 %).  Pantograph: the
-    inertia terms M_alpha[0], M_phi[0] within 5 % (measured ~1.2 %); the gravity terms S[0],
-    S[2], confounded with the pretension T0 and held by the ±2.9 % prior of the bodies' CAD
-    values, within 8 % (measured 0.9 % for seed 0, 5.7 % for seed 1: the issue's 5 % is not
-    met for them, docs/identification.md); T0 within 3 N (standard error ~0.7 N).  Both
-    held-out validations improve on the nominal set."""
+    """Motors: I_m, B_m, F_c within 5 % (measured < 0.5 %).  Pantograph, fitted on the
+    workspace sweep and one user excitation: the leading base parameters M_alpha[0], M_phi[0],
+    S[0], S[2] within 5 % (measured ≤ 2.1 %, docs/identification.md), T0 within 2 N (measured
+    ≤ 0.7 N); the logs, not only the bodies' prior, determine S; both held-out validations
+    improve on the nominal set."""
     robot, logs = _logs(seed)
     res = identify_logs(logs, P, "all")
     truth, got = robot.params, res.params
     for f in ("I_m", "B_m", "F_c"):
-        assert abs(getattr(got.motor, f) / getattr(truth.motor, f) - 1) < 0.05, f
+        assert abs(getattr(got.motor, f) / getattr(truth.motor, f) - 1) < REL_TOL, f
     b_true = ip.base_parameters(truth)
     names = list(res.pantograph.names)
-    for name, bound in (("M_alpha[0]", 0.05), ("M_phi[0]", 0.05), ("S[0]", 0.08), ("S[2]", 0.08)):
+    for name in ("M_alpha[0]", "M_phi[0]", "S[0]", "S[2]"):
         i = names.index(name)
-        assert abs(res.pantograph.base[i] / b_true[i] - 1) < bound, name
-    assert abs(got.drive.T0 - truth.drive.T0) < 3.0
+        assert abs(res.pantograph.base[i] / b_true[i] - 1) < REL_TOL, name
+    assert abs(got.drive.T0 - truth.drive.T0) < T0_TOL
+    assert any("the logs separate T0 from gravity" in n for n in res.pantograph.notes)
+    assert res.validation["pantograph"]["log"] == "pantograph2"
     for kind in ("motor", "pantograph"):
         v = res.validation[kind]
         assert v["identified"] < v["before"], kind
     assert np.isfinite(res.pantograph.pretension_se)
+    assert np.all(np.isfinite(res.pantograph.spring_split))

@@ -74,34 +74,57 @@ Identifiability
   paper's experiment's); use it for identification and the ``pantograph`` experiment for
   validation.
 * The drive's pretension ``T0`` (±10 % tolerance; locked-Pantograph logs cannot see it) makes
-  a centring force on ``P_Tr`` linear in its displacement (≈ ``T0 (1/l1 + 1/l2)`` per
-  horizontal axis), which to first order is a gravity stiffness: ``S`` and ``T0`` are
-  confounded.  With ``p``'s ``T0`` (``pretension="fixed"``) a 7 % error in ``T0`` moves ``S[0]``
-  and ``S[2]`` by ~44 % (truth seeds 0 and 1) and leaves the inertias alone.
-  ``pretension="fit"`` adds the column ``-J_Trᵀ ∂F_Tr/∂T0 = J_Trᵀ Σ l̂_i`` (span form, at the
-  estimated ``P_Tr``; ``F_Tr`` is linear in ``T0``) and holds the ``S`` terms to the prior of
-  ``p``'s bodies (:func:`gravity_prior`, ≈ 3 % on ``S[0]``) by regularisation rows: ``T0`` comes
-  out within ≈ 0.7 N (standard error ≈ 0.66 N, nearly all the prior's) on seeds 0 and 1, and
-  ``S`` within the bodies' tolerance.
+  a centring force on ``P_Tr`` (≈ ``T0 (1/l1 + 1/l2)`` per horizontal axis) that agrees with a
+  gravity stiffness to second order in the pose: over the ±0.09 rad of the excitations above,
+  97-99 % of the pretension's generalised force is a combination of the ``S`` columns, so
+  there ``S`` and ``T0`` are confounded (with ``p``'s ``T0``, ``pretension="fixed"``, a 7 %
+  error in ``T0`` moves ``S[0]`` and ``S[2]`` by ~44 % on truth seeds 0 and 1).  See
+  "Pretension" below for what separates them.
+
+Pretension
+----------
+``T0`` enters only through ``U_T0 = T0 Σ n_i``, a function of ``P_Tr`` alone (the drums' terms
+cancel in each pair), and gravity through ``-g cos(alpha) S(phi1)``, also of the pose alone; no
+velocity, acceleration or force measurement tells them apart, only their *shape* over the poses
+visited.  Their difference is 0.9 % of the pretension's column at 37 % of the workspace radius,
+2.2 % at 80 % and 2.9 % at its edge (its higher-order terms: cable geometry against ``cos
+alpha``).  :func:`workspace_scenario` sweeps ``P_Tr`` over the whole disc with the drums (nobody
+at the handle), which separates them: with the truth robot's drive on twin logs, ideal sensors
+give ``T0`` to < 0.01 N and ``S`` to 0.02 %; spec sensors ``T0`` within 0.5 N and ``S`` within
+2 % (standard error of ``S[0]`` ≈ 1.4 % from 40 s).  Two conditions:
+
+* ``F_Tr`` must be the *gradient* form ``-Σ T_i ∂n_i/∂P_Tr`` (the force of the potential
+  whose Lagrangian is fitted, and the twin's).  The span form differs by up to 0.86 N in a
+  pose-dependent way and biases ``T0`` by ≈ 1 N and ``S`` by ≈ 4 % (truth seeds 0, 1).
+* The drive's parameters must be right: a drum radius ``r_p1`` 30 µm off moves ``T0`` by 5 N
+  (so identify the motors first, which measure it to ≈ 2 µm), the spring constants' split
+  between upper and lower spring (±2 % each) moves ``S`` by up to 9 % (so fit it:
+  ``springs=True``), the lengths ``l1, l2`` (±0.5 mm) by up to 3 % (not identified: fitting
+  them from these logs made them worse).
+
+``pretension="fit"`` fits ``T0`` freely and raises :class:`PretensionNotSeparated` when the logs
+leave ``S[0]`` undetermined; ``pretension="gravity-prior"`` adds the bodies' prior on ``S``
+(:func:`gravity_prior`), the honest combination for any set of logs (notes say whether the logs
+informed ``S``), which :func:`uhp.identify.identify_logs` uses.
 
 Method
 ------
 From a log with the force sensor (spec §8 columns ``F_Cn_x/y/z``): ``q = (alpha, phi1)`` and the
-span-form ``F_Tr`` from :func:`uhp.estimate.estimate_kinematics`, the generalised force ``Q =
-J_Trᵀ (F_Tr - c F_Cn)``.  ``q`` and ``Q`` are low-passed by the *same* zero-phase Butterworth
-filter (:data:`FILTER_CUTOFF`, :data:`FILTER_ORDER`; "parallel filtering") and ``q̇``, ``q̈`` are
-central differences of the filtered ``q``.  (The offline Savitzky-Golay differentiator's
-smoother and second-derivative filters have different pass bands: at the 8-12 Hz tremor that
-alone biases ``M_alpha[0]`` by +8 % on noiseless twin logs, against 0.6 % here.)  Rows within
-:data:`EDGE_TIME` of a run's ends are dropped (filter transients).  Besides ``Y θ`` the least
-squares fit nuisance columns, each optional: viscous joint damping per coordinate (``q̇``), the
-force sensor's gain errors on ``x`` and ``y`` (``-c J_Tr[k]ᵀ F_Cn,k``: ``Q`` with the true force
-minus ``Q`` with the measured one is linear in ``1 - 1/gain_k``), and constant torque offsets
-(the potentiometers' zero errors move ``F_Tr`` by a nearly constant force), and optionally the
-pretension error (above; with prior rows on ``S``).  The fit is weighted
-by each coordinate's residual standard deviation (two passes).  Standard errors assume the
-filtered residual has ``2 f_c`` independent samples per second; they do not contain the
-systematic errors.
+tensions from :func:`uhp.estimate.estimate_kinematics`, the gradient-form ``F_Tr`` ("Pretension")
+and the generalised force ``Q = J_Trᵀ (F_Tr - c F_Cn)``. ``q`` and ``Q`` are low-passed by the
+*same* zero-phase Butterworth filter (:data:`FILTER_CUTOFF`, :data:`FILTER_ORDER`; "parallel
+filtering") and ``q̇``, ``q̈`` are central differences of the filtered ``q``. (The offline
+Savitzky-Golay differentiator's smoother and second-derivative filters have different pass bands: at
+the 8-12 Hz tremor that alone biases ``M_alpha[0]`` by +8 % on noiseless twin logs, against 0.6 %
+here.) Rows within :data:`EDGE_TIME` of a run's ends are dropped (filter transients). Besides ``Y
+θ`` the least squares fit nuisance columns, each optional: viscous joint damping per coordinate
+(``q̇``), the force sensor's gain errors on ``x`` and ``y`` (``-c J_Tr[k]ᵀ F_Cn,k``: ``Q`` with the
+true force minus ``Q`` with the measured one is linear in ``1 - 1/gain_k``), and constant torque
+offsets (the potentiometers' zero errors move ``F_Tr`` by a nearly constant force), and optionally
+the pretension error and the spring split ("Pretension"). Several logs are fitted together, the
+damping per log (the twin caveat below depends on the scenario); the fit is weighted by each log's
+and coordinate's residual standard deviation (two passes). Standard errors assume the filtered
+residual has ``2 f_c`` independent samples per second; they do not contain the systematic errors.
 
 The **physically consistent** fit (``physical=True``) then finds masses, centre-of-mass
 distances and principal inertias, ``m >= 0``, inertias built from non-negative principal second
