@@ -19,18 +19,27 @@ def logs(tmp_path_factory):
 
             assert main(["simulate", f"excite-{kind}", "--duration", "12", "--out", str(out),
                          "--noise-seed", str(n)]) == 0  # fmt: skip
+    from uhp.cli import main
+
+    out = d / "workspace1.parquet"
+    assert main(["simulate", "excite-workspace", "--duration", "30", "--out", str(out)]) == 0
     return d
 
 
 @pytest.mark.slow
 def test_identify_writes_a_valid_parameter_file_and_validates(logs, tmp_path, capsys):
     out = tmp_path / "id.toml"
-    files = [str(logs / f) for f in ("motor1.parquet", "motor2.parquet",
+    files = [str(logs / f) for f in ("motor1.parquet", "motor2.parquet", "workspace1.parquet",
                                       "pantograph1.parquet", "pantograph2.parquet")]  # fmt: skip
     code, text, _ = run_cli(capsys, "identify", *files, "-o", str(out))
     assert code == 0, text
     p = load_params(out)  # complete and valid
     assert p != nominal()
+    # the sweep separates the pretension from gravity; T0 and the split are written
+    assert "the logs separate T0 from gravity" in text and "T0 (pretension) = " in text
+    assert p.drive.T0 != nominal().drive.T0 and "spring constants" in text
+    pan = next(ln for ln in text.splitlines() if ln.strip().startswith("pantograph:"))
+    assert pan.endswith("pantograph2.parquet"), pan  # the last Pantograph log validates
     assert "validation on data not used for fitting" in text and "± " in text
     # the identified motors predict the held-out log better than the nominal ones
     line = next(ln for ln in text.splitlines() if ln.strip().startswith("motor:"))
