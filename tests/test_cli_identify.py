@@ -11,16 +11,14 @@ from uhp.params import load_params, nominal
 
 @pytest.fixture(scope="module")
 def logs(tmp_path_factory):
+    from uhp.cli import main
+
     d = tmp_path_factory.mktemp("ident")
     for kind in ("motor", "pantograph"):
         for n in (1, 2):
             out = d / f"{kind}{n}.parquet"
-            from uhp.cli import main
-
             assert main(["simulate", f"excite-{kind}", "--duration", "12", "--out", str(out),
                          "--noise-seed", str(n)]) == 0  # fmt: skip
-    from uhp.cli import main
-
     out = d / "workspace1.parquet"
     assert main(["simulate", "excite-workspace", "--duration", "30", "--out", str(out)]) == 0
     return d

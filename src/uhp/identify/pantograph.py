@@ -562,6 +562,31 @@ EXCITATION_PATH = (
 EXCITATION_DRUMS = (((0.13, 0.8), (0.47, 0.5)), ((0.16, 0.8), (0.58, 0.5)))
 
 
+def _time_grid(duration: float, dt: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Times from the pre-roll's start [s] and the ramp-in and its rate (``_ramp``)."""
+    if not duration > 0:
+        raise ValueError(f"duration must be positive, got {duration!r} s")
+    t = -PREROLL + dt * np.arange(round((duration + PREROLL) / dt))
+    return (t, *_ramp(t, PREROLL))
+
+
+def _sum_of_sines(t: np.ndarray, spec, rng: np.random.Generator):
+    """Per axis, ``Σ amp sin(2π f t + φ)`` and its rate, ``spec[axis] = ((f [Hz], amp), ...)``;
+    the phases ``φ`` are drawn from ``rng`` in the order of ``spec``.  Shapes (N, axes)."""
+    x, v = np.zeros((t.size, len(spec))), np.zeros((t.size, len(spec)))
+    for ax, terms in enumerate(spec):
+        for f, amp in terms:
+            w, ph = 2.0 * np.pi * f, rng.uniform(0.0, 2.0 * np.pi)
+            x[:, ax] += amp * np.sin(w * t + ph)
+            v[:, ax] += amp * w * np.cos(w * t + ph)
+    return x, v
+
+
+def _ramped(r: np.ndarray, rd: np.ndarray, x: np.ndarray, v: np.ndarray):
+    """``r x`` and its rate ``r v + ṙ x`` (a signal faded in by the ramp ``r``)."""
+    return r[:, None] * x, r[:, None] * v + rd[:, None] * x
+
+
 def excitation_scenario(
     p: Params, duration: float = 20.0, seed: int = 0, *, dt: float = DT
 ) -> Scenario:
@@ -589,24 +614,11 @@ def excitation_scenario(
     Scenario
         Named ``"pantograph-excitation"``; run it with :func:`uhp.experiments.simulate_log`.
     """
-    if not duration > 0:
-        raise ValueError(f"duration must be positive, got {duration!r} s")
-    n = round((duration + PREROLL) / dt)
-    t = -PREROLL + dt * np.arange(n)
-    r, rd = _ramp(t, PREROLL)
+    t, r, rd = _time_grid(duration, dt)
+    n = t.size
     rng = np.random.default_rng(seed)
-
-    def sines(spec) -> tuple[np.ndarray, np.ndarray]:
-        x, v = np.zeros((n, len(spec))), np.zeros((n, len(spec)))
-        for ax, terms in enumerate(spec):
-            for f, amp in terms:
-                w, ph = 2.0 * np.pi * f, rng.uniform(0.0, 2.0 * np.pi)
-                x[:, ax] += amp * np.sin(w * t + ph)
-                v[:, ax] += amp * w * np.cos(w * t + ph)
-        return r[:, None] * x, r[:, None] * v + rd[:, None] * x
-
-    off, voff = sines(EXCITATION_PATH)
-    q_ref, q_dot_ref = sines(EXCITATION_DRUMS)
+    off, voff = _ramped(r, rd, *_sum_of_sines(t, EXCITATION_PATH, rng))
+    q_ref, q_dot_ref = _ramped(r, rd, *_sum_of_sines(t, EXCITATION_DRUMS, rng))
     P_ref = np.tile([0.0, 0.0, p.pantograph.l3 + p.L_C], (n, 1))
     P_ref[:, :2] += off
     V_ref = np.zeros((n, 3))
@@ -654,11 +666,8 @@ def workspace_scenario(
     Scenario
         Named ``"workspace-excitation"``; run it with :func:`uhp.experiments.simulate_log`.
     """
-    if not duration > 0:
-        raise ValueError(f"duration must be positive, got {duration!r} s")
-    n = round((duration + PREROLL) / dt)
-    t = -PREROLL + dt * np.arange(n)
-    r, rd = _ramp(t, PREROLL)
+    t, r, rd = _time_grid(duration, dt)
+    n = t.size
     rng = np.random.default_rng(seed)
     f_rho, f_theta = WORKSPACE_SWEEP_FREQUENCIES
     ph_rho, ph_theta = rng.uniform(0.0, 2.0 * np.pi, 2)
@@ -671,13 +680,8 @@ def workspace_scenario(
         [rho_d * np.cos(th) - rho * w_theta * np.sin(th),
          rho_d * np.sin(th) + rho * w_theta * np.cos(th)], axis=-1,
     )  # fmt: skip
-    for drum, terms in enumerate(WORKSPACE_SWEEP_FAST):
-        for f, amp in terms:
-            w, ph = 2.0 * np.pi * f, rng.uniform(0.0, 2.0 * np.pi)
-            q[:, drum] += amp * np.sin(w * t + ph)
-            qd[:, drum] += amp * w * np.cos(w * t + ph)
-    q_ref = r[:, None] * q
-    q_dot_ref = r[:, None] * qd + rd[:, None] * q
+    fast, fast_d = _sum_of_sines(t, WORKSPACE_SWEEP_FAST, rng)
+    q_ref, q_dot_ref = _ramped(r, rd, q + fast, qd + fast_d)
     P_ref = np.tile([0.0, 0.0, p.pantograph.l3 + p.L_C], (n, 1))
     zeros = np.zeros((n, 3))
     return Scenario("workspace-excitation", t, q_ref, q_dot_ref, P_ref, zeros, zeros.copy())
@@ -828,10 +832,10 @@ def _prepare(log: pd.DataFrame, p: Params, cutoff: float) -> _Rows:
     # Gradient form F_Tr = -Σ T_i ∂n_i/∂P_Tr: the force of the potential U_s whose Lagrangian
     # is fitted (module docstring, "Pretension"); the span form differs by up to 0.86 N.
     P_safe = np.where(good[:, None], est.P_Tr, pg.P_Tr_from_angles(p, 0.0, 0.0))
-    grad = dr.cable_geometry(p, P_safe).grad  # (N, 4, 3)
-    T = np.where(good[:, None], est.T, 0.0)
+    geo = dr.cable_geometry(p, P_safe)
+    grad = geo.grad  # (N, 4, 3)
     n_S = np.where(good[:, None], est.n_S, 0.0)
-    F_Tr = -np.einsum("ni,nij->nj", T, grad)
+    F_Tr = dr._gradient_force(geo, np.where(good[:, None], est.T, 0.0))
     Q = np.einsum("nij,ni->nj", J, F_Tr - p.c * F_Cn)
     gain_cols = -p.c * J[:, :2, :] * F_Cn[:, :2, None]  # (N, axis, coordinate)
     gain_cols = np.swapaxes(gain_cols, 1, 2)  # (N, coordinate, axis)
