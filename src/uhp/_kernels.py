@@ -570,7 +570,6 @@ def kinematic_chain(q1, q2, nA, nB, m, tol, max_iter):
     ok = np.empty(N, dtype=np.bool_)
     bits_d = np.empty(N)
     bits_p = np.empty(N)
-    n_max = m.n_max
     X, Y, Z = OUT[23], OUT[24], OUT[25]
     _solve_fast(q1, q2, nA, nB, m, tol, X, Y, Z, ok)
     if max_iter < _FAST_STEPS:  # the caller allows fewer steps than the fast pass takes
@@ -605,23 +604,52 @@ def kinematic_chain(q1, q2, nA, nB, m, tol, max_iter):
         check = o[0, i] + o[1, i] + o[2, i] + o[3, i] + o[11, i] + o[12, i] + o[13, i] + o[14, i]
         if ok[i] and bits_d[i] == 0.0 and bits_p[i] == 0.0 and np.isfinite(check + o[15, i]):
             continue
-        x, y, z, f, _ = _solve_one(q1[i], q2[i], nA[i], nB[i], m, tol, max_iter)
-        X[i], Y[i], Z[i] = x, y, z
-        if f == 0:
-            rd = _drive_row(x, y, z, q1[i], q2[i], m)
-            rp = _pantograph_row(x, y, z, m)
-            for j in range(11):
-                o[j, i] = rd[j]
-            for j in range(10):
-                o[11 + j, i] = rp[j]
-            o[21, i], o[22, i] = _spring_torques(rd[4], rd[5], rd[6], rd[7], m)
-            f = int(rd[11]) | int(rp[10])
-        elif f != _NON_FINITE_INPUT and (abs(nA[i]) > n_max or abs(nB[i]) > n_max):
-            f |= _SPRING_OVER_RANGE
-        flags[i] = f
-        if f & _INVALIDATING:
-            o[:, i] = np.nan
+        r = _chain_sample(q1[i], q2[i], nA[i], nB[i], m, tol, max_iter)
+        for j in range(N_OUT):
+            o[j, i] = r[j]
+        flags[i] = int(r[N_OUT])
     return OUT, flags
+
+
+def chain_sample(q1, q2, nA, nB, m, tol, max_iter):
+    """The whole kinematic chain for one sample, exact scalar path (spec §8).
+
+    The forward solve (:func:`_solve_one`), :func:`drive_row`, :func:`pantograph_row` and
+    :func:`spring_torques`, in the order of :data:`CHAIN_ROWS`, then the flag bits as a float
+    (a homogeneous tuple); an invalidating flag makes every estimate NaN.  The fallback of :func:`kinematic_chain` and
+    the online step (:mod:`uhp._online_kernels`) in one place.
+    """
+    x, y, z, f, _ = _solve_one(q1, q2, nA, nB, m, tol, max_iter)
+    nan = np.nan
+    if f != 0:
+        if f != _NON_FINITE_INPUT and (abs(nA) > m.n_max or abs(nB) > m.n_max):
+            f = f | _SPRING_OVER_RANGE
+        return (
+            nan, nan, nan, nan, nan, nan, nan, nan, nan, nan, nan, nan, nan, nan, nan, nan,
+            nan, nan, nan, nan, nan, nan, nan, nan, nan, nan, float(f),
+        )  # fmt: skip
+    n_A, n_B, n_C, n_D, TA, TB, TC, TD, Fx, Fy, Fz, bd = drive_row(x, y, z, q1, q2, m)
+    al, f1, f2, f3, Hx, Hy, Hz, Cx, Cy, Cz, bp = pantograph_row(x, y, z, m)
+    tau1, tau2 = spring_torques(TA, TB, TC, TD, m)
+    f = int(bd) | int(bp)
+    if f & _INVALIDATING:
+        return (
+            nan, nan, nan, nan, nan, nan, nan, nan, nan, nan, nan, nan, nan, nan, nan, nan,
+            nan, nan, nan, nan, nan, nan, nan, nan, nan, nan, float(f),
+        )  # fmt: skip
+    return (
+        n_A, n_B, n_C, n_D, TA, TB, TC, TD, Fx, Fy, Fz, al, f1, f2, f3, Hx, Hy, Hz,
+        Cx, Cy, Cz, tau1, tau2, x, y, z, float(f),
+    )  # fmt: skip
+
+
+_chain_sample = _compiled(
+    chain_sample,
+    _solve_one=_solve_one,
+    drive_row=_drive_row,
+    pantograph_row=_pantograph_row,
+    spring_torques=_spring_torques,
+)
 
 
 # ---------------------------------------------------------------------------------------------

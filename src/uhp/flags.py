@@ -34,6 +34,21 @@ class Flag(enum.IntFlag):
         Within seven time constants of the start of a run, where the momentum observer is
         still converging (more than 0.1 % of its initial error left): ``F_Cn_est`` is kept
         but biased.  Warns only.
+    TIME_GAP
+        The step of ``t`` from the previous row is longer than the sample period (beyond the
+        gap tolerance): samples are missing.  The derivatives restart at the next usable row.
+    TIME_REPEAT
+        ``t`` repeats the previous row's time (within the gap tolerance of a period).  The
+        row's kinematic estimates are kept; the filters skip it (neither corrupted nor
+        advanced), so it has no derivative or contact-force estimate.
+    TIME_BACKWARDS
+        ``t`` is earlier than the previous row's.  The batch path processes the log in time
+        order; the online estimator cannot, and restarts its filters (a clock reset).
+    TIME_JITTER
+        The step from the previous row is positive but shorter than the sample period (beyond
+        the gap tolerance): a sample off the grid, which the filters skip like a repeat.
+    NON_FINITE_TIME
+        ``t`` is NaN or infinite: the kinematic estimates are kept, the filters skip the row.
     """
 
     NON_FINITE_INPUT = 1
@@ -43,6 +58,11 @@ class Flag(enum.IntFlag):
     SLACK_CABLE = 16
     DERIVATIVE_UNAVAILABLE = 32
     OBSERVER_TRANSIENT = 64
+    TIME_GAP = 128
+    TIME_REPEAT = 256
+    TIME_BACKWARDS = 512
+    TIME_JITTER = 1024
+    NON_FINITE_TIME = 2048
 
 
 #: Flags for which a row's estimates are replaced by NaN.
