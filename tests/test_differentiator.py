@@ -54,7 +54,9 @@ def test_gaps_split_runs_and_short_runs_are_unavailable():
     t[120:] += 0.05  # a 50 ms hole in time
     x = t**2
     x[50] = np.nan
-    assert runs(np.isfinite(x), t, sample_period(t)) == [(0, 50), (51, 120), (120, 200)]
+    rr = runs(np.isfinite(x), t, sample_period(t))
+    assert [(int(r[0]), int(r[-1]) + 1) for r in rr] == [(0, 50), (51, 120), (120, 200)]
+    assert all(np.array_equal(r, np.arange(r[0], r[-1] + 1)) for r in rr)
     d = differentiate(t, x, Differentiator(window=21, polyorder=2))
     assert np.isnan(d.x_dot[50]) and not d.available[50]
     np.testing.assert_allclose(d.x_dot[d.available], 2 * t[d.available], atol=1e-9)

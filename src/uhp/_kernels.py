@@ -616,8 +616,8 @@ def chain_sample(q1, q2, nA, nB, m, tol, max_iter):
 
     The forward solve (:func:`_solve_one`), :func:`drive_row`, :func:`pantograph_row` and
     :func:`spring_torques`, in the order of :data:`CHAIN_ROWS`, then the flag bits as a float
-    (a homogeneous tuple); an invalidating flag makes every estimate NaN.  The fallback of :func:`kinematic_chain` and
-    the online step (:mod:`uhp._online_kernels`) in one place.
+    (a homogeneous tuple); an invalidating flag makes every estimate NaN.  The fallback of
+    :func:`kinematic_chain` and the online step (:mod:`uhp._online_kernels`) in one place.
     """
     x, y, z, f, _ = _solve_one(q1, q2, nA, nB, m, tol, max_iter)
     nan = np.nan
@@ -797,10 +797,41 @@ def eom_terms(sa, ca, s1, c1, ad, fd, m, m_h):
     M_a = M_a + ma * c1 * c1
     M_p = M_p + ma
     dM_a = dM_a - 2.0 * ma * c1 * s1
-    g = m.g
     C_a = dM_a * ad * fd
     C_f = 0.5 * dM_p * fd * fd - 0.5 * dM_a * ad * ad
-    return M_a, M_p, C_a, C_f, -g * sa * S, g * ca * dS, h2
+    G_a, G_f = gravity_terms(sa, ca, S, dS, m.g)
+    return M_a, M_p, C_a, C_f, G_a, G_f, h2
+
+
+def gravity_terms(sa, ca, S, dS, g):
+    """``G = ∂U_g/∂q = (-g sin(alpha) S, g cos(alpha) S')`` [N·m] (:func:`mass_terms`' ``S``)."""
+    return -g * sa * S, g * ca * dS
+
+
+def momentum_terms(sa, ca, s1, c1, ad, fd, Fx, Fy, Fz, m):
+    """Generalised momentum ``p = M q̇`` and ``β = J_Trᵀ F_Tr + Cᵀ q̇ - G`` (momentum observer).
+
+    ``ṗ = J_Trᵀ (F_Tr - c F_Cn) + Cᵀ q̇ - G`` (``Ṁ = C + Cᵀ``), so the observer
+    ``r = K (p - ∫ (β + r) dt)`` follows the user's generalised force ``-c J_Trᵀ F_Cn``
+    (:func:`uhp.estimate.estimate_contact_force`).  Christoffel ``C = [[½ M_alpha' φ̇1,
+    ½ M_alpha' α̇], [-½ M_alpha' α̇, ½ M_phi' φ̇1]]`` (:func:`uhp.dynamics.coriolis`); the robot
+    alone (no point mass at the handle).  Returns ``p_alpha, p_phi, β_alpha, β_phi``.
+    """
+    M_a, M_p, dM_a, dM_p, S, dS, _ = mass_terms(s1, c1, m)
+    G_a, G_f = gravity_terms(sa, ca, S, dS, m.g)
+    jax, jaz, jfx, jfy, jfz = J_Tr_columns(sa, ca, s1, c1, m.l3)
+    CT_a = 0.5 * dM_a * fd * ad - 0.5 * dM_a * ad * fd
+    CT_f = 0.5 * dM_a * ad * ad + 0.5 * dM_p * fd * fd
+    beta_a = jax * Fx + jaz * Fz + CT_a - G_a
+    beta_f = jfx * Fx + jfy * Fy + jfz * Fz + CT_f - G_f
+    return M_a * ad, M_p * fd, beta_a, beta_f
+
+
+def contact_velocity(sa, ca, s1, c1, ad, fd, m):
+    """Handle velocity ``Ṗ_Cn = -c J_Tr q̇`` [m/s] (Eq 29 differentiated) from the rates."""
+    jax, jaz, jfx, jfy, jfz = J_Tr_columns(sa, ca, s1, c1, m.l3)
+    c = m.c
+    return -c * (jax * ad + jfx * fd), -c * (jfy * fd), -c * (jaz * ad + jfz * fd)
 
 
 def dynamics_row(a, f, ad, fd, add, fdd, m):
@@ -841,9 +872,17 @@ _mass_terms_v = _compiled(
     fourbar_sc=_fourbar_sc_v,
     fourbar_derivatives_sc=_fourbar_derivatives_sc_v,
 )
-_eom_terms = _compiled(eom_terms, mass_terms=_mass_terms)
-_eom_terms_v = _compiled(eom_terms, simd=True, mass_terms=_mass_terms_v)
+_gravity_terms = _compiled(gravity_terms, inline=True)
+_gravity_terms_v = _compiled(gravity_terms, simd=True)
+_eom_terms = _compiled(eom_terms, mass_terms=_mass_terms, gravity_terms=_gravity_terms)
+_eom_terms_v = _compiled(
+    eom_terms, simd=True, mass_terms=_mass_terms_v, gravity_terms=_gravity_terms_v
+)
 _J_Tr_columns = _compiled(J_Tr_columns)
+_momentum_terms = _compiled(
+    momentum_terms, mass_terms=_mass_terms, gravity_terms=_gravity_terms, J_Tr_columns=_J_Tr_columns
+)
+_contact_velocity = _compiled(contact_velocity, J_Tr_columns=_J_Tr_columns)
 _J_Tr_columns_v = _compiled(J_Tr_columns, simd=True)
 _tangent_force = _compiled(tangent_force, inline=True)
 _tangent_force_v = _compiled(tangent_force, simd=True)
@@ -935,4 +974,6 @@ _mass_terms_i = _compiled(
     fourbar_sc=_fourbar_sc_i,
     fourbar_derivatives_sc=_fourbar_derivatives_sc_i,
 )
-_eom_terms_i = _compiled(eom_terms, inline=True, mass_terms=_mass_terms_i)
+_eom_terms_i = _compiled(
+    eom_terms, inline=True, mass_terms=_mass_terms_i, gravity_terms=_gravity_terms
+)

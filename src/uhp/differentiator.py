@@ -15,10 +15,12 @@ serves 100 Hz and 1 kHz logs) or as a number of samples.
   of the same window (:meth:`Differentiator.noise_gain`).  The first ``window - 1`` samples of
   a run have no estimate: a past-only fit through fewer samples multiplies the noise.
 
-Samples are taken in the order given and must be uniform in time: rows with non-finite values,
-and steps of ``t`` that differ from the median step by more than 1 % (gaps, repeats, steps
-back), split the signal into runs that are differentiated separately; rows of runs too short
-to fit are NaN.
+Samples are taken in the order given and must be uniform in time.  The runs follow the
+estimators' one semantics of bad samples (:func:`runs`, docs/estimators.md): a run continues
+while each row used is one sample period after the previous one (within
+:data:`GAP_TOLERANCE`); a longer step, a step back or an unusable row ends it; a shorter step
+(a repeated time, jitter) is skipped.  Each run is differentiated separately; rows of runs too
+short to fit are NaN.
 """
 
 from __future__ import annotations
@@ -29,7 +31,10 @@ from typing import NamedTuple
 import numpy as np
 from scipy.signal import lfilter, lfilter_zi, savgol_coeffs, savgol_filter
 
+from ._online_kernels import schedule
+
 __all__ = [
+    "GAP_TOLERANCE",
     "TRACKING_BANDWIDTH",
     "TRACKING_DAMPING",
     "Derivatives",
@@ -40,8 +45,9 @@ __all__ = [
     "sample_period",
 ]
 
-# A step in t that differs from the median step by more than this fraction is a gap.
-_GAP_RTOL = 0.01
+#: Default relative tolerance of a time step [-]: a step within ``GAP_TOLERANCE`` sample
+#: periods of one period continues a run (:func:`runs`).
+GAP_TOLERANCE = 0.01
 
 
 # Defaults from the noise study in docs/estimators.md (spec §6 sensors, 1 kHz): window spans
@@ -229,16 +235,27 @@ def sample_period(t: np.ndarray) -> float:
     return float(np.median(dt))
 
 
-def runs(valid: np.ndarray, t: np.ndarray, dt: float) -> list[tuple[int, int]]:
-    """``[start, stop)`` index ranges of consecutive valid rows on a uniform time grid."""
-    valid = np.asarray(valid, dtype=bool) & np.isfinite(t)
-    step_ok = np.abs(np.diff(t) - dt) <= _GAP_RTOL * dt
-    breaks = np.flatnonzero(~(valid[1:] & valid[:-1] & step_ok)) + 1
-    out = []
-    for a, b in zip(np.r_[0, breaks], np.r_[breaks, valid.size], strict=True):
-        if b > a and valid[a]:
-            out.append((int(a), int(b)))
-    return out
+def runs(
+    valid: np.ndarray, t: np.ndarray, dt: float, gap_tolerance: float = GAP_TOLERANCE
+) -> list[np.ndarray]:
+    """The rows of each run of a uniform time grid, in order (the estimators' semantics).
+
+    A row is used if it is ``valid``, its time is finite, and it lies one period ``dt`` (within
+    ``gap_tolerance · dt``) after the last row used: then it continues the run.  A longer step
+    or a step back starts a new run; a shorter one (a repeat, jitter) is skipped
+    (:func:`uhp._online_kernels.schedule`, the online estimator's own rule).
+
+    Returns
+    -------
+    list of (n_k,) int arrays
+        Row indices of each run, ascending.
+    """
+    t = np.ascontiguousarray(t, dtype=float)
+    usable = np.ascontiguousarray(valid, dtype=np.bool_)
+    run = schedule(t, usable, float(dt), float(gap_tolerance))
+    used = np.flatnonzero(run >= 0)
+    cuts = np.flatnonzero(np.diff(run[used])) + 1
+    return np.split(used, cuts) if used.size else []
 
 
 def _causal(x: np.ndarray, diff: Differentiator, deriv: int, dt: float) -> np.ndarray:
@@ -268,31 +285,37 @@ def differentiate(
     x: np.ndarray,
     diff: Differentiator | TrackingFilter = Differentiator(),
     valid: np.ndarray | None = None,
+    *,
+    dt: float | None = None,
+    gap_tolerance: float = GAP_TOLERANCE,
 ) -> Derivatives:
     """Smoothed ``x`` and its first two derivatives along the sample axis (axis 0).
 
     Parameters
     ----------
     t : (N,) array
-        Sample times [s]; steps that differ from the median positive step by more than 1 %
-        are gaps.
+        Sample times [s], split into runs by :func:`runs`.
     x : (N, ...) array
-        Signal (SI units); rows with a non-finite entry are gaps.
+        Signal (SI units); rows with a non-finite entry are unusable.
     diff : Differentiator or TrackingFilter
         A Savitzky-Golay fit, or the control-grade tracking filter (each run restarts it from
         rest; its settling rows are NaN).
     valid : (N,) bool array, optional
-        Rows to use (others are treated as gaps).
+        Rows to use (others are unusable).
+    dt : float, optional
+        The sample period [s]; default the median positive step of ``t``.
+    gap_tolerance : float
+        Relative tolerance of a step (:func:`runs`).
 
     Returns
     -------
     Derivatives
-        ``x`` [unit], ``x_dot`` [unit/s], ``x_ddot`` [unit/s²]; NaN on gaps and on runs too
-        short to fit (``available`` is False there).
+        ``x`` [unit], ``x_dot`` [unit/s], ``x_ddot`` [unit/s²]; NaN on unused rows and on runs
+        too short to fit (``available`` is False there).
     """
     t = np.asarray(t, dtype=float)
     x = np.asarray(x, dtype=float)
-    dt = sample_period(t)
+    dt = sample_period(t) if dt is None else float(dt)
     ok = np.all(np.isfinite(x.reshape(x.shape[0], -1)), axis=1)
     if valid is not None:
         ok &= np.asarray(valid, dtype=bool)
@@ -301,8 +324,8 @@ def differentiate(
         apply = _tracking
     else:
         apply = _causal if diff.causal else _offline
-    for a, b in runs(ok, t, dt):
+    for rows in runs(ok, t, dt, gap_tolerance):
         for k in range(3):
-            out[k][a:b] = apply(x[a:b], diff, k, dt)
+            out[k][rows] = apply(x[rows], diff, k, dt)
     avail = np.all(np.isfinite(out[2].reshape(x.shape[0], -1)), axis=1)
     return Derivatives(out[0], out[1], out[2], avail)

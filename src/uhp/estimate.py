@@ -18,7 +18,14 @@ from scipy.signal import lfilter
 
 from . import _kernels as K
 from . import dynamics as dy
-from .differentiator import Differentiator, differentiate, runs, sample_period
+from .differentiator import (
+    GAP_TOLERANCE,
+    Differentiator,
+    TrackingFilter,
+    differentiate,
+    runs,
+    sample_period,
+)
 from .flags import Flag
 from .model import model
 from .params import Params
@@ -155,42 +162,54 @@ def estimate_contact_force(
     F_Tr: np.ndarray,
     *,
     method: Literal["inverse-dynamics", "momentum"] = "inverse-dynamics",
-    differentiator: Differentiator | None = None,
+    differentiator: Differentiator | TrackingFilter | None = None,
     gain: float = MOMENTUM_GAIN,
     valid: np.ndarray | None = None,
+    dt: float | None = None,
+    gap_tolerance: float = GAP_TOLERANCE,
 ) -> ForceEstimate:
     """Estimate the tangential contact force ``F_Cn`` from ``F_Tr`` and the motion (spec §3).
 
     The Pantograph obeys ``M q̈ + C q̇ + G = J_Trᵀ (F_Tr - c F_Cn)``, so the drive's force and
     the motion give ``J_Trᵀ F_Cn`` and hence the tangential part of ``F_Cn``.
 
-    * ``"inverse-dynamics"``: ``q̇``, ``q̈`` from a Savitzky-Golay differentiator
-      (:mod:`uhp.differentiator`): offline zero-phase by default, causal with
-      ``Differentiator(causal=True)``.
+    * ``"inverse-dynamics"``: ``q̇``, ``q̈`` from a differentiator (:mod:`uhp.differentiator`):
+      the offline zero-phase Savitzky-Golay fit by default (``q`` smoothed by the same fit),
+      causal with ``Differentiator(causal=True)`` or the control-grade
+      :class:`~uhp.differentiator.TrackingFilter` (on the measured ``q``: the filter's own
+      smoothed value lags).
     * ``"momentum"``: the generalised-momentum observer ``r = K (p - p(0) - ∫ (J_Trᵀ F_Tr +
-      Cᵀ q̇ - G + r) dt)`` with ``p = M q̇``, which needs no acceleration: ``r`` follows the
-      user's generalised force ``-c J_Trᵀ F_Cn`` through a first-order lag of time constant
-      ``1/gain``.  Causal; its velocity comes from the causal differentiator by default.
+      Cᵀ q̇ - G + r) dt)`` with ``p = M q̇`` (:func:`uhp._kernels.momentum_terms`), which
+      needs no acceleration: ``r`` follows the user's generalised force ``-c J_Trᵀ F_Cn``
+      through a first-order lag of time constant ``1/gain``.  Causal; its velocity comes from
+      the causal differentiator by default.
+
+    Bad rows follow the estimators' one semantics (docs/estimators.md,
+    :func:`uhp.differentiator.runs`): unusable rows and steps that are not one period are
+    skipped or restart the run; rows whose derivative is unavailable are flagged.
 
     Parameters
     ----------
     p : Params
     t : (N,) array
-        Sample times [s], uniform; gaps, repeats and non-finite rows split the signal into
-        runs.  Rows need not be in time order: they are processed in time order and the
-        result is in the rows' order.
+        Sample times [s].  Rows need not be in time order: they are processed in time order
+        and the result is in the rows' order.
     q : (N, 2) array
         ``(alpha, phi1)`` [rad], e.g. from :func:`estimate_kinematics`.
     F_Tr : (N, 3) array
         Force of the drive on the Pantograph [N] (span form, from the same estimate).
     method : {"inverse-dynamics", "momentum"}
-    differentiator : Differentiator, optional
+    differentiator : Differentiator or TrackingFilter, optional
         Default ``Differentiator()`` (offline) for inverse dynamics and
         ``Differentiator(causal=True)`` for the momentum observer.
     gain : float
         Momentum-observer gain ``K`` [1/s].
     valid : (N,) bool array, optional
-        Rows to use; other rows are gaps.
+        Rows to use; other rows are unusable.
+    dt : float, optional
+        Sample period [s]; default the median positive step of ``t``.
+    gap_tolerance : float
+        Relative tolerance of a time step [-].
 
     Returns
     -------
@@ -202,57 +221,79 @@ def estimate_contact_force(
     ok = np.all(np.isfinite(q), axis=1) & np.all(np.isfinite(F_Tr), axis=1)
     if valid is not None:
         ok &= np.asarray(valid, dtype=bool)
+    opts = {"method": method, "differentiator": differentiator, "gain": gain}
     if np.any(np.diff(t) < 0):
         # A log out of time order: estimate in time order, answer in the rows' order.
         order = np.argsort(t, kind="stable")
         f = estimate_contact_force(
-            p, t[order], q[order], F_Tr[order], method=method,
-            differentiator=differentiator, gain=gain, valid=ok[order],
+            p, t[order], q[order], F_Tr[order], **opts, valid=ok[order], dt=dt,
+            gap_tolerance=gap_tolerance,
         )  # fmt: skip
         back = np.empty_like(order)
         back[order] = np.arange(order.size)
         return ForceEstimate(*(a[back] for a in f))
-    if method not in ("inverse-dynamics", "momentum"):
-        raise ValueError(f"unknown method {method!r} (expected 'inverse-dynamics' or 'momentum')")
-    if method == "momentum" and not gain > 0:
-        raise ValueError(f"observer gain must be positive, got {gain!r} 1/s")
+    _check_options(method, gain, gap_tolerance)
     try:
-        dt = sample_period(t)
+        dt = sample_period(t) if dt is None else _period(dt)
     except ValueError:  # fewer than two increasing samples: nothing can be differentiated
         nan2 = np.full(q.shape, np.nan)
         flags = np.where(ok, int(Flag.DERIVATIVE_UNAVAILABLE), 0)
         return ForceEstimate(np.full(F_Tr.shape, np.nan), nan2, nan2, nan2, flags)
     if method == "inverse-dynamics":
-        diff = differentiator or Differentiator()
-        d = differentiate(t, q, diff, valid=ok)
-        F = dy.inverse_dynamics_and_contact_force(p, d.x, d.x_dot, d.x_ddot, F_Tr).F_Cn
-        flags = np.where(ok & ~d.available, int(Flag.DERIVATIVE_UNAVAILABLE), 0)
-        F[~d.available] = np.nan
-        return ForceEstimate(F, d.x, d.x_dot, d.x_ddot, flags)
+        return _inverse_dynamics(p, t, q, F_Tr, ok, differentiator or Differentiator(), dt,
+                                 gap_tolerance)  # fmt: skip
     diff = differentiator or Differentiator(causal=True)
-    d = differentiate(t, q, diff, valid=ok)
+    return _momentum(p, t, q, F_Tr, ok, diff, gain, dt, gap_tolerance)
+
+
+def _check_options(method: str, gain: float, gap_tolerance: float) -> None:
+    if method not in ("inverse-dynamics", "momentum"):
+        raise ValueError(f"unknown method {method!r} (expected 'inverse-dynamics' or 'momentum')")
+    if method == "momentum" and not (gain > 0 and np.isfinite(gain)):
+        raise ValueError(f"observer gain must be positive and finite, got {gain!r} 1/s")
+    if not 0.0 < gap_tolerance < 0.5:
+        raise ValueError(f"gap tolerance must lie in (0, 0.5) periods, got {gap_tolerance!r}")
+
+
+def _period(dt: float) -> float:
+    if not (np.isfinite(dt) and dt > 0):
+        raise ValueError(f"the sample period must be positive and finite, got {dt!r} s")
+    return float(dt)
+
+
+def _inverse_dynamics(p, t, q, F_Tr, ok, diff, dt, tol) -> ForceEstimate:
+    """Inverse dynamics on the differentiator's derivatives (:func:`estimate_contact_force`)."""
+    d = differentiate(t, q, diff, valid=ok, dt=dt, gap_tolerance=tol)
+    # the tracking filter's value lags: the configuration is the measured one
+    x = np.where(d.available[:, None], q, np.nan) if isinstance(diff, TrackingFilter) else d.x
+    F = dy.inverse_dynamics_and_contact_force(p, x, d.x_dot, d.x_ddot, F_Tr).F_Cn
+    flags = np.where(ok & ~d.available, int(Flag.DERIVATIVE_UNAVAILABLE), 0)
+    F[~d.available] = np.nan
+    return ForceEstimate(F, x, d.x_dot, d.x_ddot, flags)
+
+
+def _momentum(p, t, q, F_Tr, ok, diff, gain, dt, tol) -> ForceEstimate:
+    """The generalised-momentum observer (:func:`estimate_contact_force`)."""
+    d = differentiate(t, q, diff, valid=ok, dt=dt, gap_tolerance=tol)
     # The observer runs on the measured q (no smoothing delay) with the differentiator's rate.
-    qv, qd = q, d.x_dot
-    t_mm = dy.mass_matrix_terms(p, qv[:, 1])
-    mom = np.stack([t_mm.M_alpha * qd[:, 0], t_mm.M_phi * qd[:, 1]], axis=-1)
-    C = dy.coriolis(p, qv, qd)
-    beta = (
-        dy.generalised_force(p, qv, F_Tr)
-        + np.einsum("nji,nj->ni", C, qd)  # Cᵀ q̇
-        - dy.gravity(p, qv)
-    )
+    qd = d.x_dot
+    sa, ca, s1, c1 = np.sin(q[:, 0]), np.cos(q[:, 0]), np.sin(q[:, 1]), np.cos(q[:, 1])
+    with np.errstate(invalid="ignore"):
+        p_a, p_f, b_a, b_f = K.momentum_terms(
+            sa, ca, s1, c1, qd[:, 0], qd[:, 1], F_Tr[:, 0], F_Tr[:, 1], F_Tr[:, 2], model(p)
+        )
+    mom, beta = np.stack([p_a, p_f], axis=-1), np.stack([b_a, b_f], axis=-1)
     r = np.full(q.shape, np.nan)
-    flags = np.where(ok & ~np.all(np.isfinite(qd), axis=1), int(Flag.DERIVATIVE_UNAVAILABLE), 0)
+    have = np.all(np.isfinite(qd), axis=1)
+    flags = np.where(ok & ~have, int(Flag.DERIVATIVE_UNAVAILABLE), 0)
     a = np.exp(-gain * dt)
-    for s0, s1 in runs(ok & np.all(np.isfinite(qd), axis=1), t, dt):
+    n_settle = int(np.ceil(OBSERVER_SETTLING / (gain * dt)))
+    for rows in runs(ok & have, t, dt, tol):
         # r_k = a r_(k-1) + (1 - a) Q̂_k with Q̂_k = (p_k - p_(k-1))/dt - (β_k + β_(k-1))/2:
         # the exact discretisation of ṙ = K (Q_ext - r) for Q_ext constant over a step.
-        u = np.zeros((s1 - s0, 2))
-        u[1:] = (mom[s0 + 1 : s1] - mom[s0 : s1 - 1]) / dt - 0.5 * (
-            beta[s0 + 1 : s1] + beta[s0 : s1 - 1]
-        )
-        r[s0:s1] = lfilter([1.0 - a], [1.0, -a], u, axis=0)
-        n_settle = int(np.ceil(OBSERVER_SETTLING / (gain * dt)))
-        flags[s0 : min(s1, s0 + n_settle)] |= int(Flag.OBSERVER_TRANSIENT)
-    F = dy.tangential_contact_force(p, qv, np.zeros_like(F_Tr), r)
-    return ForceEstimate(F, qv, qd, np.full(q.shape, np.nan), flags)
+        u = np.zeros((rows.size, 2))
+        u[1:] = np.diff(mom[rows], axis=0) / dt - 0.5 * (beta[rows[1:]] + beta[rows[:-1]])
+        r[rows] = lfilter([1.0 - a], [1.0, -a], u, axis=0)
+        flags[rows[:n_settle]] |= int(Flag.OBSERVER_TRANSIENT)
+    F = dy.tangential_contact_force(p, q, np.zeros_like(F_Tr), r)
+    return ForceEstimate(F, q, qd, np.full(q.shape, np.nan), flags)

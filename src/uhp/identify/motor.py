@@ -347,7 +347,7 @@ def _prepare(
         valid = np.isfinite(t) & np.isfinite(q) & np.isfinite(tau) & np.isfinite(n)
         d = differentiate(t, q, diff, valid=valid)
         v_tr = differentiate(t, q, TRANSITION_DIFFERENTIATOR, valid=valid).x_dot
-        rr = runs(valid, t, dt)
+        rr = _ranges(runs(valid, t, dt))
         interior = np.zeros(t.size, dtype=bool)  # the window is centred, not one-sided
         for a, b in rr:
             interior[a + half : b - half] = True
@@ -400,6 +400,16 @@ def _prepare(
             _Channel(q, d.x_dot, d.x_ddot, v_tr, y, tau, clean, windows, len(groups), r, r_se)
         )
     return dt, channels
+
+
+def _ranges(rr: list[np.ndarray]) -> list[tuple[int, int]]:
+    """``[start, stop)`` of each stretch of consecutive rows of the runs (a skipped row, such
+    as a repeated time, splits a run: the fit's windows need consecutive rows)."""
+    out = []
+    for rows in rr:
+        cuts = np.flatnonzero(np.diff(rows) != 1) + 1
+        out += [(int(r[0]), int(r[-1]) + 1) for r in np.split(rows, cuts)]
+    return out
 
 
 def _group(changes: list[int], gap: int) -> list[list[int]]:

@@ -692,17 +692,17 @@ def _prepare(log: pd.DataFrame, p: Params, cutoff: float) -> _Rows:
     sos = butter(FILTER_ORDER, cutoff, fs=1.0 / dt, output="sos")
     trim = round(EDGE_TIME / dt)
     parts: list[tuple[np.ndarray, ...]] = []
-    for a, b in runs(good, t, dt):
-        if b - a <= 2 * trim + 2:
+    for rows in runs(good, t, dt):
+        if rows.size <= 2 * trim + 2:
             continue
-        qf = sosfiltfilt(sos, q[a:b], axis=0)
+        qf = sosfiltfilt(sos, q[rows], axis=0)
         qd = np.gradient(qf, dt, axis=0)
         qdd = np.gradient(qd, dt, axis=0)
-        Qf = sosfiltfilt(sos, Q[a:b], axis=0)
-        Gf = sosfiltfilt(sos, gain_cols[a:b], axis=0)
-        Tf = sosfiltfilt(sos, t0_col[a:b], axis=0)
-        Kf = sosfiltfilt(sos, split_cols[a:b], axis=0)
-        keep = slice(trim, b - a - trim)
+        Qf = sosfiltfilt(sos, Q[rows], axis=0)
+        Gf = sosfiltfilt(sos, gain_cols[rows], axis=0)
+        Tf = sosfiltfilt(sos, t0_col[rows], axis=0)
+        Kf = sosfiltfilt(sos, split_cols[rows], axis=0)
+        keep = slice(trim, rows.size - trim)
         parts.append((qf[keep], qd[keep], qdd[keep], Qf[keep], Gf[keep], Tf[keep], Kf[keep]))
     n = sum(len(x[0]) for x in parts)
     duration = n * dt
