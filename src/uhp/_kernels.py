@@ -282,34 +282,41 @@ def _solve_one(q1, q2, nA, nB, m, tol, max_iter):
 _FAST_STEPS = 3  # Newton steps of the SIMD pass (two reach 1e-11 m, the third rounding)
 
 
-@numba.njit(cache=True, error_model="numpy")
-def _solve_fast(q1, q2, nA, nB, m, tol, X, Y, Z, ok):
-    """SIMD pass of the forward solve: three undamped Newton steps for every sample.
+def solve_fast_sample(q1, q2, nA, nB, m, tol):
+    """The fast forward solve of one sample: three undamped Newton steps (SIMD variant).
 
-    ``ok`` marks the samples that the convergence test of :func:`_solve_one` accepts after the
-    third step; the others (non-finite, off the sphere, slow) go to the scalar solve.
+    Returns ``(x, y, z, ok)``; ``ok`` where the convergence test of :func:`_solve_one`
+    accepts the third step; the others (non-finite, off the sphere, slow) go to the scalar
+    solve.
     """
     l3 = m.l3
+    x, y = initial_guess(q1, q2, nA, nB, m)
+    dx, dy = newton_step(x, y, q1, q2, nA, nB, m)
+    x -= dx
+    y -= dy
+    dx, dy = newton_step(x, y, q1, q2, nA, nB, m)
+    x -= dx
+    y -= dy
+    s2 = abs(dx) + abs(dy)
+    dx, dy = newton_step(x, y, q1, q2, nA, nB, m)
+    x -= dx
+    y -= dy
+    s3 = abs(dx) + abs(dy)
+    z = l3 - np.sqrt(l3 * l3 - x * x - y * y)
+    conv = (s3 <= tol) | ((s3 < 1e-6) & (s2 < 1.0) & (4.0 * s3 * s3 * s3 <= tol * s2 * s2))
+    return x, y, z, conv & np.isfinite(z)
+
+
+_solve_fast_sample_v = _compiled(
+    solve_fast_sample, simd=True, initial_guess=_initial_guess_v, newton_step=_newton_step_v
+)
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _solve_fast(q1, q2, nA, nB, m, tol, X, Y, Z, ok):
+    """SIMD pass of the forward solve (:func:`solve_fast_sample` for every sample)."""
     for i in range(q1.shape[0]):
-        a, b, c, d = q1[i], q2[i], nA[i], nB[i]
-        x, y = _initial_guess_v(a, b, c, d, m)
-        dx, dy = _newton_step_v(x, y, a, b, c, d, m)
-        x -= dx
-        y -= dy
-        dx, dy = _newton_step_v(x, y, a, b, c, d, m)
-        x -= dx
-        y -= dy
-        s2 = abs(dx) + abs(dy)
-        dx, dy = _newton_step_v(x, y, a, b, c, d, m)
-        x -= dx
-        y -= dy
-        s3 = abs(dx) + abs(dy)
-        z = l3 - np.sqrt(l3 * l3 - x * x - y * y)
-        conv = (s3 <= tol) | ((s3 < 1e-6) & (s2 < 1.0) & (4.0 * s3 * s3 * s3 <= tol * s2 * s2))
-        X[i] = x
-        Y[i] = y
-        Z[i] = z
-        ok[i] = conv & np.isfinite(z)
+        X[i], Y[i], Z[i], ok[i] = _solve_fast_sample_v(q1[i], q2[i], nA[i], nB[i], m, tol)
 
 
 @numba.njit(cache=True)
@@ -652,6 +659,37 @@ _chain_sample = _compiled(
 )
 
 
+def chain_fast(q1, q2, nA, nB, m, tol, max_iter):
+    """:func:`kinematic_chain` for one sample, the same arithmetic: the SIMD variants first.
+
+    The fast solve (:func:`solve_fast_sample`) and rows; where the batch would decline them
+    (not converged in three steps, any flag, a non-finite result), :func:`chain_sample`.  The
+    online step calls this, so that it equals the batch chain bit for bit.
+    """
+    x, y, z, ok = solve_fast_sample(q1, q2, nA, nB, m, tol)
+    if ok and max_iter >= _FAST_STEPS:
+        n_A, n_B, n_C, n_D, TA, TB, TC, TD, Fx, Fy, Fz, bd = drive_row(x, y, z, q1, q2, m)
+        al, f1, f2, f3, Hx, Hy, Hz, Cx, Cy, Cz, bp = pantograph_row(x, y, z, m)
+        tau1, tau2 = spring_torques(TA, TB, TC, TD, m)
+        check = n_A + n_B + n_C + n_D + al + f1 + f2 + f3
+        if bd == 0.0 and bp == 0.0 and np.isfinite(check + Hx):
+            return (
+                n_A, n_B, n_C, n_D, TA, TB, TC, TD, Fx, Fy, Fz, al, f1, f2, f3, Hx, Hy, Hz,
+                Cx, Cy, Cz, tau1, tau2, x, y, z, 0.0,
+            )  # fmt: skip
+    return chain_sample(q1, q2, nA, nB, m, tol, max_iter)
+
+
+_chain_fast = _compiled(
+    chain_fast,
+    solve_fast_sample=_solve_fast_sample_v,
+    drive_row=_drive_row_v,
+    pantograph_row=_pantograph_row_v,
+    spring_torques=_spring_torques_v,
+    chain_sample=_chain_sample,
+)
+
+
 # ---------------------------------------------------------------------------------------------
 # Pantograph dynamics: four-bar derivatives and body kinematics (see uhp.dynamics)
 
@@ -915,6 +953,53 @@ def _contact_pass(a, f, Fx, Fy, Fz, Q_a, Q_f, o0, o1, o2, m):
     for i in range(a.shape[0]):
         r = _contact_row_v(a[i], f[i], Fx[i], Fy[i], Fz[i], Q_a[i], Q_f[i], m)
         o0[i], o1[i], o2[i] = r[0], r[1], r[2]
+
+
+# What contact_force_sample tries first: for NumPy the formulas themselves, compiled the SIMD
+# variants (series sin/cos) that inverse_dynamics_batch runs.
+fast_dynamics_row = dynamics_row
+fast_contact_row = contact_row
+
+
+def contact_force_sample(a, f, ad, fd, add, fdd, Fx, Fy, Fz, m):
+    """Tangential ``F_Cn`` by inverse dynamics for one sample, as
+    :func:`inverse_dynamics_batch` computes it: the SIMD rows, else the exact ones.
+
+    Returns ``(F_x, F_y, F_z)`` [N], NaN where the four-bar cannot close.
+    """
+    M_a, M_p, _, _, _, _, Q_a, Q_f, bad = fast_dynamics_row(a, f, ad, fd, add, fdd, m)
+    if bad == 0.0 and np.isfinite(M_a + M_p + Q_a + Q_f):
+        cx, cy, cz = fast_contact_row(a, f, Fx, Fy, Fz, Q_a, Q_f, m)
+        if np.isfinite(cx + cy + cz):
+            return cx, cy, cz
+    _, _, _, _, _, _, Q_a, Q_f, bad = dynamics_row(a, f, ad, fd, add, fdd, m)
+    cx, cy, cz = contact_row(a, f, Fx, Fy, Fz, Q_a, Q_f, m)
+    if bad != 0.0 and np.isfinite(f):
+        return np.nan, np.nan, np.nan
+    return cx, cy, cz
+
+
+_contact_force_sample = _compiled(
+    contact_force_sample,
+    fast_dynamics_row=_dynamics_row_v,
+    fast_contact_row=_contact_row_v,
+    dynamics_row=_dynamics_row,
+    contact_row=_contact_row,
+)
+
+
+@numba.njit(cache=True)
+def momentum_terms_batch(a, f, ad, fd, Fx, Fy, Fz, m):
+    """:func:`momentum_terms` over arrays, compiled (the online step's arithmetic).
+
+    Returns a (4, N) array ``p_alpha, p_phi, β_alpha, β_phi``.
+    """
+    out = np.empty((4, a.shape[0]))
+    for i in range(a.shape[0]):
+        sa, ca, s1, c1 = np.sin(a[i]), np.cos(a[i]), np.sin(f[i]), np.cos(f[i])
+        r = _momentum_terms(sa, ca, s1, c1, ad[i], fd[i], Fx[i], Fy[i], Fz[i], m)
+        out[0, i], out[1, i], out[2, i], out[3, i] = r[0], r[1], r[2], r[3]
+    return out
 
 
 @numba.njit(cache=True)

@@ -30,7 +30,13 @@ import numba
 import numpy as np
 
 from . import _kernels as K
-from ._kernels import chain_sample, contact_row, contact_velocity, dynamics_row, momentum_terms
+from ._kernels import (
+    chain_fast,
+    contact_force_sample,
+    contact_row,
+    contact_velocity,
+    momentum_terms,
+)
 from .model import Model
 
 # Flag bits (mirror uhp.flags.Flag; plain ints because compiled kernels cannot see enums).
@@ -256,7 +262,7 @@ def online_step(s, m, cfg, t, q1, q2, nA, nB, out):
     (
         _, _, n_C, n_D, TA, TB, TC, TD, Fx, Fy, Fz, alpha, phi1, phi2, phi3,
         Hx, Hy, Hz, Cx, Cy, Cz, tau1, tau2, x, y, z, bits,
-    ) = chain_sample(q1, q2, nA, nB, m, cfg.solve_tol, cfg.max_iter)  # fmt: skip
+    ) = chain_fast(q1, q2, nA, nB, m, cfg.solve_tol, cfg.max_iter)  # fmt: skip
     flag = int(bits) | time_flags(t, s[S_T_PREV], cfg.dt, cfg.gap_tolerance)
     if np.isfinite(t):
         s[S_T_PREV] = t
@@ -274,8 +280,7 @@ def online_step(s, m, cfg, t, q1, q2, nA, nB, out):
                 flag = flag | OBSERVER_TRANSIENT
             Ex, Ey, Ez = contact_row(alpha, phi1, 0.0, 0.0, 0.0, r_a, r_f, m)
         else:
-            _, _, _, _, _, _, Q_a, Q_f, _ = dynamics_row(alpha, phi1, ad, fd, add, fdd, m)
-            Ex, Ey, Ez = contact_row(alpha, phi1, Fx, Fy, Fz, Q_a, Q_f, m)
+            Ex, Ey, Ez = contact_force_sample(alpha, phi1, ad, fd, add, fdd, Fx, Fy, Fz, m)
     vx, vy, vz = contact_velocity(sa, ca, s1, c1, ad, fd, m)
     write_outputs(out, x, y, z, n_C, n_D, TA, TB, TC, TD, Fx, Fy, Fz, tau1, tau2)
     out[14] = alpha
@@ -349,11 +354,11 @@ def _from_vector(cls: type, widths: tuple[int, ...]):
     return numba.njit(cache=False)(scope["from_vector"])
 
 
-_CHAIN = {"chain_sample": K._chain_sample}
+_CHAIN = {"chain_fast": K._chain_fast}
 _FORCE = {
     "momentum_terms": K._momentum_terms,
     "contact_row": K._contact_row,
-    "dynamics_row": K._dynamics_row,
+    "contact_force_sample": K._contact_force_sample,
     "contact_velocity": K._contact_velocity,
 }
 _biquad = K._compiled(biquad, inline=True)
@@ -388,9 +393,22 @@ _config_from_vector = _from_vector(OnlineConfig, CONFIG_WIDTHS)
 
 
 @numba.njit(cache=True)
+def _guarded_step(s, m, cfg, t, q1, q2, nA, nB, out):
+    # The exact scalar kernels use Python's error model: a division by an exact zero (a
+    # singular pose, measure zero) raises there; the step reports it as a failed solve.
+    try:
+        return _online_step(s, m, cfg, t, q1, q2, nA, nB, out)
+    except Exception:
+        for i in range(N_OUT):
+            out[i] = np.nan
+        out[O_FLAG] = float(K._NOT_CONVERGED)
+        return K._NOT_CONVERGED
+
+
+@numba.njit(cache=True)
 def step_vectors(s, P, C, t, q1, q2, nA, nB, out):
     """:func:`online_step` with the model and the settings as vectors (:func:`to_vector`)."""
-    return _online_step(s, _model_from_vector(P), _config_from_vector(C), t, q1, q2, nA, nB, out)
+    return _guarded_step(s, _model_from_vector(P), _config_from_vector(C), t, q1, q2, nA, nB, out)
 
 
 @numba.njit(cache=True)
@@ -399,7 +417,7 @@ def step_block(s, P, C, t, q1, q2, nA, nB, OUT):
     m = _model_from_vector(P)
     cfg = _config_from_vector(C)
     for k in range(t.shape[0]):
-        _online_step(s, m, cfg, t[k], q1[k], q2[k], nA[k], nB[k], OUT[k])
+        _guarded_step(s, m, cfg, t[k], q1[k], q2[k], nA[k], nB[k], OUT[k])
     return OUT
 
 

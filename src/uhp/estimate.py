@@ -179,7 +179,8 @@ def estimate_contact_force(
       :class:`~uhp.differentiator.TrackingFilter` (on the measured ``q``: the filter's own
       smoothed value lags).
     * ``"momentum"``: the generalised-momentum observer ``r = K (p - p(0) - ∫ (J_Trᵀ F_Tr +
-      Cᵀ q̇ - G + r) dt)`` with ``p = M q̇`` (:func:`uhp._kernels.momentum_terms`), which
+      Cᵀ q̇ - G + r) dt)`` with ``p = M q̇`` (:func:`uhp._kernels.momentum_terms`, compiled,
+      the online step's arithmetic), which
       needs no acceleration: ``r`` follows the user's generalised force ``-c J_Trᵀ F_Cn``
       through a first-order lag of time constant ``1/gain``.  Causal; its velocity comes from
       the causal differentiator by default.
@@ -277,11 +278,8 @@ def _momentum(p, t, q, F_Tr, ok, diff, gain, dt, tol) -> ForceEstimate:
     d = differentiate(t, q, diff, valid=ok, dt=dt, gap_tolerance=tol)
     # The observer runs on the measured q (no smoothing delay) with the differentiator's rate.
     qd = d.x_dot
-    sa, ca, s1, c1 = np.sin(q[:, 0]), np.cos(q[:, 0]), np.sin(q[:, 1]), np.cos(q[:, 1])
-    with np.errstate(invalid="ignore"):
-        p_a, p_f, b_a, b_f = K.momentum_terms(
-            sa, ca, s1, c1, qd[:, 0], qd[:, 1], F_Tr[:, 0], F_Tr[:, 1], F_Tr[:, 2], model(p)
-        )
+    cols = [np.ascontiguousarray(v) for v in (*q.T, *qd.T, *F_Tr.T)]
+    p_a, p_f, b_a, b_f = K.momentum_terms_batch(*cols, model(p))
     mom, beta = np.stack([p_a, p_f], axis=-1), np.stack([b_a, b_f], axis=-1)
     r = np.full(q.shape, np.nan)
     have = np.all(np.isfinite(qd), axis=1)

@@ -27,7 +27,9 @@ import numpy as np
 import pandas as pd
 import pyarrow as pa
 
-from .differentiator import Differentiator, TrackingFilter
+from ._kernels import contact_velocity
+from ._online_kernels import time_flags_array
+from .differentiator import GAP_TOLERANCE, Differentiator, TrackingFilter, sample_period
 from .estimate import (
     MOMENTUM_GAIN,
     ForceEstimate,
@@ -36,12 +38,14 @@ from .estimate import (
     estimate_kinematics,
 )
 from .flags import Flag, flag_counts
+from .model import model
 from .params import Params
 
 __all__ = [
     "ESTIMATE_COLUMNS",
     "EXAMPLE_LOG",
     "OPTIONAL_COLUMNS",
+    "RATE_COLUMNS",
     "REQUIRED_COLUMNS",
     "LogFormatError",
     "ReplacedColumnsWarning",
@@ -78,6 +82,11 @@ ESTIMATE_COLUMNS: tuple[str, ...] = (
     *(f"F_Cn_est_{a}" for a in _XYZ),
     "flag",
 )  # fmt: skip
+
+#: The rates a controller needs, written by :func:`estimate_log` with ``rates=True`` and by
+#: the online estimator (:data:`uhp.online.OnlineEstimator.columns`): ``alpha_dot``,
+#: ``phi1_dot`` [rad/s] and the handle's velocity ``P_Cn_dot_x/y/z`` [m/s].
+RATE_COLUMNS: tuple[str, ...] = ("alpha_dot", "phi1_dot", *(f"P_Cn_dot_{a}" for a in _XYZ))
 
 #: File name of the shipped synthetic example log (in the package data ``uhp/data``).
 EXAMPLE_LOG = "example_synthetic.csv"
@@ -318,6 +327,9 @@ def estimate_log(
     causal: bool = False,
     gain: float = MOMENTUM_GAIN,
     velocity: Literal["savgol", "tracking"] = "savgol",
+    dt: float | None = None,
+    gap_tolerance: float = GAP_TOLERANCE,
+    rates: bool = False,
 ) -> tuple[pd.DataFrame, dict[Flag, int]]:
     """Run the estimators over a log and append the estimates (spec §8).
 
@@ -326,7 +338,9 @@ def estimate_log(
     :func:`~uhp.estimate.estimate_contact_force` then estimates the tangential part of the
     user's force on the handle, ``F_Cn_est_x/y/z``, from ``t``, the estimated ``(alpha,
     phi1)`` and ``F_Tr``.  The component of ``F_Cn`` along the bar is unobservable from the
-    drive (spec §3) and is not estimated.
+    drive (spec §3) and is not estimated.  Every row's time step is flagged by cause
+    (``TIME_GAP``, ``TIME_REPEAT``, ``TIME_BACKWARDS``, ``TIME_JITTER``, ``NON_FINITE_TIME``:
+    the estimators' one semantics of bad samples, docs/estimators.md).
 
     Parameters
     ----------
@@ -336,47 +350,62 @@ def estimate_log(
     force : {"inverse-dynamics", "momentum"} or None
         Contact-force estimator; None leaves ``F_Cn_est_*`` NaN.
     causal : bool
-        Inverse dynamics with the causal (online) differentiator instead of the offline
+        Inverse dynamics with a causal (online) differentiator instead of the offline
         zero-phase one (the momentum observer is always causal).
     gain : float
         Momentum-observer gain [1/s].
     velocity : {"savgol", "tracking"}
         The causal derivatives (``causal`` or the momentum observer): the causal
         Savitzky-Golay fit, or the control-grade tracking filter
-        (:class:`uhp.differentiator.TrackingFilter`, docs/estimators.md).
+        (:class:`uhp.differentiator.TrackingFilter`, docs/estimators.md; the online
+        estimator's).
+    dt : float, optional
+        Sample period [s]; default the median positive step of ``t``.
+    gap_tolerance : float
+        Relative tolerance of a time step [-] (:data:`uhp.differentiator.GAP_TOLERANCE`).
+    rates : bool
+        Also append :data:`RATE_COLUMNS` (the force estimator's ``alpha_dot``, ``phi1_dot``
+        and the handle's velocity ``P_Cn_dot``), as the online estimator gives them.
 
     Returns
     -------
     out : DataFrame
         Every column of ``df`` in its order and with its values, then the
-        :data:`ESTIMATE_COLUMNS`; same rows, same order, same index.  An input column with the
-        name of an estimate (e.g. a log that was estimated before) is replaced by the new
-        estimate, with a :class:`ReplacedColumnsWarning` that names it.
+        :data:`ESTIMATE_COLUMNS` (and the rates, before ``flag``); same rows, same order, same
+        index.  An input column with the name of an estimate (e.g. a log that was estimated
+        before) is replaced by the new estimate, with a :class:`ReplacedColumnsWarning`.
     counts : dict of Flag to int
         Number of rows that carry each flag (a row may carry several).
 
     Raises
     ------
     LogFormatError
-        A required column is missing, or ``t`` is not strictly increasing (force estimate).
+        A required column is missing, or the options are unusable.
     """
     _check_required(df, "log")
+    if dt is not None and not (np.isfinite(dt) and dt > 0):
+        raise LogFormatError(f"log: the sample period must be positive and finite, got {dt!r} s")
     q_m1, q_m2, n_SA, n_SB = (_float_column(df[c])[0] for c in ("q_m1", "q_m2", "n_SA", "n_SB"))
+    t = _float_column(df["t"])[0]
     est = estimate_kinematics(p, np.stack([q_m1, q_m2], axis=-1), n_SA, n_SB)
+    try:
+        period = sample_period(t) if dt is None else float(dt)
+    except ValueError:  # no two increasing times: only the non-finite ones can be named
+        period = np.nan
     f_est = None
-    if force is not None:
-        t = _float_column(df["t"])[0]
+    if force is not None or rates:
         diff = Differentiator()
         if causal or force == "momentum":
             diff = TrackingFilter() if velocity == "tracking" else Differentiator(causal=True)
         try:
             f_est = estimate_contact_force(
                 p, t, np.stack([est.alpha, est.phi1], axis=-1), est.F_Tr,
-                method=force, differentiator=diff, gain=gain,
+                method=force or "inverse-dynamics", differentiator=diff, gain=gain,
+                dt=dt, gap_tolerance=gap_tolerance,
             )  # fmt: skip
         except ValueError as exc:
             raise LogFormatError(f"log: cannot estimate the contact force: {exc}") from exc
-    replaced = [c for c in df.columns if c in ESTIMATE_COLUMNS]
+    replaced = [c for c in df.columns if c in ESTIMATE_COLUMNS or (rates and c in RATE_COLUMNS)]
     if replaced:
         warnings.warn(
             f"replaced existing column(s) {', '.join(map(str, replaced))} with new estimates",
@@ -384,9 +413,25 @@ def estimate_log(
             stacklevel=2,
         )
     base = df.drop(columns=replaced)
-    frame = estimates_to_frame(est, index=base.index, force=f_est)
+    frame = estimates_to_frame(est, index=base.index, force=f_est if force else None)
+    frame["flag"] |= time_flags_array(np.ascontiguousarray(t), period, gap_tolerance)
+    if rates:
+        frame = _with_rates(p, frame, est, f_est)
     out = pd.concat([base, frame], axis=1)
     return out, flag_counts(frame["flag"].to_numpy())
+
+
+def _with_rates(
+    p: Params, frame: pd.DataFrame, est: KinematicEstimate, f: ForceEstimate
+) -> pd.DataFrame:
+    """``frame`` with the :data:`RATE_COLUMNS` before ``flag`` (:func:`estimate_log`)."""
+    a, ph = np.asarray(est.alpha, float), np.asarray(est.phi1, float)
+    ad, fd = f.q_dot[:, 0], f.q_dot[:, 1]
+    with np.errstate(invalid="ignore"):
+        v = contact_velocity(np.sin(a), np.cos(a), np.sin(ph), np.cos(ph), ad, fd, model(p))
+    rate = dict(zip(RATE_COLUMNS, (ad, fd, *v), strict=True))
+    flag = frame.pop("flag")
+    return frame.assign(**rate, flag=flag)
 
 
 @contextmanager
