@@ -372,8 +372,12 @@ def test_non_numeric_cells_become_nan_and_are_flagged(p, tmp_path):
     for name in uhp_io.REQUIRED_COLUMNS:
         assert df[name].dtype == np.float64
     out, _ = uhp_io.estimate_log(p, df, force=None)
-    # t is not a kinematic input, so a bad t is not flagged
-    assert list(out["flag"]) == [0, Flag.NON_FINITE_INPUT, Flag.NON_FINITE_INPUT, 0, 0]
+    # a bad t is named as such (the kinematics, which do not need it, are kept), and the next
+    # row is two periods after the last finite time: a gap
+    assert list(out["flag"]) == [
+        0, Flag.NON_FINITE_INPUT, Flag.NON_FINITE_INPUT, Flag.NON_FINITE_TIME, Flag.TIME_GAP
+    ]  # fmt: skip
+    assert np.isfinite(out.loc[3, "P_Cn_x"])
 
 
 def test_estimate_log_coerces_a_text_column_it_is_given(p, good):

@@ -339,8 +339,9 @@ def estimate_log(
     user's force on the handle, ``F_Cn_est_x/y/z``, from ``t``, the estimated ``(alpha,
     phi1)`` and ``F_Tr``.  The component of ``F_Cn`` along the bar is unobservable from the
     drive (spec §3) and is not estimated.  Every row's time step is flagged by cause
-    (``TIME_GAP``, ``TIME_REPEAT``, ``TIME_BACKWARDS``, ``TIME_JITTER``, ``NON_FINITE_TIME``:
-    the estimators' one semantics of bad samples, docs/estimators.md).
+    (``TIME_GAP``, ``TIME_REPEAT``, ``TIME_JITTER``, ``NON_FINITE_TIME``: the estimators' one
+    semantics of bad samples, docs/estimators.md), in time order: a log that goes back in time
+    is processed sorted (``TIME_BACKWARDS`` is the online estimator's, which cannot sort).
 
     Parameters
     ----------
@@ -389,7 +390,7 @@ def estimate_log(
     t = _float_column(df["t"])[0]
     est = estimate_kinematics(p, np.stack([q_m1, q_m2], axis=-1), n_SA, n_SB)
     try:
-        period = sample_period(t) if dt is None else float(dt)
+        period = sample_period(np.sort(t)) if dt is None else float(dt)  # (NaN sort last)
     except ValueError:  # no two increasing times: only the non-finite ones can be named
         period = np.nan
     f_est = None
@@ -414,11 +415,24 @@ def estimate_log(
         )
     base = df.drop(columns=replaced)
     frame = estimates_to_frame(est, index=base.index, force=f_est if force else None)
-    frame["flag"] |= time_flags_array(np.ascontiguousarray(t), period, gap_tolerance)
+    frame["flag"] |= _time_flags(t, period, gap_tolerance)
     if rates:
         frame = _with_rates(p, frame, est, f_est)
     out = pd.concat([base, frame], axis=1)
     return out, flag_counts(frame["flag"].to_numpy())
+
+
+def _time_flags(t: np.ndarray, dt: float, gap_tolerance: float) -> np.ndarray:
+    """Each row's time-step flags, in time order: the batch path sorts a log that goes back
+    in time (so ``TIME_BACKWARDS`` is the online estimator's alone)."""
+    order = np.argsort(t, kind="stable") if np.any(np.diff(t) < 0) else None
+    ts = np.ascontiguousarray(t if order is None else t[order])
+    flags = time_flags_array(ts, dt, gap_tolerance)
+    if order is None:
+        return flags
+    out = np.empty_like(flags)
+    out[order] = flags
+    return out
 
 
 def _with_rates(
