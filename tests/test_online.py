@@ -210,3 +210,23 @@ def test_online_equals_batch_over_the_workspace(poses, seed):
     log.loc[rng.integers(0, len(P)), "n_SA"] = np.nan
     for force in ("momentum", "inverse-dynamics"):
         assert_equal_to_batch(batch(log, force), online(log, force))
+
+
+def test_uhp_estimate_online_writes_what_the_estimator_gives(tmp_path, twin_log, capsys):
+    from uhp.cli import main
+
+    log = spoil(twin_log).iloc[:1400]
+    log["note"] = "kept"
+    src, out = tmp_path / "log.parquet", tmp_path / "online.parquet"
+    uhp_io.write_log(log, src)
+    assert main(["estimate", str(src), "--online", "-o", str(out)]) == 0
+    got = uhp_io.read_log(out)
+    assert list(got.columns) == [*log.columns, *COLUMNS]
+    assert list(got["note"]) == ["kept"] * len(log)
+    ref, _ = uhp_io.estimate_log_online(NOMINAL, log)  # dt: the log's own median step
+    np.testing.assert_array_equal(got[list(COLUMNS)].to_numpy(), ref[list(COLUMNS)].to_numpy())
+    np.testing.assert_allclose(ref[list(COLUMNS)], online(log, "momentum"), rtol=1e-9, atol=1e-9)
+    assert "online" in capsys.readouterr().out
+    assert main(["estimate", str(src), "--online", "--causal", "-o", str(out)]) == 1
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--online" in err[0]

@@ -135,13 +135,24 @@ def _cmd_estimate(args: argparse.Namespace) -> int:
     else:
         df = uhp_io.read_log(args.log)
         source = str(args.log)
+    if args.online and (args.causal or args.velocity != "savgol" or args.force == "none"):
+        raise _BadInput(
+            "--online is causal with its own velocity (the tracking filter) and a force "
+            "estimator: leave out --causal, --velocity and --force none"
+        )
+    args.force = args.force or ("momentum" if args.online else "inverse-dynamics")
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", uhp_io.ReplacedColumnsWarning)
-        force = None if args.force == "none" else args.force
-        out, counts = uhp_io.estimate_log(
-            p, df, force=force, causal=args.causal, gain=args.observer_gain,
-            velocity=args.velocity,
-        )  # fmt: skip
+        if args.online:
+            out, counts = uhp_io.estimate_log_online(
+                p, df, force=args.force, gain=args.observer_gain
+            )
+        else:
+            force = None if args.force == "none" else args.force
+            out, counts = uhp_io.estimate_log(
+                p, df, force=force, causal=args.causal, gain=args.observer_gain,
+                velocity=args.velocity,
+            )  # fmt: skip
     try:
         uhp_io.write_log(out, args.output)
     except OSError as exc:
@@ -160,7 +171,9 @@ def _cmd_estimate(args: argparse.Namespace) -> int:
         print("contact force: not estimated (F_Cn_est_x/y/z are NaN)")
     else:
         how = "offline, zero-phase"
-        if args.causal or args.force == "momentum":
+        if args.online:
+            how = "online: one sample at a time, tracking filter; with the rates"
+        elif args.causal or args.force == "momentum":
             how = "causal, " + (
                 "tracking filter" if args.velocity == "tracking" else "Savitzky-Golay"
             )
@@ -511,8 +524,14 @@ def _add_estimate(verbs: argparse._SubParsersAction) -> None:
     est.add_argument(
         "--force",
         choices=("inverse-dynamics", "momentum", "none"),
-        default="inverse-dynamics",
-        help="contact-force estimator (default: inverse-dynamics)",
+        default=None,
+        help="contact-force estimator (default: inverse-dynamics; momentum with --online)",
+    )
+    est.add_argument(
+        "--online",
+        action="store_true",
+        help="what the robot would have estimated live: the online estimator, row by row "
+        "(causal, tracking filter, rates alpha_dot, phi1_dot, P_Cn_dot_*; docs/estimators.md)",
     )
     est.add_argument(
         "--causal", action="store_true", help="inverse dynamics with the causal differentiator"

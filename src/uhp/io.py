@@ -39,6 +39,7 @@ from .estimate import (
 )
 from .flags import Flag, flag_counts
 from .model import model
+from .online import COLUMNS, OnlineEstimator
 from .params import Params
 
 __all__ = [
@@ -51,6 +52,7 @@ __all__ = [
     "ReplacedColumnsWarning",
     "coerce_required",
     "estimate_log",
+    "estimate_log_online",
     "estimates_to_frame",
     "example_log",
     "log_format",
@@ -406,20 +408,77 @@ def estimate_log(
             )  # fmt: skip
         except ValueError as exc:
             raise LogFormatError(f"log: cannot estimate the contact force: {exc}") from exc
-    replaced = [c for c in df.columns if c in ESTIMATE_COLUMNS or (rates and c in RATE_COLUMNS)]
+    frame = estimates_to_frame(est, index=df.index, force=f_est if force else None)
+    frame["flag"] |= _time_flags(t, period, gap_tolerance)
+    if rates:
+        frame = _with_rates(p, frame, est, f_est)
+    return _appended(df, frame), flag_counts(frame["flag"].to_numpy())
+
+
+def _appended(df: pd.DataFrame, frame: pd.DataFrame) -> pd.DataFrame:
+    """``df``'s columns, then ``frame``'s; input columns named like an estimate are replaced
+    (with a :class:`ReplacedColumnsWarning`)."""
+    replaced = [c for c in df.columns if c in frame.columns]
     if replaced:
         warnings.warn(
             f"replaced existing column(s) {', '.join(map(str, replaced))} with new estimates",
             ReplacedColumnsWarning,
-            stacklevel=2,
+            stacklevel=3,
         )
-    base = df.drop(columns=replaced)
-    frame = estimates_to_frame(est, index=base.index, force=f_est if force else None)
-    frame["flag"] |= _time_flags(t, period, gap_tolerance)
-    if rates:
-        frame = _with_rates(p, frame, est, f_est)
-    out = pd.concat([base, frame], axis=1)
-    return out, flag_counts(frame["flag"].to_numpy())
+    return pd.concat([df.drop(columns=replaced), frame.set_axis(df.index)], axis=1)
+
+
+def estimate_log_online(
+    p: Params,
+    df: pd.DataFrame,
+    *,
+    force: Literal["momentum", "inverse-dynamics"] = "momentum",
+    gain: float = MOMENTUM_GAIN,
+    dt: float | None = None,
+    gap_tolerance: float = GAP_TOLERANCE,
+) -> tuple[pd.DataFrame, dict[Flag, int]]:
+    """What the robot would have estimated live: the log through the online estimator.
+
+    Row by row in the log's order, as a control loop sees them
+    (:class:`uhp.online.OnlineEstimator`: causal, the tracking filter's rates, the momentum
+    observer by default).  A log that goes back in time is not sorted: the estimator flags
+    ``TIME_BACKWARDS`` and restarts there, as it would have on the robot.
+
+    Parameters
+    ----------
+    p : Params
+    df : DataFrame
+        A log with the :data:`REQUIRED_COLUMNS`.
+    force : {"momentum", "inverse-dynamics"}
+    gain : float
+        Momentum-observer gain [1/s].
+    dt : float, optional
+        The loop's sample period [s]; default the median positive step of the sorted ``t``.
+    gap_tolerance : float
+        Relative tolerance of a time step [-].
+
+    Returns
+    -------
+    out : DataFrame
+        Every column of ``df``, then :data:`uhp.online.COLUMNS` (the spec §8 estimates, the
+        rates, ``flag``); same rows, same order, same index.
+    counts : dict of Flag to int
+
+    Raises
+    ------
+    LogFormatError
+        A required column is missing, or a setting is unusable.
+    """
+    _check_required(df, "log")
+    t, q_m1, q_m2, n_SA, n_SB = (_float_column(df[c])[0] for c in REQUIRED_COLUMNS)
+    try:
+        period = sample_period(np.sort(t)) if dt is None else float(dt)
+        est = OnlineEstimator(p, dt=period, force=force, gain=gain, gap_tolerance=gap_tolerance)
+    except ValueError as exc:
+        raise LogFormatError(f"log: cannot run the online estimator: {exc}") from exc
+    frame = pd.DataFrame(est.step_many(t, q_m1, q_m2, n_SA, n_SB), columns=list(COLUMNS))
+    frame["flag"] = frame["flag"].astype(np.int64)
+    return _appended(df, frame), flag_counts(frame["flag"].to_numpy())
 
 
 def _time_flags(t: np.ndarray, dt: float, gap_tolerance: float) -> np.ndarray:
