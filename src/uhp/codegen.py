@@ -641,15 +641,30 @@ class _Kinds(ast.NodeVisitor):
             raise self.prog.error(self.func, node, f"the attribute {node.attr} of {base.id}")
         return self.global_kind(node, node.attr)
 
+    def array_of(self, node: ast.expr) -> Array | None:
+        """An array field of a struct whose fields are not given (``structs``): doubles."""
+        if isinstance(node, ast.Attribute) and isinstance(node.value, ast.Name):
+            kind = (
+                self.func.kinds.get(node.value.id)
+                if node.value.id in self.func.local_names
+                else None
+            )
+            if isinstance(kind, Struct) and not kind.fields:
+                return Array(DOUBLE)
+        return None
+
     def visit_Subscript(self, node: ast.Subscript) -> Any:
-        base = self.of(node.value)
+        base = self.array_of(node.value) or self.of(node.value)
         if isinstance(base, Struct) or (_is_scalar(base) and base is not None):
             raise self.prog.error(self.func, node, f"subscripting {_describe(base)}")
         if isinstance(node.slice, (ast.Slice, ast.Tuple)):
             raise self.prog.error(self.func, node, f"the slice {_what(node)}")
         index = self.scalar(node.slice)
         if index == DOUBLE:
-            raise self.prog.error(self.func, node, "a double used as an index")
+            hint = ""
+            if isinstance(node.slice, ast.Name) and node.slice.id in self.func.params:
+                hint = f" (an entry's parameter {node.slice.id}: type it in param_types)"
+            raise self.prog.error(self.func, node, "a double used as an index" + hint)
         return None if base is None else base.elem
 
     def visit_BinOp(self, node: ast.BinOp) -> Any:
@@ -819,7 +834,7 @@ class _Inference:
                 for target, kind in zip(targets, callee.ret, strict=True):
                     self.store(target, kind, value)
             return
-        kind = self.kinds.of(value)
+        kind = self.kinds.array_of(value) or self.kinds.of(value)
         if not isinstance(kind, (Array, Const)):
             raise self.prog.error(self.func, value, f"unpacking {_describe(kind)}")
         if kind.length is not None:
@@ -989,7 +1004,11 @@ class _Expressions(ast.NodeVisitor):
         lt, lp = self.visit(left)
         rt, rp = self.visit(right)
         strict = prec in (_SHIFT, _BAND, _BXOR, _BOR, _AND, _OR)  # (-Wparentheses)
-        if lp < prec or (strict and lp != prec and lp < _UNARY) or (prec in (_REL, _EQ) and lp <= _REL):
+        if (
+            lp < prec
+            or (strict and lp != prec and lp < _UNARY)
+            or (prec in (_REL, _EQ) and lp <= _REL)
+        ):
             lt = f"({lt})"
         if rp <= prec or (strict and rp < _UNARY) or (prec in (_REL, _EQ) and rp <= _REL):
             rt = f"({rt})"
@@ -1072,8 +1091,10 @@ class _Expressions(ast.NodeVisitor):
     def special(self, node: ast.Call, rule: str, kind: Any) -> tuple[str, int]:
         arg_kinds = [self.kinds.of(a) for a in node.args]
         args = [self.text(a, _SHIFT) for a in node.args]
-        if rule == "abs":
-            return f"{'fabs' if kind == DOUBLE else 'labs'}({self.text(node.args[0])})", _PRIMARY
+        if rule == "abs" and kind == DOUBLE:
+            return f"fabs({self.text(node.args[0])})", _PRIMARY
+        if rule == "abs":  # (labs is <stdlib.h>'s)
+            return f"{args[0]} < 0 ? -{self.text(node.args[0], _UNARY)} : {args[0]}", _COND
         if rule in ("min", "max"):
             a, b = args
             return f"{b} {'<' if rule == 'min' else '>'} {a} ? {b} : {a}", _COND
@@ -1112,7 +1133,7 @@ class _ReadsOutside(ast.NodeVisitor):
 
     def __init__(self, name: str):
         self.name = name
-        self.found = False
+        self.found: ast.Name | None = None
 
     def visit_For(self, node: ast.For) -> None:
         if isinstance(node.target, ast.Name) and node.target.id == self.name:
@@ -1121,8 +1142,8 @@ class _ReadsOutside(ast.NodeVisitor):
             self.generic_visit(node)
 
     def visit_Name(self, node: ast.Name) -> None:
-        if node.id == self.name and isinstance(node.ctx, ast.Load):
-            self.found = True
+        if node.id == self.name and isinstance(node.ctx, ast.Load) and self.found is None:
+            self.found = node
 
 
 class _Statements:
@@ -1309,8 +1330,10 @@ class _Statements:
         reads = _ReadsOutside(var)
         for stmt in self.func.node.body:
             reads.visit(stmt)
-        if reads.found:
-            raise self.prog.error(self.func, node, f"reading the loop variable {var} after it")
+        if reads.found is not None:
+            raise self.prog.error(
+                self.func, reads.found, f"reading the loop variable {var} outside it"
+            )
         i = self.names[var]
         cond = f"{i} {'<' if k > 0 else '>'} {self.x.text(stop, _SHIFT)}"
         inc = f"{i}++" if k == 1 else f"{i} {'+' if k > 0 else '-'}= {abs(k)}"
