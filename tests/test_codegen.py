@@ -156,7 +156,10 @@ def kernels(request, tmp_path_factory) -> Kernels:
 
 
 def assert_agree(c: np.ndarray, ref, what: str, exact: tuple[int, ...] = ()) -> None:
-    """Per output ``|c - ref| <= 1e-12 (1 + |ref|)``, NaN where ``ref`` is; ``exact`` columns equal."""
+    """Per output ``|c - ref| <= 1e-12 (1 + |ref|)``, NaN where ``ref`` is; ``exact`` columns equal.
+
+    (The tolerance's reason is in the module docstring.)
+    """
     ref = np.asarray(ref, dtype=float).reshape(c.shape)
     nan = np.isnan(ref)
     assert np.array_equal(np.isnan(c), nan), (what, np.argwhere(np.isnan(c) != nan)[:5])
@@ -464,7 +467,7 @@ def bad_keeps_tuple(x):
 
 
 def bad_loop_variable(n):
-    for i in range(n):
+    for i in range(n):  # noqa: B007
         pass
     return i
 

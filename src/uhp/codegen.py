@@ -150,7 +150,7 @@ class Struct:
 
 @dataclass(frozen=True)
 class Array:
-    """An array parameter (``ctype`` its pointer type) or a struct's array field (``ctype=None``)."""
+    """An array parameter (``ctype``: its pointer type) or a struct's array field (no ctype)."""
 
     elem: int
     length: int | None = None
@@ -1520,7 +1520,9 @@ def c_program(
     consts = []
     for (name, values), cname in prog.consts.items():
         const = Const(name, values)
-        items = ", ".join(c_number(float(v) if const.elem == DOUBLE else int(v)) for v in values)
+        items = ", ".join(
+            c_number(float(v) if const.elem == DOUBLE else int(v)).strip("()") for v in values
+        )
         consts.append(f"static const {C_SCALAR[const.elem]} {cname}[{len(values)}] = {{{items}}};")
     helpers = [_HELPERS[h].format(p=prefix) for h in prog.helpers]
     parts = ["\n".join(consts) + "\n"] if consts else []
