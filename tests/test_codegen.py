@@ -371,10 +371,23 @@ def toy_single(a, b):
     return a * b if a > b else np.nan
 
 
+def toy_unused(a, b):
+    return a
+
+
 def toy_caller(x):
     y = toy_single(x, 2) + toy_single(3, x)
-    e, _, f, _, _, _, _, _, _, _ = toy_scalars(x, -x)
-    return y + e, f
+    k = 0.5  # (a double: the call's integer slot goes through a temporary)
+    e, k, f, _, _, _, _, _, _, _ = toy_scalars(x, -x)
+    return y + e + k, f, toy_unused(x, 1.0)
+
+
+def toy_step(s, out, x):
+    """A state array and an output array (the online estimator's shape)."""
+    s[LIMIT - 7] += x
+    s[1] = max(s[1], x)
+    for i in range(2):
+        out[i] = s[i] * 2.0
 
 
 def test_toy_kernels_follow_python(tmp_path):
@@ -388,7 +401,7 @@ def test_toy_kernels_follow_python(tmp_path):
         ref = [toy_scalars(*r) for r in ab]
         assert_agree(kernels.call(toy_scalars, ab, 10), ref, "toy_scalars", exact=(1, 2, 3, 9))
         ref = [toy_caller(r[0]) for r in ab]
-        assert_agree(kernels.call(toy_caller, ab[:, :1], 2), ref, "toy_caller", exact=(1,))
+        assert_agree(kernels.call(toy_caller, ab[:, :1], 3), ref, "toy_caller", exact=(1,))
     nx = np.column_stack([np.arange(-2, 40), rng.uniform(-1.0, 1.0, 42)])
     ref = [toy_loops(int(n), x) for n, x in nx]
     assert_agree(kernels.call(toy_loops, nx, 3), ref, "toy_loops", exact=(1, 2))
@@ -530,3 +543,23 @@ def test_struct_and_initialiser_round_trip_the_model(tmp_path):
     assert out.tolist() == flat
     with pytest.raises(CodegenError, match="I_E"):
         c_struct(Model, "uhp_model")  # (a tuple[float, ...] field needs a value for its length)
+
+
+def test_array_parameters_are_read_and_written_in_place(tmp_path):
+    source = c_functions([toy_step], param_types={"s": "double *", "out": "double *"})
+    assert "static void uhp_toy_step(double *s, double *out, double x)" in source
+    wrapped = (
+        "#include <math.h>\n" + source + "void step(double *s, double *out, double x)\n"
+        "{\n    uhp_toy_step(s, out, x);\n}\n"
+    )
+    lib = compile_c(wrapped, tmp_path)
+    lib.step.argtypes = [ctypes.POINTER(ctypes.c_double)] * 2 + [ctypes.c_double]
+    s, out = np.array([1.0, -3.0]), np.zeros(2)
+    s_py, out_py = s.copy(), out.copy()
+    dp = ctypes.POINTER(ctypes.c_double)
+    for x in (0.5, -4.0, 2.0):
+        lib.step(s.ctypes.data_as(dp), out.ctypes.data_as(dp), x)
+        toy_step(s_py, out_py, x)
+        assert s.tolist() == s_py.tolist() and out.tolist() == out_py.tolist()
+    with pytest.raises(CodegenError, match="storing into s"):
+        c_functions([toy_step], param_types={"s": "const double *", "out": "double *"})

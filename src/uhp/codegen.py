@@ -54,7 +54,7 @@ C_KEYWORDS = frozenset(
     "auto break case char const continue default do double else enum extern float for goto if "
     "inline int long register restrict return short signed sizeof static struct switch typedef "
     "union unsigned void volatile while _Bool _Complex _Imaginary NAN INFINITY isfinite isnan "
-    "main errno y0 y1 yn j0 j1 jn gamma signgam".split()
+    "main errno pow y0 y1 yn j0 j1 jn gamma signgam".split()
 )
 #: Library functions by qualified name: C name and the number of arguments.
 LIBM = {
@@ -807,7 +807,8 @@ class _Inference:
             base = self.kinds.of(target.value)
             self.kinds.of(target)
             if not isinstance(base, Array) or base.ctype is None or "const" in base.ctype:
-                raise self.prog.error(self.func, target, f"storing into {_what(target.value)}")
+                what = f"storing into {ast.unparse(target.value)} (not a writable array parameter)"
+                raise self.prog.error(self.func, target, what)
             if not _is_scalar(kind):
                 raise self.prog.error(self.func, node, f"storing {_describe(kind)}")
             return
