@@ -363,7 +363,8 @@ def toy_scalars(a, b):
     flag = (a > 0.0) | ~(b > 0.0)
     t = 0.0 < a < 1.0 or not b > -1.0
     bits = (q & 6) | (q << 2) ^ ~q
-    return e, q, flag, t, float(q) / 2, q / 4, hi - lo, math.atan2(a, b), np.hypot(a, b), bits
+    big = (1 << 40) + 100000 * (100000 + flag) - LIMIT**8  # (beyond C's int: in long)
+    return e, q, flag, t, float(q) / 2, q / 4, hi - lo, math.atan2(a, b), np.hypot(a, b), bits + big
 
 
 def toy_single(a, b):

@@ -1030,7 +1030,38 @@ class _Expressions(ast.NodeVisitor):
             name = self.prog.helper("floordiv" if op is ast.FloorDiv else "mod")
             return f"{name}({self.text(node.left)}, {self.text(node.right)})", _PRIMARY
         symbol, prec = _BINOPS[op]
+        if kind == INT and op in (ast.Add, ast.Sub, ast.Mult, ast.LShift):
+            if not self.is_long(node.left) and (op is ast.LShift or not self.is_long(node.right)):
+                lt, rt = self.long(node.left), self.text(node.right, prec + 1)
+                return f"{lt} {symbol} {rt}", prec  # (in long, as Python's ints would not wrap)
         return self.binary(symbol, prec, node.left, node.right)
+
+    def is_long(self, node: ast.expr) -> bool:
+        """Whether C evaluates an integer expression in ``long`` (not a literal or a boolean)."""
+        kind = self.kinds.of(node)
+        if kind != INT or _int_constant(self.prog, self.func, node) is not None:
+            return False
+        if isinstance(node, ast.BinOp):
+            if type(node.op) in (ast.Add, ast.Sub, ast.Mult, ast.LShift, ast.FloorDiv, ast.Mod):
+                return True
+            return self.is_long(node.left) or self.is_long(node.right)
+        if isinstance(node, ast.UnaryOp):
+            return self.is_long(node.operand)
+        if isinstance(node, ast.IfExp):
+            return self.is_long(node.body) or self.is_long(node.orelse)
+        if isinstance(node, ast.Call) and self.prog.callee(self.func, node)[0] == "special":
+            return (
+                any(self.is_long(a) for a in node.args)
+                or self.prog.callee(self.func, node)[1] == "int"
+            )
+        return True  # a variable, a field, an element, a kernel's value
+
+    def long(self, node: ast.expr) -> str:
+        """``node`` as a C ``long`` operand (``7L``, ``(long)flag``)."""
+        value = _int_constant(self.prog, self.func, node)
+        if value is not None:
+            return f"({value}L)" if value < 0 else f"{value}L"
+        return f"(long){self.text(node, _UNARY)}"
 
     def power(self, node: ast.BinOp, kind: Any) -> tuple[str, int]:
         k = _int_constant(self.prog, self.func, node.right)
@@ -1038,9 +1069,12 @@ class _Expressions(ast.NodeVisitor):
             if k == 0:
                 return ("1" if kind == INT else "1.0"), _PRIMARY
             base = self.text(node.left, _UNARY)
+            if kind == INT and k > 1 and not self.is_long(node.left):
+                base = self.long(node.left)
             return " * ".join([base] * k), (_MUL if k > 1 else _UNARY)
         if kind == INT:
-            raise self.prog.error(self.func, node, "an integer power with a non-constant exponent")
+            what = f"an integer power whose exponent is not a constant in 0..{_MAX_POWER}"
+            raise self.prog.error(self.func, node, what)
         return f"pow({self.text(node.left)}, {self.text(node.right)})", _PRIMARY
 
     def visit_UnaryOp(self, node: ast.UnaryOp) -> tuple[str, int]:
@@ -1176,12 +1210,14 @@ class _Statements:
             raise self.prog.error(self.func, node, f"the statement {_what(node)}")
         method(node)
 
-    def fresh(self, base: str) -> str:
+    def fresh(self, base: str, numbered: bool = True) -> str:
         """A new C name (for a temporary or a dummy) that no Python name of the function uses."""
         taken = set(self.names.values()) | set(self.func.local_names) | set(self.rets)
-        taken |= set(self.dummies.values())
+        taken |= set(self.dummies.values()) | C_KEYWORDS
+        if not numbered:
+            return c_ident(base, taken)
         n = self.temps
-        while f"{base}{n}" in taken or f"{base}{n}" in C_KEYWORDS:
+        while f"{base}{n}" in taken:
             n += 1
         self.temps = n + 1
         return f"{base}{n}"
@@ -1189,7 +1225,7 @@ class _Statements:
     def dummy(self, kind: Any) -> str:
         kind = _scalar(kind)
         if kind not in self.dummies:
-            self.dummies[kind] = self.fresh(f"unused_{_KIND_NAME[kind]}")
+            self.dummies[kind] = self.fresh(f"unused_{_KIND_NAME[kind]}", numbered=False)
         return self.dummies[kind]
 
     def ctype(self, target: ast.expr) -> str:
