@@ -438,6 +438,10 @@ def test_clones_with_other_bindings_get_their_own_names_and_equal_clones_share_o
     # the SIMD cable differs only by its atan2, which is C's atan2 in both: one function
     assert program.c_name(K._cable_at) == program.c_name(K._cable_at_v) == "uhp_cable_at"
     assert program.source.count("static void uhp_cable(") == 1
+    # NumPy's function (atan2 = np.arctan2) and its compiled clone are one C function too
+    both = c_program([K.drive_row, K._drive_row], param_types=PARAM_TYPES)
+    assert both.c_name(K.drive_row) == both.c_name(K._drive_row) == "uhp_drive_row"
+    assert both.source.count("static void uhp_drive_row(") == 1
     source, program = c_file([K._dynamics_row, K._dynamics_row_v])
     kernels = Kernels(compile_c(source, tmp_path), program)
     D = dynamics_samples(NOMINAL, 200, seed=120)

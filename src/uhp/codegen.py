@@ -54,7 +54,7 @@ C_KEYWORDS = frozenset(
     "auto break case char const continue default do double else enum extern float for goto if "
     "inline int long register restrict return short signed sizeof static struct switch typedef "
     "union unsigned void volatile while _Bool _Complex _Imaginary NAN INFINITY isfinite isnan "
-    "main errno pow y0 y1 yn j0 j1 jn gamma signgam".split()
+    "main errno pow y0 y1 yn j0 j1 jn gamma signgam HUGE_VAL isinf signbit fpclassify".split()
 )
 #: Library functions by qualified name: C name and the number of arguments.
 LIBM = {
@@ -268,7 +268,8 @@ def _hint_kind(hint: Any, cls: type, name: str) -> int:
 
 def c_ident(name: str, taken: frozenset[str] | set[str] = frozenset()) -> str:
     """A C identifier for the Python name ``name``: suffixed with ``_`` while it clashes."""
-    out = name
+    reserved = name.startswith("__") or (name[:1] == "_" and name[1:2].isupper())  # (C's own)
+    out = "v" + name if reserved else name
     while out in C_KEYWORDS or out in taken:
         out += "_"
     return out
@@ -459,9 +460,9 @@ class _Program:
 
     def _binding_key(self, value: object) -> tuple:
         override = self.override(value)
-        if override is not None:
-            return ("c", override)
         lib = _library_name(value)
+        if override is not None or lib in LIBM:
+            return ("c", override or LIBM[lib][0])  # (np.arctan2 and _atan2_fast: both atan2)
         py = getattr(value, "py_func", value)
         if lib is None and isinstance(py, types.FunctionType):
             return ("kernel", self.discover(py).key)
