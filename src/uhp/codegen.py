@@ -48,7 +48,7 @@ __all__ = [
 BOOL, INT, DOUBLE = 0, 1, 2
 C_SCALAR = {BOOL: "int", INT: "long", DOUBLE: "double"}
 _KIND_NAME = {BOOL: "bool", INT: "int", DOUBLE: "double"}
-_C_TYPE_KIND = {"double": DOUBLE, "long": INT, "int": INT, "_Bool": BOOL}
+_C_TYPE_KIND = {"double": DOUBLE, "long": INT, "int": INT}  # (declared types)
 
 C_KEYWORDS = frozenset(
     "auto break case char const continue default do double else enum extern float for goto if "
@@ -73,6 +73,7 @@ LIBM = {
     "numpy.fabs": ("fabs", 1),
     "math.fabs": ("fabs", 1),
 }
+_LIBM_ARITY = dict(LIBM.values())
 #: Calls with their own rule (kind of the result and C text), by qualified name.
 SPECIAL = {
     "builtins.abs": "abs",
@@ -298,14 +299,15 @@ def c_initialiser(value: Any) -> str:
 
     Numbers are printed exactly (``repr`` of a float round-trips through C's strtod).
     """
+    convert = {DOUBLE: float, INT: int, BOOL: bool}
     parts = []
-    for (name, _, length), v in zip(_field_specs(value), value, strict=True):
+    for (name, kind, length), v in zip(_field_specs(value), value, strict=True):
         if length is None:
-            parts.append(c_number(v))
+            parts.append(c_number(convert[kind](v)))
         else:
             if len(v) != length:
                 raise CodegenError(f"{type(value).__name__}.{name}: length {len(v)} != {length}")
-            parts.append("{" + ", ".join(c_number(x) for x in v) + "}")
+            parts.append("{" + ", ".join(c_number(convert[kind](x)) for x in v) + "}")
     return "{ " + ", ".join(parts) + " }"
 
 
@@ -636,6 +638,8 @@ class _Kinds(ast.NodeVisitor):
         if isinstance(base, ast.Name) and base.id in self.func.local_names:
             kind = self.func.kinds.get(base.id)
             if isinstance(kind, Struct):
+                if kind.fields and node.attr not in dict(kind.fields):
+                    raise CodegenError(f"{self.func.where(node)}: {kind.ctype} has no {node.attr}")
                 return kind.field_kind(node.attr)
             if kind is None:
                 return None
@@ -736,6 +740,9 @@ class _Kinds(ast.NodeVisitor):
             return target.ret[0] if target.ret_mode == "single" else None
         kinds = [self.scalar(a) for a in node.args]
         if what == "libm":
+            arity = _LIBM_ARITY.get(target, len(kinds))
+            if len(kinds) != arity:
+                raise self.prog.error(self.func, node, f"{target} with {len(kinds)} arguments")
             return DOUBLE
         if what == "range":
             raise self.prog.error(self.func, node, "range outside a for loop")
@@ -1233,6 +1240,9 @@ class _Statements:
         """The C type of an assignment target (a variable or an array element)."""
         if isinstance(target, ast.Name):
             return C_SCALAR[_scalar(self.func.kinds.get(target.id))]
+        base = self.x.kinds.of(target.value)  # type: ignore[attr-defined]
+        if isinstance(base, Array) and base.ctype is not None:  # (as declared: an int array)
+            return base.ctype.replace("const", " ").replace("*", " ").split()[0]
         return C_SCALAR[_scalar(self.x.kinds.of(target))]
 
     # -- assignments
