@@ -649,11 +649,7 @@ class _Kinds(ast.NodeVisitor):
     def array_of(self, node: ast.expr) -> Array | None:
         """An array field of a struct whose fields are not given (``structs``): doubles."""
         if isinstance(node, ast.Attribute) and isinstance(node.value, ast.Name):
-            kind = (
-                self.func.kinds.get(node.value.id)
-                if node.value.id in self.func.local_names
-                else None
-            )
+            kind = self.func.kinds.get(node.value.id)  # (None for a global)
             if isinstance(kind, Struct) and not kind.fields:
                 return Array(DOUBLE)
         return None
@@ -683,15 +679,8 @@ class _Kinds(ast.NodeVisitor):
             return INT if ints and k is not None and k >= 0 else DOUBLE
         if DOUBLE in (left, right) and (op in _BITWISE or op in (ast.FloorDiv, ast.Mod)):
             raise self.prog.error(self.func, node, f"{_what(node)} on a double")
-        if (
-            op in (ast.BitOr, ast.BitAnd, ast.BitXor)
-            and left in (BOOL, None)
-            and right
-            in (
-                BOOL,
-                None,
-            )
-        ):
+        both_bool = left in (BOOL, None) and right in (BOOL, None)
+        if op in (ast.BitOr, ast.BitAnd, ast.BitXor) and both_bool:
             return BOOL
         if op not in _BINOPS and op not in (ast.FloorDiv, ast.Mod):
             raise self.prog.error(self.func, node, f"the operator {_what(node)}")
