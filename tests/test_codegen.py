@@ -39,7 +39,7 @@ from uhp.codegen import (
 from uhp.model import Model, model
 
 CC = shutil.which("cc")
-pytestmark = pytest.mark.skipif(CC is None, reason="no C compiler found (shutil.which('cc'))")
+NO_CC = "no C compiler found (shutil.which('cc') is None)"
 FLAGS = ["-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-pedantic"]
 FLAG_SETS = {"default": FLAGS, "no-contraction": [*FLAGS, "-ffp-contract=off"]}
 PARAMS = (NOMINAL, D1_ZERO)
@@ -116,6 +116,9 @@ def c_file(entries, param_types=PARAM_TYPES, structs=STRUCTS, **kw) -> tuple[str
 
 
 def compile_c(source: str, directory, flags=FLAGS, name: str = "kernels") -> ctypes.CDLL:
+    """Compile ``source`` into a shared library in ``directory`` and load it (skip without cc)."""
+    if CC is None:
+        pytest.skip(NO_CC)
     c = directory / f"{name}.c"
     so = directory / f"{name}.so"
     c.write_text(source)
