@@ -386,6 +386,14 @@ def toy_caller(x):
     return y + e + k, f, toy_unused(x, 1.0)
 
 
+def toy_names(double, y0):
+    """Names that are C's (keywords, <math.h>) or the translator's own."""
+    long = double * 2.0
+    char = long + y0
+    ret0, unused_double, tmp0, uhp_toy_unused = char, 1.0, 2.0, 3.0
+    return char + ret0 + unused_double + tmp0 + uhp_toy_unused + toy_unused(y0, 0.0), ret0
+
+
 def toy_step(s, out, x):
     """A state array and an output array (the online estimator's shape)."""
     s[LIMIT - 7] += x
@@ -395,7 +403,8 @@ def toy_step(s, out, x):
 
 
 def test_toy_kernels_follow_python(tmp_path):
-    source, program = c_file([toy_loops, toy_scalars, toy_caller], param_types={"n": "long"})
+    entries = [toy_loops, toy_scalars, toy_caller, toy_names]
+    source, program = c_file(entries, param_types={"n": "long"})
     kernels = Kernels(compile_c(source, tmp_path), program)
     assert "static double uhp_toy_single(double a, long b)" not in source  # (b: int and double)
     assert "static double uhp_toy_single(double a, double b)" in source
@@ -406,6 +415,7 @@ def test_toy_kernels_follow_python(tmp_path):
         assert_agree(kernels.call(toy_scalars, ab, 10), ref, "toy_scalars", exact=(1, 2, 3, 9))
         ref = [toy_caller(r[0]) for r in ab]
         assert_agree(kernels.call(toy_caller, ab[:, :1], 3), ref, "toy_caller", exact=(1,))
+    assert_agree(kernels.call(toy_names, ab, 2), [toy_names(*r) for r in ab], "toy_names")
     nx = np.column_stack([np.arange(-2, 40), rng.uniform(-1.0, 1.0, 42)])
     ref = [toy_loops(int(n), x) for n, x in nx]
     assert_agree(kernels.call(toy_loops, nx, 3), ref, "toy_loops", exact=(1, 2))
