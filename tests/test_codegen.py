@@ -398,8 +398,10 @@ def toy_step(s, out, x):
     """A state array and an output array (the online estimator's shape)."""
     s[LIMIT - 7] += x
     s[1] = max(s[1], x)
-    for i in range(2):
-        out[i] = s[i] * 2.0
+    if not np.isfinite(x):
+        return None
+    for i in range(math.floor(s[2]), 2):  # (math.floor is an int, as in Python)
+        out[i] = s[i] * 2.0 + math.copysign(1.0, x)
 
 
 def test_toy_kernels_follow_python(tmp_path):
@@ -572,12 +574,13 @@ def test_array_parameters_are_read_and_written_in_place(tmp_path):
     )
     lib = compile_c(wrapped, tmp_path)
     lib.step.argtypes = [ctypes.POINTER(ctypes.c_double)] * 2 + [ctypes.c_double]
-    s, out = np.array([1.0, -3.0]), np.zeros(2)
+    s, out = np.array([1.0, -3.0, 0.0]), np.zeros(2)
     s_py, out_py = s.copy(), out.copy()
     dp = ctypes.POINTER(ctypes.c_double)
-    for x in (0.5, -4.0, 2.0):
+    for x in (0.5, -4.0, np.nan, 2.0):
         lib.step(s.ctypes.data_as(dp), out.ctypes.data_as(dp), x)
         toy_step(s_py, out_py, x)
-        assert s.tolist() == s_py.tolist() and out.tolist() == out_py.tolist()
+        np.testing.assert_array_equal(s, s_py)
+        np.testing.assert_array_equal(out, out_py)
     with pytest.raises(CodegenError, match="storing into s"):
         c_functions([toy_step], param_types={"s": "const double *", "out": "double *"})

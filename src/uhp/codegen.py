@@ -59,7 +59,9 @@ C_KEYWORDS = frozenset(
 #: Library functions by qualified name: C name and the number of arguments.
 LIBM = {
     **{f"{mod}.{f}": (f, 1) for mod in ("numpy", "math") for f in ("sqrt", "sin", "cos", "tan")},
-    **{f"{mod}.{f}": (f, 1) for mod in ("numpy", "math") for f in ("exp", "log", "floor", "ceil")},
+    **{f"{mod}.{f}": (f, 1) for mod in ("numpy", "math") for f in ("exp", "log")},
+    "numpy.floor": ("floor", 1),
+    "numpy.ceil": ("ceil", 1),
     "numpy.arctan2": ("atan2", 2),
     "math.atan2": ("atan2", 2),
     "numpy.arctan": ("atan", 1),
@@ -72,6 +74,8 @@ LIBM = {
     "math.hypot": ("hypot", 2),
     "numpy.fabs": ("fabs", 1),
     "math.fabs": ("fabs", 1),
+    "numpy.copysign": ("copysign", 2),
+    "math.copysign": ("copysign", 2),
 }
 _LIBM_ARITY = dict(LIBM.values())
 #: Calls with their own rule (kind of the result and C text), by qualified name.
@@ -86,6 +90,10 @@ SPECIAL = {
     "builtins.bool": "bool",
     "numpy.isfinite": "isfinite",
     "math.isfinite": "isfinite",
+    "numpy.float64": "float",
+    "numpy.int64": "int",
+    "math.floor": "floor",  # (Python's math.floor and math.ceil return an int)
+    "math.ceil": "ceil",
 }
 # C precedence levels of the emitted operators (higher binds tighter).
 _PRIMARY, _UNARY, _MUL, _ADD, _SHIFT, _REL, _EQ, _BAND, _BXOR, _BOR, _AND, _OR, _COND = (
@@ -744,7 +752,7 @@ class _Kinds(ast.NodeVisitor):
             return None if kinds[0] is None else max(kinds[0], INT)
         if rule in ("min", "max"):
             return widest(*kinds)
-        return {"int": INT, "float": DOUBLE, "bool": BOOL, "isfinite": BOOL}[rule]
+        return {"int": INT, "float": DOUBLE, "bool": BOOL, "isfinite": BOOL}.get(rule, INT)
 
     def call_args(self, node: ast.Call, callee: _Func) -> None:
         """Check the arity of a kernel call and widen the callee's parameters by its arguments."""
@@ -878,7 +886,7 @@ class _Inference:
         self.body(node.orelse)
 
     def do_Return(self, node: ast.Return) -> None:
-        if node.value is None:
+        if _no_value(node):
             self.returns("none", [], node)
         else:
             parts = self.tuple_kinds(node.value)
@@ -1027,11 +1035,20 @@ class _Expressions(ast.NodeVisitor):
             name = self.prog.helper("floordiv" if op is ast.FloorDiv else "mod")
             return f"{name}({self.text(node.left)}, {self.text(node.right)})", _PRIMARY
         symbol, prec = _BINOPS[op]
-        if kind == INT and op in (ast.Add, ast.Sub, ast.Mult, ast.LShift):
+        if kind == INT and op in (ast.Add, ast.Sub, ast.Mult, ast.LShift) and not self.fits(node):
             if not self.is_long(node.left) and (op is ast.LShift or not self.is_long(node.right)):
                 lt, rt = self.long(node.left), self.text(node.right, prec + 1)
                 return f"{lt} {symbol} {rt}", prec  # (in long, as Python's ints would not wrap)
         return self.binary(symbol, prec, node.left, node.right)
+
+    def fits(self, node: ast.BinOp) -> bool:
+        """Whether an operation of two integer constants stays well inside C's ``int``."""
+        a = _int_constant(self.prog, self.func, node.left)
+        b = _int_constant(self.prog, self.func, node.right)
+        if a is None or b is None or isinstance(node.op, ast.LShift):
+            return False
+        value = {ast.Add: a + b, ast.Sub: a - b}.get(type(node.op), a * b)
+        return abs(value) < 2**31 and max(abs(a), abs(b)) < 2**31
 
     def is_long(self, node: ast.expr) -> bool:
         """Whether C evaluates an integer expression in ``long`` (not a literal or a boolean)."""
@@ -1132,6 +1149,8 @@ class _Expressions(ast.NodeVisitor):
             return f"{b} {'<' if rule == 'min' else '>'} {a} ? {b} : {a}", _COND
         if rule == "int":
             return f"(long){self.text(node.args[0], _UNARY)}", _UNARY
+        if rule in ("floor", "ceil"):
+            return f"(long){rule}({self.text(node.args[0])})", _UNARY
         if rule == "float":
             return f"(double){self.text(node.args[0], _UNARY)}", _UNARY
         if rule == "bool":
@@ -1139,6 +1158,12 @@ class _Expressions(ast.NodeVisitor):
         if arg_kinds[0] != DOUBLE:
             return "1", _PRIMARY  # (an integer is finite)
         return f"isfinite({self.text(node.args[0])})", _PRIMARY
+
+
+def _no_value(node: ast.Return) -> bool:
+    """``return`` or ``return None``."""
+    value = node.value
+    return value is None or (isinstance(value, ast.Constant) and value.value is None)
 
 
 def _discarded(target: ast.expr) -> bool:
@@ -1403,11 +1428,11 @@ class _Statements:
     # -- returns
 
     def do_Return(self, node: ast.Return) -> None:
-        if node.value is not None and self.func.ret_mode == "single":
-            self.line(f"return {self.x.text(node.value)};")
+        if not _no_value(node) and self.func.ret_mode == "single":
+            self.line(f"return {self.x.text(node.value)};")  # type: ignore[arg-type]
             return
-        if node.value is not None:
-            self.return_tuple(node.value)
+        if not _no_value(node):
+            self.return_tuple(node.value)  # type: ignore[arg-type]
         self.line("return;")
 
     def return_tuple(self, value: ast.expr) -> None:
