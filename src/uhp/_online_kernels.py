@@ -178,16 +178,13 @@ def track(s, i, x, start, cfg):
         s[i + 4] = cfg.zi_a[0] * x
         s[i + 5] = cfg.zi_a[1] * x
     a1, a2 = cfg.a_f[1], cfg.a_f[2]
-    b = cfg.b_x
-    y, z0, z1 = biquad(x, b[0], b[1], b[2], a1, a2, s[i], s[i + 1])
+    y, z0, z1 = biquad(x, cfg.b_x[0], cfg.b_x[1], cfg.b_x[2], a1, a2, s[i], s[i + 1])
     s[i] = z0
     s[i + 1] = z1
-    b = cfg.b_v
-    v, z0, z1 = biquad(x, b[0], b[1], b[2], a1, a2, s[i + 2], s[i + 3])
+    v, z0, z1 = biquad(x, cfg.b_v[0], cfg.b_v[1], cfg.b_v[2], a1, a2, s[i + 2], s[i + 3])
     s[i + 2] = z0
     s[i + 3] = z1
-    b = cfg.b_a
-    acc, z0, z1 = biquad(x, b[0], b[1], b[2], a1, a2, s[i + 4], s[i + 5])
+    acc, z0, z1 = biquad(x, cfg.b_a[0], cfg.b_a[1], cfg.b_a[2], a1, a2, s[i + 4], s[i + 5])
     s[i + 4] = z0
     s[i + 5] = z1
     return y, v, acc
