@@ -21,11 +21,15 @@ from uhp.twin.truth import truth_params
 INPUTS = ("t", "q_m1", "q_m2", "n_SA", "n_SB")
 
 
-@pytest.fixture(scope="module")
-def twin_log() -> pd.DataFrame:
+def make_twin_log() -> pd.DataFrame:
     """3 s of the whole experiment on truth robot 0, sensors of spec §6."""
     log = simulate_log("whole", truth_params(NOMINAL, 0), SPEC_SENSORS, duration=3.0)
     return log[list(INPUTS)].copy()
+
+
+@pytest.fixture(scope="module")
+def twin_log() -> pd.DataFrame:
+    return make_twin_log()
 
 
 def spoil(log: pd.DataFrame) -> pd.DataFrame:

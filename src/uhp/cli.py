@@ -185,6 +185,42 @@ def _cmd_estimate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_export_c(args: argparse.Namespace) -> int:
+    from .clib import CFLAGS, CLibraryError, build, params_initialiser
+    from .model import model
+    from .online import c_sources_for, online_config
+
+    try:
+        cfg = online_config(dt=args.dt, force=args.force, gain=args.observer_gain)
+    except ValueError as exc:
+        raise _BadInput(str(exc)) from exc
+    if args.params_struct is not None:
+        p, source = _load(args.params_struct)
+        print(f"/* uhp_params of {source}, for uhp_set_params (uhp export-c --params-struct) */")
+        print(params_initialiser(model(p), cfg), end="")
+        return 0
+    if args.outdir is None:
+        raise _BadInput("export-c: give OUTDIR (or --params-struct FILE to print a set)")
+    p, source = _load(args.params)
+    provenance = str(args.params.resolve()) if args.params else source
+    files = c_sources_for(p, cfg, provenance)
+    try:
+        args.outdir.mkdir(parents=True, exist_ok=True)
+        (args.outdir / "uhp_estimator.h").write_text(files.header, encoding="utf-8")
+        (args.outdir / "uhp_estimator.c").write_text(files.source, encoding="utf-8")
+    except OSError as exc:
+        raise _BadInput(f"{args.outdir}: cannot write: {exc.strerror or exc}") from exc
+    print(f"wrote {args.outdir / 'uhp_estimator.h'} and {args.outdir / 'uhp_estimator.c'}")
+    print(f"parameters: {source}; settings: dt {cfg.dt:g} s, force {args.force}")
+    if args.check:
+        try:
+            lib = build(files, args.outdir / "build")
+        except CLibraryError as exc:
+            raise _BadInput(str(exc)) from exc
+        print(f"compiled with {' '.join(CFLAGS)}: {lib}")
+    return 0
+
+
 def _cmd_export_mjcf(args: argparse.Namespace) -> int:
     out: Path = args.output
     if out.suffix.lower() != ".xml":  # also keeps a slip from overwriting a .toml parameter file
@@ -568,6 +604,46 @@ def _add_export_mjcf(verbs: argparse._SubParsersAction) -> None:
     exp.set_defaults(func=_cmd_export_mjcf)
 
 
+def _add_export_c(verbs: argparse._SubParsersAction) -> None:
+    """``uhp export-c``."""
+    exp = verbs.add_parser(
+        "export-c",
+        help="write the online estimator as a C library",
+        description="Write uhp_estimator.h and uhp_estimator.c: the online estimator in C99 "
+        "(nothing but <math.h>, no allocation, no global state), generated from uhp's kernels, "
+        "with a parameter set baked in (docs/deploy.md).",
+        formatter_class=_Formatter,
+    )
+    exp.add_argument("outdir", nargs="?", type=Path, metavar="OUTDIR", help="directory to write")
+    exp.add_argument("--params", type=Path, metavar="FILE", help="parameter set to bake in")
+    exp.add_argument(
+        "--params-struct",
+        type=Path,
+        metavar="FILE",
+        help="print FILE's set as a C initialiser of uhp_params (for uhp_set_params) instead",
+    )
+    exp.add_argument(
+        "--dt", type=_positive_float, default=1e-3, metavar="S", help="loop period (default 1e-3)"
+    )
+    exp.add_argument(
+        "--force",
+        choices=("momentum", "inverse-dynamics"),
+        default="momentum",
+        help="contact-force estimator (default: momentum)",
+    )
+    exp.add_argument(
+        "--observer-gain",
+        type=_positive_float,
+        default=MOMENTUM_GAIN,
+        metavar="K",
+        help=f"momentum-observer gain [1/s] (default {MOMENTUM_GAIN:g})",
+    )
+    exp.add_argument(
+        "--check", action="store_true", help="also compile it here (OUTDIR/build) as a check"
+    )
+    exp.set_defaults(func=_cmd_export_c)
+
+
 def _add_validate(verbs: argparse._SubParsersAction) -> None:
     """``uhp validate``."""
     val = verbs.add_parser(
@@ -668,6 +744,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_params(verbs)
     _add_estimate(verbs)
     _add_export_mjcf(verbs)
+    _add_export_c(verbs)
     _add_validate(verbs)
     _add_simulate(verbs)
     _add_identify(verbs)

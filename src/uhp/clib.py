@@ -22,7 +22,7 @@ from pathlib import Path
 from typing import NamedTuple
 
 from . import _online_kernels as OK
-from .codegen import c_initialiser, c_program, c_struct
+from .codegen import c_initialiser, c_number, c_program, c_struct
 from .flags import Flag
 from .model import Model
 
@@ -223,9 +223,24 @@ void uhp_step_many(uhp_state *s, int n, const double *t, const double *q_m1,
     return CSources(_header(m, cfg, provenance, sha256), src)
 
 
+def _designated(value: NamedTuple, indent: str) -> str:
+    """``{ .l1 = 0.25, .k_S = {4000.0, ...}, ... }``: a struct's initialiser by field name."""
+    items = []
+    for name, v in zip(value._fields, value, strict=True):
+        vals = v if isinstance(v, tuple) else (v,)
+        text = ", ".join(c_number(x) for x in vals)
+        text = "{" + text + "}" if isinstance(v, tuple) else text
+        items.append(f"{indent}    .{name} = {text},")
+    return "{\n" + "\n".join(items) + f"\n{indent}}}"
+
+
 def params_initialiser(m: Model, cfg: OK.OnlineConfig, name: str = "uhp_lab_params") -> str:
-    """A C initialiser of ``uhp_params`` for :c:func:`uhp_set_params` (``--params-struct``)."""
-    return f"static const uhp_params {name} = {{{c_initialiser(m)}, {c_initialiser(cfg)}}};\n"
+    """A C initialiser of ``uhp_params``, field by field, for :c:func:`uhp_set_params`
+    (``uhp export-c --params-struct``)."""
+    return (
+        f"static const uhp_params {name} = {{\n    .model = {_designated(m, '    ')},\n"
+        f"    .config = {_designated(cfg, '    ')},\n}};\n"
+    )
 
 
 def find_compiler() -> str:
