@@ -71,28 +71,23 @@ def _atan2_fast(y, x):
 
 @numba.njit(cache=True, inline="always", error_model="numpy")
 def _atan2_series(y, x):
-    """Branch-free ``atan2`` for ``x > 0, |y| <= 0.3 x``; NaN elsewhere (caller falls back)."""
-    t = y / x
-    t2 = t * t
+    """Branch-free ``atan2`` for ``x > 0, |y| <= 0.3 x``; NaN elsewhere (caller falls back).
+
+    The series by Estrin's scheme, as :func:`_atan2_fast`: in a SIMD loop the lanes hide
+    Horner's latency, but the online step runs it on one sample, where the chain of fifteen
+    dependent multiply-adds would be most of its time.
+    """
     c = _ATAN_COEF
-    acc = c[15]
-    acc = acc * t2 + c[14]
-    acc = acc * t2 + c[13]
-    acc = acc * t2 + c[12]
-    acc = acc * t2 + c[11]
-    acc = acc * t2 + c[10]
-    acc = acc * t2 + c[9]
-    acc = acc * t2 + c[8]
-    acc = acc * t2 + c[7]
-    acc = acc * t2 + c[6]
-    acc = acc * t2 + c[5]
-    acc = acc * t2 + c[4]
-    acc = acc * t2 + c[3]
-    acc = acc * t2 + c[2]
-    acc = acc * t2 + c[1]
-    acc = acc * t2 + c[0]
+    t = y / x
+    u = t * t
+    u2 = u * u
+    u4 = u2 * u2
+    q0 = (c[0] + c[1] * u) + (c[2] + c[3] * u) * u2
+    q1 = (c[4] + c[5] * u) + (c[6] + c[7] * u) * u2
+    q2 = (c[8] + c[9] * u) + (c[10] + c[11] * u) * u2
+    q3 = (c[12] + c[13] * u) + (c[14] + c[15] * u) * u2
     ok = x > 0.0 and abs(y) <= _ATAN_T_MAX * x
-    return t * acc if ok else np.nan
+    return t * ((q0 + q1 * u4) + (q2 + q3 * u4) * (u4 * u4)) if ok else np.nan
 
 
 def _compiled(func, simd: bool = False, inline: bool = False, **bindings):
