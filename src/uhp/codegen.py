@@ -1533,7 +1533,7 @@ def _infer(prog: _Program) -> None:
 
 
 def _assign_names(prog: _Program, entries: list[_Func]) -> None:
-    used: set[str] = set()
+    used = {prog.prefix + helper for helper in _HELPERS}
     for func in [*entries, *prog.funcs]:
         if func.name:
             continue
