@@ -25,6 +25,7 @@ EXPECTED = {
     "estimate_kinematics": "uhp.estimate",
     "estimate_contact_force": "uhp.estimate",
     "Flag": "uhp.flags",
+    "OnlineEstimator": "uhp.online",
     "simulate": "uhp.twin.simulator",
     "simulate_log": "uhp.twin.logs",
     "scenario": "uhp.twin.scenarios",

@@ -6,7 +6,9 @@ loads neither Numba nor pandas nor Matplotlib.
 * parameters (:mod:`uhp.params`): :class:`Params`, :func:`nominal`, :func:`load_params`,
   :func:`dump_params`;
 * estimators (:mod:`uhp.estimate`): :func:`estimate_kinematics`,
-  :func:`estimate_contact_force`; per-sample flags :class:`Flag` (:mod:`uhp.flags`);
+  :func:`estimate_contact_force`; per-sample flags :class:`Flag` (:mod:`uhp.flags`); the
+  causal one-sample estimator for a control loop :class:`OnlineEstimator` (:mod:`uhp.online`;
+  :class:`uhp.online.CEstimator` runs the generated C library, ``uhp export-c``);
 * the digital twin (:mod:`uhp.twin`): :func:`simulate` (the simulator), :func:`simulate_log`
   (a scenario through the sensors into a log), :func:`scenario` (the paper's four
   experiments), :func:`motor_excitation`, :func:`pantograph_excitation`,
@@ -18,9 +20,9 @@ loads neither Numba nor pandas nor Matplotlib.
 
 Modules follow the physics: :mod:`uhp.params`, :mod:`uhp.drive` (SEA drive, spec §2),
 :mod:`uhp.pantograph` (four-bar kinematics, spec §3), :mod:`uhp.dynamics`,
-:mod:`uhp.estimate`, :mod:`uhp.identify`, :mod:`uhp.twin`, :mod:`uhp.validation`,
-:mod:`uhp.io` (log files) and :mod:`uhp.cli` (the ``uhp`` command).  See ``docs/model.md`` for
-conventions and the glossary.
+:mod:`uhp.estimate`, :mod:`uhp.online` (and its C library, :mod:`uhp.clib`),
+:mod:`uhp.identify`, :mod:`uhp.twin`, :mod:`uhp.validation`, :mod:`uhp.io` (log files) and
+:mod:`uhp.cli` (the ``uhp`` command).  See ``docs/model.md`` for conventions and the glossary.
 """
 
 from importlib import import_module
@@ -40,6 +42,7 @@ _LAZY: dict[str, tuple[str, str]] = {
     "estimate_kinematics": ("uhp.estimate", "estimate_kinematics"),
     "estimate_contact_force": ("uhp.estimate", "estimate_contact_force"),
     "Flag": ("uhp.flags", "Flag"),
+    "OnlineEstimator": ("uhp.online", "OnlineEstimator"),
     "simulate": ("uhp.twin.simulator", "simulate"),
     "simulate_log": ("uhp.twin.logs", "simulate_log"),
     "scenario": ("uhp.twin.scenarios", "scenario"),
