@@ -47,38 +47,16 @@ _ATAN_COEF = tuple((-1.0) ** k / (2 * k + 1) for k in range(16))
 _ATAN_T_MAX = 0.3
 
 
-@numba.njit(cache=True)
-def _atan2_fast(y, x):
-    """``atan2(y, x)``: a series for ``x > 0, |y| <= 0.3 x``, the library function otherwise.
-
-    The series in ``u = t²`` by Estrin's scheme (pairs, then pairs of pairs with ``u²``,
-    ``u⁴``, ``u⁸``): four levels of independent multiply-adds instead of Horner's chain of
-    fifteen, so a single sample (the twin's cables, the scalar fallback) waits a quarter as long.
-    """
-    if x > 0.0 and abs(y) <= _ATAN_T_MAX * x:
-        c = _ATAN_COEF
-        t = y / x
-        u = t * t
-        u2 = u * u
-        u4 = u2 * u2
-        q0 = (c[0] + c[1] * u) + (c[2] + c[3] * u) * u2
-        q1 = (c[4] + c[5] * u) + (c[6] + c[7] * u) * u2
-        q2 = (c[8] + c[9] * u) + (c[10] + c[11] * u) * u2
-        q3 = (c[12] + c[13] * u) + (c[14] + c[15] * u) * u2
-        return t * ((q0 + q1 * u4) + (q2 + q3 * u4) * (u4 * u4))
-    return np.arctan2(y, x)
-
-
 @numba.njit(cache=True, inline="always", error_model="numpy")
-def _atan2_series(y, x):
-    """Branch-free ``atan2`` for ``x > 0, |y| <= 0.3 x``; NaN elsewhere (caller falls back).
+def _atan_series(t):
+    """``atan(t)`` for ``|t| <= 0.3`` by the series in ``u = t²``, in Estrin's scheme.
 
-    The series by Estrin's scheme, as :func:`_atan2_fast`: in a SIMD loop the lanes hide
-    Horner's latency, but the online step runs it on one sample, where the chain of fifteen
-    dependent multiply-adds would be most of its time.
+    Pairs, then pairs of pairs with ``u²``, ``u⁴``, ``u⁸``: four levels of independent
+    multiply-adds instead of Horner's chain of fifteen, so one sample (the twin's cables, the
+    scalar fallback, the online step) waits a quarter as long; in a SIMD loop it costs a few
+    multiplies more.
     """
     c = _ATAN_COEF
-    t = y / x
     u = t * t
     u2 = u * u
     u4 = u2 * u2
@@ -86,8 +64,23 @@ def _atan2_series(y, x):
     q1 = (c[4] + c[5] * u) + (c[6] + c[7] * u) * u2
     q2 = (c[8] + c[9] * u) + (c[10] + c[11] * u) * u2
     q3 = (c[12] + c[13] * u) + (c[14] + c[15] * u) * u2
+    return t * ((q0 + q1 * u4) + (q2 + q3 * u4) * (u4 * u4))
+
+
+@numba.njit(cache=True)
+def _atan2_fast(y, x):
+    """``atan2(y, x)``: :func:`_atan_series` for ``x > 0, |y| <= 0.3 x``, else the library's."""
+    if x > 0.0 and abs(y) <= _ATAN_T_MAX * x:
+        return _atan_series(y / x)
+    return np.arctan2(y, x)
+
+
+@numba.njit(cache=True, inline="always", error_model="numpy")
+def _atan2_series(y, x):
+    """Branch-free ``atan2`` for ``x > 0, |y| <= 0.3 x``; NaN elsewhere (caller falls back)."""
     ok = x > 0.0 and abs(y) <= _ATAN_T_MAX * x
-    return t * ((q0 + q1 * u4) + (q2 + q3 * u4) * (u4 * u4)) if ok else np.nan
+    a = _atan_series(y / x)
+    return a if ok else np.nan
 
 
 def _compiled(func, simd: bool = False, inline: bool = False, **bindings):

@@ -37,16 +37,17 @@ from ._kernels import (
     contact_velocity,
     momentum_terms,
 )
+from .flags import Flag
 from .model import Model
 
-# Flag bits (mirror uhp.flags.Flag; plain ints because compiled kernels cannot see enums).
-DERIVATIVE_UNAVAILABLE = 32
-OBSERVER_TRANSIENT = 64
-TIME_GAP = 128
-TIME_REPEAT = 256
-TIME_BACKWARDS = 512
-TIME_JITTER = 1024
-NON_FINITE_TIME = 2048
+# Flag bits as plain ints (compiled kernels read module-level ints, not enums).
+DERIVATIVE_UNAVAILABLE = int(Flag.DERIVATIVE_UNAVAILABLE)
+OBSERVER_TRANSIENT = int(Flag.OBSERVER_TRANSIENT)
+TIME_GAP = int(Flag.TIME_GAP)
+TIME_REPEAT = int(Flag.TIME_REPEAT)
+TIME_BACKWARDS = int(Flag.TIME_BACKWARDS)
+TIME_JITTER = int(Flag.TIME_JITTER)
+NON_FINITE_TIME = int(Flag.NON_FINITE_TIME)
 INVALIDATING = K._INVALIDATING
 
 #: What the filters do with a usable row (:func:`run_action`).
