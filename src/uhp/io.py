@@ -36,7 +36,9 @@ from .estimate import (
     estimate_kinematics,
 )
 from .flags import Flag, flag_counts
+from .logmap import Converter, LogMap, MapError, default_converter
 from .params import Params
+from .readers import LogFormatError, log_format, one_line, read_table, table_info, write_mat
 
 __all__ = [
     "ESTIMATE_COLUMNS",
@@ -44,6 +46,8 @@ __all__ = [
     "OPTIONAL_COLUMNS",
     "REQUIRED_COLUMNS",
     "LogFormatError",
+    "MapError",
+    "apply_map",
     "ReplacedColumnsWarning",
     "coerce_required",
     "estimate_log",
@@ -82,51 +86,9 @@ ESTIMATE_COLUMNS: tuple[str, ...] = (
 #: File name of the shipped synthetic example log (in the package data ``uhp/data``).
 EXAMPLE_LOG = "example_synthetic.csv"
 
-_FORMATS: dict[str, Literal["csv", "parquet"]] = {
-    ".csv": "csv",
-    ".parquet": "parquet",
-    ".pq": "parquet",
-}
-
-# pandas >= 3 parses floats exactly by default (and deprecates the option); older versions
-# need the round-trip parser, since their default "high" converter may miss the last bit.
-_CSV_READ_OPTIONS: dict[str, str] = (
-    {} if int(pd.__version__.split(".")[0]) >= 3 else {"float_precision": "round_trip"}
-)
-
-
-class LogFormatError(ValueError):
-    """A log cannot be read or written: unknown extension, unreadable or corrupt file, or a
-    missing required column.  The message is one line and names the file and the reason."""
-
 
 class ReplacedColumnsWarning(UserWarning):
     """:func:`estimate_log` replaced input columns that carry the name of an estimate."""
-
-
-def log_format(path: str | Path) -> Literal["csv", "parquet"]:
-    """The log format chosen by the extension of ``path`` (case-insensitive).
-
-    Raises
-    ------
-    LogFormatError
-        The extension is none of ``.csv``, ``.parquet``, ``.pq``.
-    """
-    path = Path(path)
-    fmt = _FORMATS.get(path.suffix.lower())
-    if fmt is None:
-        known = ", ".join(_FORMATS)
-        raise LogFormatError(
-            f"{path}: unknown log format {path.suffix or '(no extension)'!r} (expected {known})"
-        )
-    return fmt
-
-
-def _one_line(exc: BaseException) -> str:
-    if isinstance(exc, OSError) and exc.strerror:
-        return exc.strerror  # the file name is in the caller's message already
-    text = " ".join(str(exc).split())
-    return text or type(exc).__name__
 
 
 def _as_float(x: object) -> float:
@@ -184,67 +146,129 @@ def _check_required(df: pd.DataFrame, source: str) -> None:
         )
 
 
-def read_log(path: str | Path) -> pd.DataFrame:
-    """Read a log (spec §8) from CSV or Parquet, by the extension of ``path``.
+def apply_map(raw: pd.DataFrame, conv: Converter, source: str = "log") -> pd.DataFrame:
+    """A raw log's columns under their spec §8 names, in SI (see :mod:`uhp.logmap`).
+
+    Mapped columns are renamed to their spec name and converted; other columns pass through
+    untouched and in their place.  The required columns are made float64 as by
+    :func:`coerce_required` (the counts of non-numeric cells are left in
+    ``attrs["coerced"]``, by the log's column name).
+
+    Raises
+    ------
+    LogFormatError
+        A mapped column is not in the log, or a mapped name collides with another column.
+    """
+    m = conv.logmap
+    for spec, name in m.columns.items():
+        if name not in raw.columns:
+            raise LogFormatError(
+                f"{source}: no column {name!r} (the map's {spec}; the log has "
+                f"{', '.join(map(str, raw.columns[:12]))}{', ...' if raw.shape[1] > 12 else ''})"
+            )
+        if spec != name and spec in raw.columns:
+            raise LogFormatError(
+                f"{source}: column {spec!r} is in the log and the map names {name!r} as {spec}"
+            )
+    df = raw.rename(columns={v: k for k, v in m.columns.items()}) if m.columns else raw
+    _check_required(df, source)
+    df, coerced = coerce_required(df)
+    for spec in (*REQUIRED_COLUMNS, *OPTIONAL_COLUMNS):
+        if spec not in df.columns:
+            continue
+        col = raw[m.name(spec)]
+        is_time = pd.api.types.is_datetime64_any_dtype(col.dtype)
+        if not (is_time or any(spec in d for d in (m.units, m.scale, m.offset, m.sign))):
+            continue
+        values = time_values(col) if is_time else _float_column(df[spec])[0]
+        df[spec] = conv.si(spec, values)
+        if is_time:
+            coerced.pop(spec, None)
+    df.attrs["coerced"] = {m.name(k): v for k, v in coerced.items()}
+    return df
+
+
+def time_values(col: pd.Series) -> np.ndarray:
+    """A column as datetime64[ns] (UTC, zone dropped) when it holds timestamps, else as it is."""
+    if not pd.api.types.is_datetime64_any_dtype(col.dtype):
+        return col.to_numpy()
+    return pd.to_datetime(col, utc=True).dt.tz_localize(None).to_numpy("datetime64[ns]")
+
+
+def read_log(
+    path: str | Path,
+    logmap: LogMap | None = None,
+    p: Params | None = None,
+) -> pd.DataFrame:
+    """Read a log (spec §8) from CSV, Parquet, TDMS or MAT, by the extension of ``path``.
 
     The required columns (:data:`REQUIRED_COLUMNS`) are made float64; a non-numeric cell in
     them becomes NaN (see :func:`coerce_required`) and the number of such cells per column is
     left in ``df.attrs["coerced"]``.  Every other column, known or not, passes through
     untouched and in its place.  CSV cells that pandas reads as missing by default (empty,
-    ``NA``, ``NaN``, ...) are NaN.
+    ``NA``, ``NaN``, ...) are NaN.  Notes about the file (a cut-off last row) are left in
+    ``df.attrs["notes"]``.
 
     Parameters
     ----------
     path : str or Path
-        ``.csv``, ``.parquet`` or ``.pq`` file.
+        ``.csv``, ``.parquet``, ``.pq``, ``.tdms`` or ``.mat`` file.
+    logmap : LogMap, optional
+        The log's column names and units (:mod:`uhp.logmap`); default spec §8 names in SI.
+    p : Params, optional
+        Parameter set for unit conversions that need one (motor current); default nominal.
 
     Returns
     -------
     DataFrame
         One row per sample, in file order, with a default ``RangeIndex`` (a stored Parquet
-        index that is not a plain range becomes leading column(s)).
+        index that is not a plain range becomes leading column(s)); spec names, SI units.
 
     Raises
     ------
     LogFormatError
-        Unknown extension, unreadable or corrupt file, or a missing required column.
+        Unknown extension, unreadable or corrupt file, duplicated column names, a missing
+        required or mapped column.
     """
-    path = Path(path)
-    fmt = log_format(path)
-    # pyarrow's messages for these name only the path: say what is wrong.
-    if not path.exists():
-        raise LogFormatError(f"{path}: cannot read as {fmt.upper()}: No such file")
-    if path.is_dir():
-        raise LogFormatError(f"{path}: cannot read as {fmt.upper()}: Is a directory")
-    try:
-        if fmt == "csv":
-            df = pd.read_csv(path, **_CSV_READ_OPTIONS)
-        else:
-            df = pd.read_parquet(path)
-    except (OSError, ValueError, pa.ArrowException) as exc:
-        # OSError: missing, a directory, unreadable; ValueError: the parsers' errors
-        # (pandas' ParserError and EmptyDataError, a bad encoding, pyarrow's ArrowInvalid).
-        raise LogFormatError(f"{path}: cannot read as {fmt.upper()}: {_one_line(exc)}") from exc
-    # A Parquet file may carry a stored index: it is data, so it becomes leading column(s).
-    df = df.reset_index(drop=isinstance(df.index, pd.RangeIndex))
-    _check_required(df, str(path))
-    df, coerced = coerce_required(df)
-    df.attrs["coerced"] = coerced
+    conv = default_converter(p)
+    if logmap is not None:
+        conv = Converter(logmap, conv.p)
+    info = table_info(path, tdms_group=conv.logmap.tdms_group, time_name=conv.logmap.name("t"))
+    if info.waveform_time:
+        conv = Converter(without_time(conv.logmap), conv.p)
+    raw = read_table(path, tdms_group=conv.logmap.tdms_group, time_name=conv.logmap.name("t"))
+    if conv.logmap.name("t") in raw.columns:
+        conv = conv.anchored(time_values(raw[conv.logmap.name("t")]))
+    df = apply_map(raw, conv, str(path))
+    df.attrs["notes"] = list(info.notes)
     return df
 
 
+def without_time(m: LogMap) -> LogMap:
+    """``m`` without its entries for ``t`` (the time came from TDMS waveform properties)."""
+    from dataclasses import replace
+
+    def drop(d: dict) -> dict:
+        return {k: v for k, v in d.items() if k != "t"}
+
+    return replace(
+        m, columns=drop(m.columns), units=drop(m.units), scale=drop(m.scale),
+        offset=drop(m.offset), sign=drop(m.sign),
+    )  # fmt: skip
+
+
 def write_log(df: pd.DataFrame, path: str | Path) -> None:
-    """Write a log to CSV or Parquet, by the extension of ``path``.
+    """Write a log to CSV, Parquet or MAT, by the extension of ``path``.
 
     The index is not written.  CSV floats are written in their shortest exact form, so that
     :func:`read_log` reads back the same bits; NaN is an empty cell; lines end in ``\\n`` on
-    every platform.
+    every platform.  MAT (v5) has one column vector per column.
 
     Raises
     ------
     LogFormatError
-        Unknown extension, or the frame cannot be stored in that format (e.g. a Parquet
-        column mixing numbers and text).
+        Unknown or read-only extension (TDMS), or the frame cannot be stored in that format
+        (e.g. a Parquet column mixing numbers and text).
     OSError
         The file cannot be written (missing directory, permissions).
     """
@@ -253,10 +277,15 @@ def write_log(df: pd.DataFrame, path: str | Path) -> None:
     if fmt == "csv":
         df.to_csv(path, index=False, lineterminator="\n")
         return
+    if fmt == "mat":
+        write_mat(df, path)
+        return
+    if fmt != "parquet":
+        raise LogFormatError(f"{path}: cannot write {fmt.upper()} (write .csv, .parquet or .mat)")
     try:
         df.to_parquet(path, index=False)
     except (pa.ArrowInvalid, pa.ArrowTypeError, pa.ArrowNotImplementedError) as exc:
-        raise LogFormatError(f"{path}: cannot write as PARQUET: {_one_line(exc)}") from exc
+        raise LogFormatError(f"{path}: cannot write as PARQUET: {one_line(exc)}") from exc
 
 
 def estimates_to_frame(
