@@ -43,12 +43,13 @@ from .readers import LogFormatError, log_format, one_line, read_table, table_inf
 __all__ = [
     "ESTIMATE_COLUMNS",
     "EXAMPLE_LOG",
+    "GAP_TOLERANCE",
     "OPTIONAL_COLUMNS",
     "REQUIRED_COLUMNS",
     "LogFormatError",
     "MapError",
-    "apply_map",
     "ReplacedColumnsWarning",
+    "apply_map",
     "coerce_required",
     "estimate_log",
     "estimates_to_frame",
@@ -85,6 +86,11 @@ ESTIMATE_COLUMNS: tuple[str, ...] = (
 
 #: File name of the shipped synthetic example log (in the package data ``uhp/data``).
 EXAMPLE_LOG = "example_synthetic.csv"
+
+
+#: Default relative tolerance of the gap rule (a step of ``t`` more than 1 % off the sample
+#: period is a gap); ``uhp estimate --gap-tolerance`` changes it.
+GAP_TOLERANCE = 0.01
 
 
 class ReplacedColumnsWarning(UserWarning):
@@ -347,6 +353,7 @@ def estimate_log(
     causal: bool = False,
     gain: float = MOMENTUM_GAIN,
     velocity: Literal["savgol", "tracking"] = "savgol",
+    gap_tolerance: float = GAP_TOLERANCE,
 ) -> tuple[pd.DataFrame, dict[Flag, int]]:
     """Run the estimators over a log and append the estimates (spec §8).
 
@@ -373,6 +380,11 @@ def estimate_log(
         The causal derivatives (``causal`` or the momentum observer): the causal
         Savitzky-Golay fit, or the control-grade tracking filter
         (:class:`uhp.differentiator.TrackingFilter`, docs/estimators.md).
+    gap_tolerance : float
+        Relative tolerance of the gap rule: a step of ``t`` that differs from the sample
+        period by more than this fraction splits the log into runs.  (Until the
+        differentiator takes it, the rule's own 1 % applies: this keyword is checked here and
+        passed on at the merge with the estimators' change.)
 
     Returns
     -------
@@ -389,6 +401,8 @@ def estimate_log(
     LogFormatError
         A required column is missing, or ``t`` is not strictly increasing (force estimate).
     """
+    if not (0 < gap_tolerance < 1):
+        raise ValueError(f"gap_tolerance must be in (0, 1), got {gap_tolerance!r}")
     _check_required(df, "log")
     q_m1, q_m2, n_SA, n_SB = (_float_column(df[c])[0] for c in ("q_m1", "q_m2", "n_SA", "n_SB"))
     est = estimate_kinematics(p, np.stack([q_m1, q_m2], axis=-1), n_SA, n_SB)

@@ -21,12 +21,14 @@ from typing import Any
 
 __all__ = [
     "PARAM_UNITS",
+    "PLAUSIBLE",
     "DriveParams",
     "MotorParams",
     "PantographParams",
     "ParameterError",
     "Params",
     "WorkspaceParams",
+    "check_plausible",
     "derived_quantities",
     "dump_params",
     "load_params",
@@ -248,6 +250,69 @@ PARAM_UNITS: dict[str, str] = {
 }  # fmt: skip
 
 
+#: Plausible range of every parameter in SI, by dotted name: ``(low, high, units)``, where
+#: ``units`` are ``(unit, factor to SI)`` a value outside the range was probably given in (the
+#: first whose conversion lands in the range is named).  A parameter file with a value outside
+#: its range is refused (:func:`params_from_dict`), naming the parameter and that unit.  The
+#: ranges are wide (a UHP-like robot of any sensible build fits) but exclude a factor 1000 on
+#: the nominal set of spec §5.  Arrays are checked element by element.  See docs/logs.md.
+PLAUSIBLE: dict[str, tuple[float, float, tuple[tuple[str, float], ...]]] = {
+    **{f"drive.{n}": (1e-3, 2.0, (("mm", 1e-3),)) for n in ("l1", "l2")},
+    **{f"drive.{n}": (1e-3, 0.2, (("mm", 1e-3),)) for n in ("r_p1", "r_p2")},
+    "drive.n_max": (1e-3, 0.5, (("mm", 1e-3),)),
+    "drive.k_S": (100.0, 1e6, (("N/mm", 1e3), ("kN/m", 1e3))),
+    "drive.T0": (0.0, 5000.0, (("mN", 1e-3),)),
+    "motor.J_rotor": (1e-9, 1e-2, (("g cm^2", 1e-7), ("kg mm^2", 1e-6))),
+    "motor.N_gear": (1.0, 1000.0, ()),
+    "motor.eta_gear": (0.05, 1.0, (("%", 1e-2),)),
+    "motor.k_t": (1e-3, 5.0, (("mN m/A", 1e-3),)),
+    "motor.I_m": (1e-6, 10.0, (("g cm^2", 1e-7), ("kg mm^2", 1e-6))),
+    "motor.B_m": (0.0, 10.0, (("mN m s/rad", 1e-3),)),
+    "motor.F_c": (0.0, 20.0, (("mN m", 1e-3),)),
+    "motor.c_f": (0.1, 1e5, ()),
+    **{
+        f"pantograph.{n}": (1e-3, 2.0, (("mm", 1e-3),))
+        for n in ("l3", "l4", "l6", "l7", "l8", "l9", "l10")
+    },
+    "pantograph.d1": (0.0, 1.0, (("mm", 1e-3),)),
+    "pantograph.g": (0.0, 20.0, (("mm/s^2", 1e-3),)),
+    "pantograph.m": (0.0, 50.0, (("g", 1e-3),)),
+    "pantograph.lcm": (0.0, 2.0, (("mm", 1e-3),)),
+    "pantograph.I_E": (0.0, 10.0, (("kg mm^2", 1e-6), ("g cm^2", 1e-7))),
+    "workspace.r_Cn": (1e-3, 2.0, (("mm", 1e-3),)),
+    "workspace.K_Cn_max": (1.0, 1e6, (("N/mm", 1e3),)),
+}
+
+
+def check_plausible(p: Params) -> None:
+    """Refuse a parameter set with a value outside :data:`PLAUSIBLE` (wrong units, mostly).
+
+    Raises
+    ------
+    ParameterError
+        Naming the parameter, its value, the plausible SI range and the unit it probably is in.
+    """
+    _plausible_sections({sec: getattr(p, sec) for sec in _SECTIONS})
+
+
+def _plausible_sections(sections: Mapping[str, Any], guessed_only: bool = False) -> None:
+    """:func:`check_plausible` on the sections of a set; ``guessed_only``: only values whose
+    probable unit is known (to explain a failure of :class:`Params`' own checks)."""
+    for name, (lo, hi, units) in PLAUSIBLE.items():
+        sec, key = name.split(".")
+        for v in _flatten(getattr(sections[sec], key)):
+            if lo <= v <= hi:
+                continue
+            unit = PARAM_UNITS[name]
+            guess = next((u for u, f in units if lo <= v * f <= hi), None)
+            if guessed_only and guess is None:
+                continue
+            hint = f"; probably in {guess}" if guess else ""
+            raise ParameterError(
+                name, f"{v!r} {unit} is implausible in SI (expected {lo:g} to {hi:g} {unit}){hint}"
+            )
+
+
 # ---------------------------------------------------------------------------------------------
 # validation
 
@@ -402,11 +467,14 @@ def _as_array(name: str, v: Any, shape: tuple[int, ...]) -> tuple:
 def params_from_dict(data: Mapping[str, Any]) -> Params:
     """Build and validate a :class:`Params` from a nested mapping with the TOML layout.
 
+    Beyond the constraints of :class:`Params`, every value must be plausible in SI
+    (:data:`PLAUSIBLE`, :func:`check_plausible`), which catches a file in mm, g or N/mm.
+
     Raises
     ------
     ParameterError
-        On an unknown or missing section or key, a value of the wrong type or shape, or a
-        violated constraint; the message names the parameter.
+        On an unknown or missing section or key, a value of the wrong type or shape, a
+        violated constraint, or an implausible value; the message names the parameter.
     """
     for sec in data:
         if sec not in _SECTIONS:
@@ -437,7 +505,13 @@ def params_from_dict(data: Mapping[str, Any]) -> Params:
                 _as_array(full, v, _SHAPES[full]) if full in _SHAPES else _as_number(full, v)
             )
         built[sec] = cls(**kwargs)
-    return Params(**built)
+    try:
+        p = Params(**built)
+    except ParameterError:
+        _plausible_sections(built, guessed_only=True)  # a wrong unit explains it better
+        raise
+    check_plausible(p)
+    return p
 
 
 def params_to_dict(p: Params) -> dict[str, dict[str, Any]]:
@@ -462,9 +536,11 @@ def load_params(path: str | Path) -> Params:
     """
     path = Path(path)
     try:
-        text = path.read_text(encoding="utf-8")
+        text = path.read_bytes().decode("utf-8")
     except OSError as exc:
         raise ParameterError(str(path), f"cannot read file: {exc.strerror or exc}") from exc
+    except UnicodeDecodeError as exc:
+        raise ParameterError(str(path), f"not a UTF-8 text file (byte {exc.start})") from exc
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:

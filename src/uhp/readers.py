@@ -262,8 +262,7 @@ def _mat_columns(items: dict[str, np.ndarray], path: Path) -> pd.DataFrame:
         v = np.asarray(v)
         if v.ndim > 2 or (v.ndim == 2 and min(v.shape) > 1):
             raise LogFormatError(
-                f"{path}: variable {name!r} has shape {v.shape}: a log needs one vector per "
-                "column"
+                f"{path}: variable {name!r} has shape {v.shape}: a log needs one vector per column"
             )
         v = v.reshape(-1)
         if v.dtype == object:  # a cell array of strings
@@ -381,7 +380,9 @@ def iter_tables(
         raise LogFormatError(f"{path}: cannot read as {fmt.upper()}: {one_line(exc)}") from exc
 
 
-def table_info(path: str | Path, *, tdms_group: str | None = None, time_name: str = "t") -> TableInfo:
+def table_info(
+    path: str | Path, *, tdms_group: str | None = None, time_name: str = "t"
+) -> TableInfo:
     """What :func:`iter_tables` will add or should say about ``path`` (waveform time, a cut-off
     last CSV row), read cheaply from the file's header and tail."""
     path = Path(path)
