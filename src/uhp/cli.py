@@ -22,7 +22,6 @@ from __future__ import annotations
 import argparse
 import os
 import sys
-import warnings
 from collections.abc import Sequence
 from dataclasses import fields
 from pathlib import Path
@@ -33,6 +32,7 @@ from . import __version__, mjcf
 from . import io as uhp_io
 from .estimate import MOMENTUM_GAIN
 from .flags import Flag
+from .logmap import LogMap, MapError, load_map
 from .params import (
     PARAM_UNITS,
     ParameterError,
@@ -46,6 +46,10 @@ from .params import nominal_d1_zero as _nominal_d1_zero
 __all__ = ["PARAMETER_UNITS", "build_parser", "main"]
 
 PROG = "uhp"
+#: Longest simulated log [s] (``uhp simulate``, ``uhp validate --duration``): an hour at 1 kHz.
+MAX_DURATION = 3600.0
+#: Formats ``uhp estimate`` writes.
+WRITABLE = ("csv", "parquet", "mat")
 
 #: SI unit of every parameter, by dotted name (``-`` for dimensionless).
 PARAMETER_UNITS = PARAM_UNITS  # the parameter set's own table (uhp.params)
@@ -125,37 +129,104 @@ def _positive_float(text: str) -> float:
     return v
 
 
-def _cmd_estimate(args: argparse.Namespace) -> int:
-    uhp_io.log_format(args.output)  # refuse a bad output name before doing any work
-    p, p_source = _load(args.params)
-    if args.example:
-        with uhp_io.example_log() as path:
-            df = uhp_io.read_log(path)
-        source = f"shipped synthetic example ({uhp_io.EXAMPLE_LOG})"
-    else:
-        df = uhp_io.read_log(args.log)
-        source = str(args.log)
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always", uhp_io.ReplacedColumnsWarning)
-        force = None if args.force == "none" else args.force
-        out, counts = uhp_io.estimate_log(
-            p, df, force=force, causal=args.causal, gain=args.observer_gain,
-            velocity=args.velocity,
-        )  # fmt: skip
-    try:
-        uhp_io.write_log(out, args.output)
-    except OSError as exc:
-        raise _BadInput(f"{args.output}: cannot write: {exc.strerror or exc}") from exc
+def _finite_positive(text: str) -> float:
+    v = _positive_float(text)
+    if not np.isfinite(v):
+        raise argparse.ArgumentTypeError(f"must be finite, got {text}")
+    return v
 
+
+def _duration(text: str) -> float:
+    v = _finite_positive(text)
+    if v > MAX_DURATION:
+        raise argparse.ArgumentTypeError(f"at most {MAX_DURATION:g} s, got {text}")
+    return v
+
+
+def _fraction(text: str) -> float:
+    v = _finite_positive(text)
+    if not v < 1:
+        raise argparse.ArgumentTypeError(f"must be below 1, got {text}")
+    return v
+
+
+def _seed(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
+    if not 0 <= v < 2**63:
+        raise argparse.ArgumentTypeError(f"must be a non-negative integer, got {v}")
+    return v
+
+
+def _load_map(path: Path | None) -> LogMap | None:
+    return None if path is None else load_map(path)
+
+
+#: Rows from which ``uhp estimate`` shows a progress bar (about 2 s of work).
+PROGRESS_ROWS = 1_000_000
+
+
+def _cmd_estimate(args: argparse.Namespace) -> int:
+    from . import stream
+
+    if uhp_io.log_format(args.output) not in WRITABLE:  # refuse a bad output before any work
+        raise _BadInput(f"{args.output}: cannot write TDMS (write .csv, .parquet or .mat)")
+    p, p_source = _load(args.params)
+    logmap = _load_map(args.map)
+    force = None if args.force == "none" else args.force
+
+    def progress(i: int, n: int) -> None:
+        if n >= PROGRESS_ROWS:
+            _progress(i, n, "estimate")
+
+    def run(path: Path) -> stream.EstimateRun:
+        return stream.estimate_file(
+            p, path, args.output, logmap=logmap, force=force, causal=args.causal,
+            gain=args.observer_gain, velocity=args.velocity, gap_tolerance=args.gap_tolerance,
+            progress=progress,
+        )  # fmt: skip
+
+    try:
+        if args.example:
+            with uhp_io.example_log() as path:
+                res = run(path)
+            source = f"shipped synthetic example ({uhp_io.EXAMPLE_LOG})"
+        else:
+            res = run(args.log)
+            source = str(args.log)
+    except PermissionError as exc:
+        raise _BadInput(f"{args.output}: cannot write: {exc.strerror or exc}") from exc
+    _print_estimate(args, res, source, p_source, logmap)
+    return 0
+
+
+def _print_estimate(
+    args: argparse.Namespace, res: object, source: str, p_source: str, logmap: LogMap | None
+) -> None:
     print(f"input: {source}")
     print(f"parameters: {p_source}")
-    n_flagged = int((out["flag"].to_numpy() != 0).sum())
-    for line in _summary(len(df), len(out), counts, n_flagged):
+    if logmap is not None:
+        print(f"map: {logmap.source}")
+    for line in _summary(res.rows, res.rows, res.counts, res.flagged):  # type: ignore[attr-defined]
         print(line)
-    for col, n in df.attrs.get("coerced", {}).items():
-        print(f"note: {n} non-numeric cell(s) in {col} read as NaN (flagged NON_FINITE_INPUT)")
-    for w in caught:
-        print(f"note: {w.message}")
+    for col, n in res.coerced.items():  # type: ignore[attr-defined]
+        # NaN in q_m or n_S is flagged NON_FINITE_INPUT; a NaN time only leaves its row out
+        # of the derivatives (DERIVATIVE_UNAVAILABLE when the force is estimated).
+        flag = (
+            "DERIVATIVE_UNAVAILABLE"
+            if col == (logmap or LogMap()).name("t")
+            else ("NON_FINITE_INPUT")
+        )
+        print(f"note: {n} non-numeric cell(s) in {col} read as NaN (flagged {flag})")
+    for note in res.notes:  # type: ignore[attr-defined]
+        print(f"note: {note}")
+    if args.gap_tolerance != uhp_io.GAP_TOLERANCE:
+        print(
+            f"note: --gap-tolerance {args.gap_tolerance:g} checks the sample period along the "
+            "log; the differentiator's gap rule takes it once connected (today 1 %)"
+        )
     if args.force == "none":
         print("contact force: not estimated (F_Cn_est_x/y/z are NaN)")
     else:
@@ -169,7 +240,6 @@ def _cmd_estimate(args: argparse.Namespace) -> int:
             "component along the bar is unobservable from the drive"
         )
     print(f"output: {args.output}")
-    return 0
 
 
 def _cmd_export_mjcf(args: argparse.Namespace) -> int:
@@ -358,8 +428,6 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     from .twin.truth import truth_params
 
     uhp_io.log_format(args.out)
-    if not args.duration > 0:
-        raise _BadInput(f"--duration must be positive, got {args.duration}")
     p, p_source = _load(args.params)
     robot = truth_params(p, args.truth_seed)
     seed = 0 if args.truth_seed is None else args.truth_seed
@@ -369,11 +437,15 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         "excite-workspace": scenarios.workspace_excitation,
     }
     scenario = args.scenario
-    if scenario in excitations:
-        scenario = excitations[scenario](robot.params, duration=args.duration, seed=seed)
-    log = simulate_log(
-        scenario, robot, SPEC_SENSORS, seed=seed, duration=args.duration, noise_seed=args.noise_seed
-    )
+    try:
+        if scenario in excitations:
+            scenario = excitations[scenario](robot.params, duration=args.duration, seed=seed)
+        log = simulate_log(
+            scenario, robot, SPEC_SENSORS, seed=seed, duration=args.duration,
+            noise_seed=args.noise_seed,
+        )  # fmt: skip
+    except ValueError as exc:  # e.g. a duration too short for an excitation's sweep
+        raise _BadInput(f"{args.scenario}: --duration {args.duration:g} s: {exc}") from exc
     try:
         uhp_io.write_log(log, args.out)
     except OSError as exc:
@@ -402,13 +474,22 @@ examples:
 
 
 def _cmd_identify(args: argparse.Namespace) -> int:
-    from .identify import IdentificationError, identify_logs
+    from .identify import IdentificationError, identify_logs, is_locked
+    from .logmap import check_plausible
     from .params import dump_params
 
     if args.output.suffix.lower() != ".toml":
         raise _BadInput(f"{args.output}: the parameter file must end in .toml")
     p, p_source = _load(args.params)
-    logs = [(str(path), uhp_io.read_log(path)) for path in args.logs]
+    logmap = _load_map(args.map)
+    logs = [(str(path), uhp_io.read_log(path, logmap, p)) for path in args.logs]
+    for name, log in logs:
+        check_plausible(log, p, logmap or LogMap(), name)
+        if not is_locked(log, p) and not {"F_Cn_x", "F_Cn_y", "F_Cn_z"} <= set(log.columns):
+            print(
+                f"note: {name}: not used: neither taken with the Pantograph locked at P0 (motor "
+                "identification) nor carrying F_Cn_x/y/z (Pantograph identification)"
+            )
     try:
         res = identify_logs(logs, p, args.what)
     except IdentificationError as exc:
@@ -526,11 +607,21 @@ def _add_estimate(verbs: argparse._SubParsersAction) -> None:
     )
     est.add_argument(
         "--observer-gain",
-        type=_positive_float,
+        type=_finite_positive,
         default=MOMENTUM_GAIN,
         metavar="K",
         help=f"momentum-observer gain [1/s] (default {MOMENTUM_GAIN:g})",
     )
+    est.add_argument(
+        "--map", type=Path, metavar="MAP.toml",
+        help="the log's column names and units (TOML: [columns], [units], [scale], [offset], "
+        "[tdms], [encoder], [motor]; docs/logs.md)",
+    )  # fmt: skip
+    est.add_argument(
+        "--gap-tolerance", type=_fraction, default=uhp_io.GAP_TOLERANCE, metavar="R",
+        help="a step of t more than this fraction off the sample period is a gap (default "
+        f"{uhp_io.GAP_TOLERANCE:g}: 1 %%; host timestamps that jitter need more)",
+    )  # fmt: skip
     est.set_defaults(func=_cmd_estimate)
 
 
@@ -576,7 +667,7 @@ def _add_validate(verbs: argparse._SubParsersAction) -> None:
         "default: the --params set). Use it to judge identified parameters.",
     )  # fmt: skip
     val.add_argument(
-        "--duration", type=_positive_float, default=20.0, metavar="S",
+        "--duration", type=_duration, default=20.0, metavar="S",
         help="seconds logged per experiment (default 20, the paper's four 5 s periods)",
     )  # fmt: skip
     val.set_defaults(func=_cmd_validate)
@@ -607,14 +698,17 @@ def _add_simulate(verbs: argparse._SubParsersAction) -> None:
         "excitations excite-motor (Pantograph locked), excite-pantograph (the user moves the "
         "handle) and excite-workspace (the drums sweep the workspace, nobody at the handle)",
     )
-    sim.add_argument("--duration", type=float, required=True, metavar="S", help="seconds to log")
+    sim.add_argument(
+        "--duration", type=_duration, required=True, metavar="S",
+        help=f"seconds to log (at most {MAX_DURATION:g})",
+    )  # fmt: skip
     sim.add_argument("--out", type=Path, required=True, metavar="LOG", help="log (.csv/.parquet)")
     sim.add_argument("--params", type=Path, metavar="FILE", help="parameter file (TOML)")
     sim.add_argument(
         "--truth-seed", type=_truth_seed, default=0, metavar="N",
         help="seed of the truth robot (and of the noise, unless --noise-seed)",
     )  # fmt: skip
-    sim.add_argument("--noise-seed", type=int, metavar="N", help="seed of the sensor noise")
+    sim.add_argument("--noise-seed", type=_seed, metavar="N", help="seed of the sensor noise")
     sim.set_defaults(func=_cmd_simulate)
 
 
@@ -633,6 +727,9 @@ def _add_identify(verbs: argparse._SubParsersAction) -> None:
     )
     ide.add_argument("-o", "--output", type=Path, required=True, metavar="PARAMS.toml")
     ide.add_argument("--params", type=Path, metavar="FILE", help="starting parameter set")
+    ide.add_argument(
+        "--map", type=Path, metavar="MAP.toml", help="the logs' column names and units"
+    )
     ide.set_defaults(func=_cmd_identify)
 
 
@@ -668,7 +765,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         devnull = os.open(os.devnull, os.O_WRONLY)
         os.dup2(devnull, sys.stdout.fileno())  # no second error when Python flushes at exit
         return 0
-    except (_BadInput, uhp_io.LogFormatError, OSError) as exc:
+    except (_BadInput, uhp_io.LogFormatError, MapError, OSError) as exc:
         if isinstance(exc, OSError) and exc.filename is not None:
             msg = f"{exc.filename}: {exc.strerror or exc}"
         else:
