@@ -150,16 +150,6 @@ def _fraction(text: str) -> float:
     return v
 
 
-def _seed(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
-    if not 0 <= v < 2**63:
-        raise argparse.ArgumentTypeError(f"must be a non-negative integer, got {v}")
-    return v
-
-
 def _load_map(path: Path | None) -> LogMap | None:
     return None if path is None else load_map(path)
 
@@ -173,6 +163,8 @@ def _cmd_estimate(args: argparse.Namespace) -> int:
 
     if uhp_io.log_format(args.output) not in WRITABLE:  # refuse a bad output before any work
         raise _BadInput(f"{args.output}: cannot write TDMS (write .csv, .parquet or .mat)")
+    if not args.output.parent.is_dir():
+        raise _BadInput(f"{args.output}: cannot write: No such directory")
     p, p_source = _load(args.params)
     logmap = _load_map(args.map)
     force = None if args.force == "none" else args.force
@@ -196,7 +188,7 @@ def _cmd_estimate(args: argparse.Namespace) -> int:
         else:
             res = run(args.log)
             source = str(args.log)
-    except PermissionError as exc:
+    except OSError as exc:  # the readers report input errors as LogFormatError
         raise _BadInput(f"{args.output}: cannot write: {exc.strerror or exc}") from exc
     _print_estimate(args, res, source, p_source, logmap)
     return 0
@@ -427,7 +419,14 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     from .twin.sensors import SPEC_SENSORS
     from .twin.truth import truth_params
 
-    uhp_io.log_format(args.out)
+    if uhp_io.log_format(args.out) not in WRITABLE:
+        raise _BadInput(f"{args.out}: cannot write TDMS (write .csv, .parquet or .mat)")
+    if not (0 < args.duration <= MAX_DURATION):  # also NaN and inf
+        raise _BadInput(
+            f"--duration must be positive and at most {MAX_DURATION:g} s, got {args.duration}"
+        )
+    if args.noise_seed is not None and not 0 <= args.noise_seed < 2**63:
+        raise _BadInput(f"--noise-seed must be a non-negative integer, got {args.noise_seed}")
     p, p_source = _load(args.params)
     robot = truth_params(p, args.truth_seed)
     seed = 0 if args.truth_seed is None else args.truth_seed
@@ -699,7 +698,7 @@ def _add_simulate(verbs: argparse._SubParsersAction) -> None:
         "handle) and excite-workspace (the drums sweep the workspace, nobody at the handle)",
     )
     sim.add_argument(
-        "--duration", type=_duration, required=True, metavar="S",
+        "--duration", type=float, required=True, metavar="S",
         help=f"seconds to log (at most {MAX_DURATION:g})",
     )  # fmt: skip
     sim.add_argument("--out", type=Path, required=True, metavar="LOG", help="log (.csv/.parquet)")
@@ -708,7 +707,7 @@ def _add_simulate(verbs: argparse._SubParsersAction) -> None:
         "--truth-seed", type=_truth_seed, default=0, metavar="N",
         help="seed of the truth robot (and of the noise, unless --noise-seed)",
     )  # fmt: skip
-    sim.add_argument("--noise-seed", type=_seed, metavar="N", help="seed of the sensor noise")
+    sim.add_argument("--noise-seed", type=int, metavar="N", help="seed of the sensor noise")
     sim.set_defaults(func=_cmd_simulate)
 
 

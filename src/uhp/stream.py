@@ -129,9 +129,21 @@ class _Writer:
 
 
 def _base(raw: pd.DataFrame, si: pd.DataFrame, conv: Converter) -> pd.DataFrame:
-    """The input columns written out: as read (a map), or the coerced spec log (no map)."""
+    """The input columns written out: as read (a map), or the coerced spec log (no map);
+    columns with an estimate's name are left out (the new estimate replaces them)."""
     base = si if conv.logmap.is_identity() else raw
-    return base.drop(columns=[c for c in base.columns if c in uhp_io.ESTIMATE_COLUMNS])
+    return base.drop(columns=_replaced(base))
+
+
+def _replaced(df: pd.DataFrame) -> list[str]:
+    return [c for c in df.columns if c in uhp_io.ESTIMATE_COLUMNS]
+
+
+def _replaced_note(df: pd.DataFrame) -> list[str]:
+    names = _replaced(df)
+    if not names:
+        return []
+    return [f"replaced existing column(s) {', '.join(map(str, names))} with new estimates"]
 
 
 def _check_window(t: np.ndarray, dt0: float | None, tol: float, row: int, src: str) -> float:
@@ -175,6 +187,7 @@ class _Stream:
             self.run.coerced[k] = self.run.coerced.get(k, 0) + v
         if self.raw is None:
             check_plausible(si, self.opts.p, self.conv.logmap, self.src)
+            self.run.notes += _replaced_note(si if self.conv.logmap.is_identity() else raw)
             self.raw, self.si = raw, si
         else:
             self.raw = pd.concat([self.raw, raw], ignore_index=True)
@@ -239,6 +252,7 @@ def _in_memory(path: Path, out: Path, opts: _Options, conv: Converter, src: str)
     frame = pd.concat([_base(raw, si, conv), opts.estimate(si)], axis=1)
     uhp_io.write_log(frame, out)
     run = EstimateRun(chunked=False, coerced=dict(si.attrs.get("coerced", {})))
+    run.notes += _replaced_note(si if conv.logmap.is_identity() else raw)
     run.add(frame["flag"].to_numpy())
     return run
 
