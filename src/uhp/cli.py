@@ -28,11 +28,9 @@ from pathlib import Path
 
 import numpy as np
 
-from . import __version__, mjcf
-from . import io as uhp_io
-from .estimate import MOMENTUM_GAIN
+from . import __version__
 from .flags import Flag
-from .logmap import LogMap, MapError, load_map
+from .logmap import GAP_TOLERANCE, LogMap, MapError, load_map
 from .params import (
     PARAM_UNITS,
     ParameterError,
@@ -42,6 +40,10 @@ from .params import (
     nominal,
 )
 from .params import nominal_d1_zero as _nominal_d1_zero
+from .readers import LogFormatError, log_format
+
+# The estimators, the twin, SciPy's signal, Numba's kernels and Matplotlib are imported by the
+# commands that need them, so that `uhp --help`, `uhp params` and usage errors answer at once.
 
 __all__ = ["PARAMETER_UNITS", "build_parser", "main"]
 
@@ -159,9 +161,10 @@ PROGRESS_ROWS = 1_000_000
 
 
 def _cmd_estimate(args: argparse.Namespace) -> int:
+    from . import io as uhp_io
     from . import stream
 
-    if uhp_io.log_format(args.output) not in WRITABLE:  # refuse a bad output before any work
+    if log_format(args.output) not in WRITABLE:  # refuse a bad output before any work
         raise _BadInput(f"{args.output}: cannot write TDMS (write .csv, .parquet or .mat)")
     if not args.output.parent.is_dir():
         raise _BadInput(f"{args.output}: cannot write: No such directory")
@@ -173,10 +176,12 @@ def _cmd_estimate(args: argparse.Namespace) -> int:
         if n >= PROGRESS_ROWS:
             _progress(i, n, "estimate")
 
+    gain = uhp_io.MOMENTUM_GAIN if args.observer_gain is None else args.observer_gain
+
     def run(path: Path) -> stream.EstimateRun:
         return stream.estimate_file(
             p, path, args.output, logmap=logmap, force=force, causal=args.causal,
-            gain=args.observer_gain, velocity=args.velocity, gap_tolerance=args.gap_tolerance,
+            gain=gain, velocity=args.velocity, gap_tolerance=args.gap_tolerance,
             progress=progress,
         )  # fmt: skip
 
@@ -214,7 +219,7 @@ def _print_estimate(
         print(f"note: {n} non-numeric cell(s) in {col} read as NaN (flagged {flag})")
     for note in res.notes:  # type: ignore[attr-defined]
         print(f"note: {note}")
-    if args.gap_tolerance != uhp_io.GAP_TOLERANCE:
+    if args.gap_tolerance != GAP_TOLERANCE:
         print(
             f"note: --gap-tolerance {args.gap_tolerance:g} checks the sample period along the "
             "log; the differentiator's gap rule takes it once connected (today 1 %)"
@@ -239,6 +244,8 @@ def _cmd_export_mjcf(args: argparse.Namespace) -> int:
     if out.suffix.lower() != ".xml":  # also keeps a slip from overwriting a .toml parameter file
         raise _BadInput(f"{out}: the output must be an .xml file (MJCF)")
     p, p_source = _load(args.params)
+    from . import mjcf
+
     xml = mjcf.pantograph_mjcf(p, tendons=not args.no_tendons)
     try:
         out.write_text(xml, encoding="utf-8")
@@ -414,12 +421,13 @@ def _cmd_validate(args: argparse.Namespace) -> int:
 
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
+    from . import io as uhp_io
     from .twin import scenarios
     from .twin.logs import simulate_log
     from .twin.sensors import SPEC_SENSORS
     from .twin.truth import truth_params
 
-    if uhp_io.log_format(args.out) not in WRITABLE:
+    if log_format(args.out) not in WRITABLE:
         raise _BadInput(f"{args.out}: cannot write TDMS (write .csv, .parquet or .mat)")
     if not (0 < args.duration <= MAX_DURATION):  # also NaN and inf
         raise _BadInput(
@@ -481,6 +489,8 @@ def _cmd_identify(args: argparse.Namespace) -> int:
         raise _BadInput(f"{args.output}: the parameter file must end in .toml")
     p, p_source = _load(args.params)
     logmap = _load_map(args.map)
+    from . import io as uhp_io
+
     logs = [(str(path), uhp_io.read_log(path, logmap, p)) for path in args.logs]
     for name, log in logs:
         check_plausible(log, p, logmap or LogMap(), name)
@@ -607,9 +617,9 @@ def _add_estimate(verbs: argparse._SubParsersAction) -> None:
     est.add_argument(
         "--observer-gain",
         type=_finite_positive,
-        default=MOMENTUM_GAIN,
+        default=None,
         metavar="K",
-        help=f"momentum-observer gain [1/s] (default {MOMENTUM_GAIN:g})",
+        help="momentum-observer gain [1/s] (default: uhp.estimate.MOMENTUM_GAIN, 300)",
     )
     est.add_argument(
         "--map", type=Path, metavar="MAP.toml",
@@ -617,9 +627,9 @@ def _add_estimate(verbs: argparse._SubParsersAction) -> None:
         "[tdms], [encoder], [motor]; docs/logs.md)",
     )  # fmt: skip
     est.add_argument(
-        "--gap-tolerance", type=_fraction, default=uhp_io.GAP_TOLERANCE, metavar="R",
+        "--gap-tolerance", type=_fraction, default=GAP_TOLERANCE, metavar="R",
         help="a step of t more than this fraction off the sample period is a gap (default "
-        f"{uhp_io.GAP_TOLERANCE:g}: 1 %%; host timestamps that jitter need more)",
+        f"{GAP_TOLERANCE:g}: 1 %%; host timestamps that jitter need more)",
     )  # fmt: skip
     est.set_defaults(func=_cmd_estimate)
 
@@ -764,7 +774,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         devnull = os.open(os.devnull, os.O_WRONLY)
         os.dup2(devnull, sys.stdout.fileno())  # no second error when Python flushes at exit
         return 0
-    except (_BadInput, uhp_io.LogFormatError, MapError, OSError) as exc:
+    except (_BadInput, LogFormatError, MapError, OSError) as exc:
         if isinstance(exc, OSError) and exc.filename is not None:
             msg = f"{exc.filename}: {exc.strerror or exc}"
         else:

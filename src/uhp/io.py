@@ -36,7 +36,7 @@ from .estimate import (
     estimate_kinematics,
 )
 from .flags import Flag, flag_counts
-from .logmap import Converter, LogMap, MapError, default_converter
+from .logmap import GAP_TOLERANCE, Converter, LogMap, MapError, default_converter
 from .params import Params
 from .readers import LogFormatError, log_format, one_line, read_table, table_info, write_mat
 
@@ -86,11 +86,6 @@ ESTIMATE_COLUMNS: tuple[str, ...] = (
 
 #: File name of the shipped synthetic example log (in the package data ``uhp/data``).
 EXAMPLE_LOG = "example_synthetic.csv"
-
-
-#: Default relative tolerance of the gap rule (a step of ``t`` more than 1 % off the sample
-#: period is a gap); ``uhp estimate --gap-tolerance`` changes it.
-GAP_TOLERANCE = 0.01
 
 
 class ReplacedColumnsWarning(UserWarning):

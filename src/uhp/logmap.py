@@ -42,6 +42,7 @@ import numpy as np
 from .params import Params, nominal
 
 __all__ = [
+    "GAP_TOLERANCE",
     "SPEC_KINDS",
     "UNITS",
     "Converter",
@@ -50,6 +51,10 @@ __all__ = [
     "check_plausible",
     "load_map",
 ]
+
+#: Default relative tolerance of the gap rule (a step of ``t`` more than 1 % off the sample
+#: period is a gap); ``uhp estimate --gap-tolerance`` changes it.
+GAP_TOLERANCE = 0.01
 
 #: The physical kind of every spec §8 input column.
 SPEC_KINDS: dict[str, str] = {
