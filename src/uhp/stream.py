@@ -227,6 +227,9 @@ class _Stream:
         if self.si is None:
             raise LogFormatError(f"{self.src}: the log has no rows")
         self._emit(final=True)
+        if self.run.rows == 0:  # a header without rows: an output without rows, all columns
+            est = self.opts.estimate(self.si)
+            self.writer.write(pd.concat([_base(self.raw, self.si, self.conv), est], axis=1))
         return self.run
 
 
