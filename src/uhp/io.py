@@ -51,6 +51,7 @@ __all__ = [
     "ReplacedColumnsWarning",
     "apply_map",
     "coerce_required",
+    "estimate_frame",
     "estimate_log",
     "estimates_to_frame",
     "example_log",
@@ -334,10 +335,15 @@ def estimates_to_frame(
         cols(est.P_Cn, 3),
         np.full((n, 3), np.nan) if force is None else cols(force.F_Cn, 3),
     ]
-    values = np.concatenate(blocks, axis=1)
-    data: dict[str, np.ndarray] = dict(zip(ESTIMATE_COLUMNS[:-1], values.T, strict=True))
-    data["flag"] = flags.astype(np.int64)
-    return pd.DataFrame(data, index=index if index is not None else pd.RangeIndex(n))
+    # One (27, N) block, column after column: pandas keeps it as is (no copy), and each column
+    # is contiguous for the writers.  The kernels' outputs are rows already, so this is a copy.
+    values = np.concatenate([b.T for b in blocks], axis=0)
+    frame = pd.DataFrame(
+        values.T, columns=list(ESTIMATE_COLUMNS[:-1]), copy=False,
+        index=index if index is not None else pd.RangeIndex(n),
+    )  # fmt: skip
+    frame["flag"] = flags.astype(np.int64)
+    return frame
 
 
 def estimate_log(
@@ -351,6 +357,51 @@ def estimate_log(
     gap_tolerance: float = GAP_TOLERANCE,
 ) -> tuple[pd.DataFrame, dict[Flag, int]]:
     """Run the estimators over a log and append the estimates (spec §8).
+
+    :func:`estimate_frame` on ``df``, appended to its columns (see there for the estimators
+    and the parameters).
+
+    Returns
+    -------
+    out : DataFrame
+        Every column of ``df`` in its order and with its values, then the
+        :data:`ESTIMATE_COLUMNS`; same rows, same order, same index.  An input column with the
+        name of an estimate (e.g. a log that was estimated before) is replaced by the new
+        estimate, with a :class:`ReplacedColumnsWarning` that names it.
+    counts : dict of Flag to int
+        Number of rows that carry each flag (a row may carry several).
+
+    Raises
+    ------
+    LogFormatError
+        A required column is missing, or ``t`` is not strictly increasing (force estimate).
+    """
+    frame = estimate_frame(
+        p, df, force=force, causal=causal, gain=gain, velocity=velocity,
+        gap_tolerance=gap_tolerance,
+    )  # fmt: skip
+    replaced = [c for c in df.columns if c in ESTIMATE_COLUMNS]
+    if replaced:
+        warnings.warn(
+            f"replaced existing column(s) {', '.join(map(str, replaced))} with new estimates",
+            ReplacedColumnsWarning,
+            stacklevel=2,
+        )
+    out = pd.concat([df.drop(columns=replaced), frame], axis=1)
+    return out, flag_counts(frame["flag"].to_numpy())
+
+
+def estimate_frame(
+    p: Params,
+    df: pd.DataFrame,
+    *,
+    force: Literal["inverse-dynamics", "momentum"] | None = "inverse-dynamics",
+    causal: bool = False,
+    gain: float = MOMENTUM_GAIN,
+    velocity: Literal["savgol", "tracking"] = "savgol",
+    gap_tolerance: float = GAP_TOLERANCE,
+) -> pd.DataFrame:
+    """The estimates of every row of a log (spec §8), as columns :data:`ESTIMATE_COLUMNS`.
 
     :func:`~uhp.estimate.estimate_kinematics` sees ``q_m1``, ``q_m2``, ``n_SA``, ``n_SB``
     (non-numeric cells as NaN, see :func:`coerce_required`);
@@ -383,13 +434,9 @@ def estimate_log(
 
     Returns
     -------
-    out : DataFrame
-        Every column of ``df`` in its order and with its values, then the
-        :data:`ESTIMATE_COLUMNS`; same rows, same order, same index.  An input column with the
-        name of an estimate (e.g. a log that was estimated before) is replaced by the new
-        estimate, with a :class:`ReplacedColumnsWarning` that names it.
-    counts : dict of Flag to int
-        Number of rows that carry each flag (a row may carry several).
+    DataFrame
+        The :data:`ESTIMATE_COLUMNS` (see :func:`estimates_to_frame`), one row per row of
+        ``df``, in its order, with its index.
 
     Raises
     ------
@@ -414,17 +461,7 @@ def estimate_log(
             )  # fmt: skip
         except ValueError as exc:
             raise LogFormatError(f"log: cannot estimate the contact force: {exc}") from exc
-    replaced = [c for c in df.columns if c in ESTIMATE_COLUMNS]
-    if replaced:
-        warnings.warn(
-            f"replaced existing column(s) {', '.join(map(str, replaced))} with new estimates",
-            ReplacedColumnsWarning,
-            stacklevel=2,
-        )
-    base = df.drop(columns=replaced)
-    frame = estimates_to_frame(est, index=base.index, force=f_est)
-    out = pd.concat([base, frame], axis=1)
-    return out, flag_counts(frame["flag"].to_numpy())
+    return estimates_to_frame(est, index=df.index, force=f_est)
 
 
 @contextmanager

@@ -2,7 +2,7 @@
 
 The file is read in chunks (pyarrow record batches, pandas' chunked CSV reader, TDMS channel
 ranges), each chunk converted to SI (:mod:`uhp.logmap`), estimated by
-:func:`uhp.io.estimate_log` over the chunk with an overlap of :func:`overlap_rows` samples
+:func:`uhp.io.estimate_frame` over the chunk with an overlap of :func:`overlap_rows` samples
 (at least a full differentiator window) on each side, and written at once (pyarrow's
 ``ParquetWriter``, CSV appended).  The kinematic estimates are per sample; the offline,
 zero-phase differentiator's output at a row depends only on the run around it within one
@@ -18,7 +18,6 @@ pass-through column whose type changes along a CSV (Parquet needs one schema).
 
 from __future__ import annotations
 
-import warnings
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -37,8 +36,8 @@ from .readers import LogFormatError, iter_tables, log_format, table_info
 
 __all__ = ["CHUNK_ROWS", "PARQUET_OPTIONS", "EstimateRun", "estimate_file", "overlap_rows"]
 
-#: Rows read per chunk (about 100 MB of estimates at the peak).
-CHUNK_ROWS = 262_144
+#: Rows read per chunk (some 30 MB of estimates; the peak RSS stays near 0.5-1 GiB).
+CHUNK_ROWS = 131_072
 #: ParquetWriter options of ``uhp estimate`` (and of the benchmark's I/O floor): no
 #: dictionary encoding (float columns do not repeat), Snappy compression.
 PARQUET_OPTIONS: dict[str, object] = {"use_dictionary": False, "compression": "snappy"}
@@ -84,13 +83,10 @@ class _Options:
     gap_tolerance: float
 
     def estimate(self, si: pd.DataFrame) -> pd.DataFrame:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", uhp_io.ReplacedColumnsWarning)
-            out, _ = uhp_io.estimate_log(
-                self.p, si, force=self.force, causal=self.causal, gain=self.gain,
-                velocity=self.velocity, gap_tolerance=self.gap_tolerance,
-            )  # fmt: skip
-        return out[list(uhp_io.ESTIMATE_COLUMNS)]
+        return uhp_io.estimate_frame(
+            self.p, si, force=self.force, causal=self.causal, gain=self.gain,
+            velocity=self.velocity, gap_tolerance=self.gap_tolerance,
+        )  # fmt: skip
 
 
 class _Writer:
