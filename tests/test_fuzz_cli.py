@@ -124,6 +124,40 @@ def test_estimate_keeps_every_row_in_order(df, force):
         shutil.rmtree(d, ignore_errors=True)
 
 
+@SETTINGS
+@given(
+    data=st.binary(max_size=600),
+    ext=st.sampled_from([".tdms", ".mat", ".parquet", ".pq", ".csv", ".xlsx", ""]),
+    prefix=st.sampled_from([b"", b"TDSm", b"PAR1", b"MATLAB 5.0 MAT-file", b"\x89HDF\r\n\x1a\n"]),
+)
+def test_estimate_any_bytes(capsys, work, data, ext, prefix):
+    src = work / f"log{ext}"
+    src.write_bytes(prefix + data)
+    _run(capsys, "estimate", str(src), "-o", str(work / "o.parquet"))
+
+
+@fuzz(20)
+@given(cut=st.integers(0, 5000), fmt=st.sampled_from([".tdms", ".mat", ".parquet"]))
+def test_estimate_cut_files(capsys, work, cut, fmt):
+    """A real file of each binary format, cut off anywhere (a logger that died)."""
+    with uhp_io.example_log() as path:
+        df = uhp_io.read_log(path).drop(columns=["note"])
+    full = work / f"full{fmt}"
+    if fmt == ".tdms":
+        from nptdms import ChannelObject, TdmsWriter
+
+        with TdmsWriter(full) as w:
+            w.write_segment([ChannelObject("G", c, df[c].to_numpy()) for c in df.columns])
+    elif fmt == ".mat":
+        uhp_io.write_log(df, full)
+    else:
+        uhp_io.write_log(df, full)
+    data = full.read_bytes()
+    src = work / f"cut{fmt}"
+    src.write_bytes(data[: min(cut, len(data) - 1)])
+    _run(capsys, "estimate", str(src), "-o", str(work / "o.csv"))
+
+
 maps = st.fixed_dictionaries(
     {},
     optional={

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 from pathlib import Path
 
 import h5py
@@ -185,6 +186,21 @@ def test_chunked_equals_whole(tmp_path, rows, fmt):
     for col in uhp_io.ESTIMATE_COLUMNS:
         assert close(got[col], whole[col]), col
     assert np.isfinite(got["F_Cn_est_x"]).sum() > 0.9 * len(df)
+
+
+@pytest.mark.parametrize("name", ["lab.tdms", "lab.csv"])
+def test_progress_reaches_the_end(lab, name):
+    seen: list[tuple[int, int]] = []
+    m = load_map(lab["dir"] / "map.toml")
+    stream.estimate_file(
+        nominal(), lab["dir"] / name, lab["dir"] / "p.parquet", logmap=m, chunk_rows=100,
+        progress=lambda i, n: seen.append((i, n)),
+    )  # fmt: skip
+    if name.endswith(".csv"):  # a CSV does not say its length: no bar
+        assert seen == []
+    else:
+        assert seen[-1] == (lab["n"], lab["n"]) and len(seen) > 5
+        assert all(a[0] <= b[0] for a, b in itertools.pairwise(seen))
 
 
 def test_log_back_in_time_is_processed_in_memory(tmp_path):

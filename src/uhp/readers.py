@@ -20,8 +20,10 @@ from __future__ import annotations
 
 import csv
 import io as _stdio
+import logging
 import math
 from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Literal
@@ -38,6 +40,7 @@ __all__ = [
     "iter_tables",
     "log_format",
     "read_table",
+    "row_count",
     "table_info",
     "write_mat",
 ]
@@ -198,19 +201,22 @@ def _tdms_group(tdms: object, group: str | None, path: Path) -> object:
     return tdms[group]  # type: ignore[index]
 
 
-def _tdms_layout(grp: object, path: Path, time_name: str) -> tuple[list, int, float | None]:
+def _tdms_layout(
+    grp: object, path: Path, time_name: str, said: list[str] | None = None
+) -> tuple[list, int, float | None]:
     """The group's channels, their common length, and the waveform increment when the time
-    comes from the waveform properties (None when there is a time channel)."""
+    comes from the waveform properties (None when there is a time channel).  ``said``:
+    npTDMS' warnings on opening (a cut-off file explains channels of different lengths)."""
     chans = list(grp.channels())  # type: ignore[attr-defined]
     if not chans:
         raise LogFormatError(f"{path}: TDMS group {grp.name!r} has no channels")  # type: ignore[attr-defined]
     lengths = {c.name: len(c) for c in chans}
     if len(set(lengths.values())) > 1:
         desc = ", ".join(f"{k}: {v}" for k, v in lengths.items())
-        raise LogFormatError(
-            f"{path}: channels have different lengths ({desc}): logged at different rates, "
-            "resample them to one rate first"
-        )
+        why = "logged at different rates, resample them to one rate first"
+        if said:
+            why = f"the file is cut off (npTDMS: {said[0]})"
+        raise LogFormatError(f"{path}: channels have different lengths ({desc}): {why}")
     if any(c.name == time_name for c in chans):
         return chans, len(chans[0]), None
     incs = {c.name: c.properties.get("wf_increment") for c in chans}
@@ -232,12 +238,41 @@ def _tdms_layout(grp: object, path: Path, time_name: str) -> tuple[list, int, fl
     return chans, len(chans[0]), dt
 
 
+class _Collect(logging.Handler):
+    """Keeps npTDMS' warnings (a cut-off last segment, ...) as notes instead of stderr noise."""
+
+    def __init__(self) -> None:
+        super().__init__(logging.WARNING)
+        self.notes: list[str] = []
+
+    def emit(self, record: logging.LogRecord) -> None:
+        self.notes.append(" ".join(record.getMessage().split()))
+
+
+@contextmanager
+def _nptdms_quiet() -> Iterator[_Collect]:
+    # npTDMS gives each of its module loggers its own stderr handler (nptdms.log).
+    from nptdms.log import log_manager
+
+    handler = _Collect()
+    loggers = list(log_manager.loggers.values())
+    for log in loggers:
+        log.removeHandler(log_manager.console_handler)
+        log.addHandler(handler)
+    try:
+        yield handler
+    finally:
+        for log in loggers:
+            log.removeHandler(handler)
+            log.addHandler(log_manager.console_handler)
+
+
 def _tdms_chunks(
     path: Path, rows: int | None, group: str | None, time_name: str
 ) -> Iterator[pd.DataFrame]:
     from nptdms import TdmsFile
 
-    with TdmsFile.open(path) as tdms:
+    with _nptdms_quiet(), TdmsFile.open(path) as tdms:  # table_info says what it warns
         grp = _tdms_group(tdms, group, path)
         chans, n, dt = _tdms_layout(grp, path, time_name)
         start = float(chans[0].properties.get("wf_start_offset", 0.0)) if dt else 0.0
@@ -394,14 +429,37 @@ def table_info(
         if fmt == "tdms":
             from nptdms import TdmsFile
 
-            with TdmsFile.open(path) as tdms:
+            with _nptdms_quiet() as said, TdmsFile.open(path) as tdms:
                 grp = _tdms_group(tdms, tdms_group, path)
-                return TableInfo(waveform_time=_tdms_layout(grp, path, time_name)[2] is not None)
+                wf = _tdms_layout(grp, path, time_name, said.notes)[2] is not None
+            notes = tuple(f"{path}: npTDMS: {n}" for n in said.notes)
+            return TableInfo(waveform_time=wf, notes=notes)
     except LogFormatError:
         raise
     except Exception as exc:  # as in iter_tables: corrupt files raise what their library likes
         raise LogFormatError(f"{path}: cannot read as {fmt.upper()}: {one_line(exc)}") from exc
     return TableInfo()
+
+
+def row_count(path: str | Path, *, tdms_group: str | None = None) -> int | None:
+    """Rows of a Parquet or TDMS log from its metadata (None for CSV and MAT, or when the
+    file cannot tell)."""
+    path = Path(path)
+    fmt = log_format(path)
+    try:
+        if fmt == "parquet":
+            import pyarrow.parquet as pq
+
+            return int(pq.ParquetFile(path).metadata.num_rows)
+        if fmt == "tdms":
+            from nptdms import TdmsFile
+
+            with _nptdms_quiet(), TdmsFile.open(path) as tdms:
+                chans = list(_tdms_group(tdms, tdms_group, path).channels())  # type: ignore[attr-defined]
+                return len(chans[0]) if chans else 0
+    except Exception:
+        return None
+    return None
 
 
 def read_table(

@@ -32,7 +32,7 @@ from .differentiator import Differentiator, sample_period
 from .flags import Flag, flag_counts
 from .logmap import Converter, LogMap, check_plausible
 from .params import Params
-from .readers import LogFormatError, iter_tables, log_format, table_info
+from .readers import LogFormatError, iter_tables, log_format, row_count, table_info
 
 __all__ = ["CHUNK_ROWS", "PARQUET_OPTIONS", "EstimateRun", "estimate_file", "overlap_rows"]
 
@@ -229,18 +229,6 @@ class _Stream:
         return self.run
 
 
-def _total_rows(path: Path) -> int | None:
-    fmt = log_format(path)
-    try:
-        if fmt == "parquet":
-            import pyarrow.parquet as pq
-
-            return pq.ParquetFile(path).metadata.num_rows
-    except (OSError, pa.ArrowException):
-        return None
-    return None
-
-
 def _in_memory(path: Path, out: Path, opts: _Options, conv: Converter, src: str) -> EstimateRun:
     raw = pd.concat(list(_chunks(path, conv, None)), ignore_index=True)
     tname = conv.logmap.name("t")
@@ -328,7 +316,7 @@ def _chunked(
 ) -> EstimateRun:
     writer = _Writer(out)
     stream = _Stream(opts, conv, writer, str(path))
-    total = _total_rows(path)
+    total = row_count(path, tdms_group=conv.logmap.tdms_group)
     try:
         for raw in _chunks(path, conv, rows):
             stream.feed(raw)
