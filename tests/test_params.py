@@ -11,10 +11,14 @@ import pytest
 from conftest import D1_ZERO, NOMINAL
 from uhp.params import (
     PARAM_UNITS,
+    PLAUSIBLE,
     ParameterError,
+    check_plausible,
     derived_quantities,
     dump_params,
     load_params,
+    nominal,
+    nominal_d1_zero,
     params_from_dict,
     params_to_dict,
 )
@@ -152,3 +156,31 @@ def test_sequences_are_frozen_to_tuples():
 def test_every_parameter_has_a_unit():
     names = {f"{sec}.{k}" for sec, table in params_to_dict(NOMINAL).items() for k in table}
     assert names == set(PARAM_UNITS)
+
+
+@pytest.mark.parametrize(
+    ("section", "key", "factor", "unit"),
+    [
+        ("pantograph", "l3", 1e3, "mm"),
+        ("drive", "r_p1", 1e3, "mm"),
+        ("drive", "k_S", 1e-3, "N/mm"),
+        ("pantograph", "m", 1e3, "g"),
+        ("motor", "k_t", 1e3, "mN m/A"),
+        ("motor", "F_c", 1e3, "mN m"),
+    ],
+)
+def test_implausible_units_are_named(section, key, factor, unit):
+    """A value written in another unit (mm, g, N/mm, ...) is refused naming the parameter and
+    the unit it was probably written in, even where the set's own checks would fail first."""
+    d = params_to_dict(nominal())
+    v = d[section][key]
+    d[section][key] = [x * factor for x in v] if isinstance(v, list) else v * factor
+    with pytest.raises(ParameterError, match=f"probably in {unit}$") as info:
+        params_from_dict(d)
+    assert info.value.name == f"{section}.{key}"
+
+
+def test_plausible_ranges_hold_the_shipped_sets():
+    for p in (nominal(), nominal_d1_zero()):
+        check_plausible(p)
+    assert set(PLAUSIBLE) <= set(PARAM_UNITS)

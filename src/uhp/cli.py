@@ -4,8 +4,11 @@ Verbs::
 
     uhp params show [FILE] [--d1-zero]   every parameter with its unit, and derived quantities
     uhp params check FILE                validate a parameter file: "ok" or the reason
-    uhp estimate LOG -o OUT [--params FILE]
-    uhp estimate --example -o OUT        estimate every sample of a log (spec §8)
+    uhp estimate LOG -o OUT [--params FILE] [--map MAP.toml] [--gap-tolerance R]
+    uhp estimate --example -o OUT        estimate every sample of a log (spec §8): CSV,
+                                         Parquet, TDMS or MAT in, in chunks (docs/logs.md)
+    uhp identify LOG... -o PARAMS.toml [--map MAP.toml]
+                                         motor and Pantograph parameters from logs
     uhp export-mjcf OUT.xml [--params FILE] [--no-tendons]
                                          MJCF (MuJoCo) model of the Pantograph
     uhp validate [--params FILE] [--truth-seed N] [--out DIR]
@@ -211,12 +214,10 @@ def _print_estimate(
     for col, n in res.coerced.items():  # type: ignore[attr-defined]
         # NaN in q_m or n_S is flagged NON_FINITE_INPUT; a NaN time only leaves its row out
         # of the derivatives (DERIVATIVE_UNAVAILABLE when the force is estimated).
-        flag = (
-            "DERIVATIVE_UNAVAILABLE"
-            if col == (logmap or LogMap()).name("t")
-            else ("NON_FINITE_INPUT")
-        )
-        print(f"note: {n} non-numeric cell(s) in {col} read as NaN (flagged {flag})")
+        flag = "flagged NON_FINITE_INPUT"
+        if col == (logmap or LogMap()).name("t"):
+            flag = "not flagged" if args.force == "none" else "flagged DERIVATIVE_UNAVAILABLE"
+        print(f"note: {n} non-numeric cell(s) in {col} read as NaN ({flag})")
     for note in res.notes:  # type: ignore[attr-defined]
         print(f"note: {note}")
     if args.gap_tolerance != GAP_TOLERANCE:
@@ -290,12 +291,15 @@ example:
 """
 
 _EPILOG_ESTIMATE = """\
-Reads a log (CSV or Parquet, spec §8 columns t, q_m1, q_m2, n_SA, n_SB; other columns pass
-through), estimates P_Tr, n_SC, n_SD, T_A..T_D, F_Tr, tau_S, alpha, phi1..3, P_H, P_Cn, the
-user's contact force F_Cn_est (its tangential part: the component along the bar is
+Reads a log (CSV, Parquet, LabVIEW TDMS or MATLAB .mat; spec §8 columns t, q_m1, q_m2, n_SA,
+n_SB in SI, or a rig's own names and units through --map; other columns pass through),
+estimates P_Tr, n_SC, n_SD, T_A..T_D, F_Tr, tau_S, alpha, phi1..3, P_H, P_Cn, the user's
+contact force F_Cn_est (its tangential part: the component along the bar is
 unobservable from the drive) and a per-row flag, and writes the log with these columns
-appended (format by the extension of OUT: .csv, .parquet, .pq).  Bad rows are kept, with NaN
-estimates and a flag naming the cause.
+appended (format by the extension of OUT: .csv, .parquet, .pq, .mat).  Bad rows are kept,
+with NaN estimates and a flag naming the cause.  Logs of any length are processed in chunks in
+bounded memory; a log whose values cannot be SI is refused, naming the column and its probable
+unit.
 
 The contact force comes from inverse dynamics on an offline, zero-phase Savitzky-Golay
 differentiator (default), the same with the causal differentiator (--causal, as online), or a
@@ -305,6 +309,7 @@ examples:
   uhp estimate --example -o example_estimates.csv
   uhp estimate run1.parquet -o run1_estimates.parquet --params my_robot.toml
   uhp estimate run1.csv -o online.csv --force momentum --observer-gain 100
+  uhp estimate rig.tdms -o rig_estimates.parquet --map rig_map.toml
 """
 
 
@@ -594,7 +599,9 @@ def _add_estimate(verbs: argparse._SubParsersAction) -> None:
         formatter_class=_Formatter,
     )
     inp = est.add_mutually_exclusive_group(required=True)
-    inp.add_argument("log", nargs="?", type=Path, metavar="LOG", help="input log (.csv/.parquet)")
+    inp.add_argument(
+        "log", nargs="?", type=Path, metavar="LOG", help="input log (.csv/.parquet/.tdms/.mat)"
+    )
     inp.add_argument("--example", action="store_true", help="use the shipped synthetic log")
     est.add_argument("-o", "--output", type=Path, required=True, metavar="OUT", help="output log")
     est.add_argument("--params", type=Path, metavar="FILE", help="parameter file (TOML)")
@@ -730,7 +737,9 @@ def _add_identify(verbs: argparse._SubParsersAction) -> None:
         epilog=_EPILOG_IDENTIFY,
         formatter_class=_Formatter,
     )
-    ide.add_argument("logs", nargs="+", type=Path, metavar="LOG", help="logs (.csv/.parquet)")
+    ide.add_argument(
+        "logs", nargs="+", type=Path, metavar="LOG", help="logs (.csv/.parquet/.tdms/.mat)"
+    )
     ide.add_argument(
         "--what", choices=("motor", "pantograph", "all"), default="all", help="what to identify"
     )
