@@ -323,3 +323,24 @@ def test_labview_timestamps(tmp_path):
 def _write(df: pd.DataFrame, path: Path) -> Path:
     uhp_io.write_log(df, path)
     return path
+
+
+@pytest.mark.xfail(
+    strict=True,
+    raises=ZeroDivisionError,
+    reason="uhp._kernels._solve_one (njit, error_model='python') divides by h = 0 when a Newton "
+    "iterate lands on the sphere's edge; found by tests/test_fuzz_cli.py; _kernels.py is the "
+    "lead's (error_model='numpy' there, or a guard on h, fixes it)",
+)
+def test_kernel_zero_division_on_the_sphere_edge():
+    """A bad row (q_m1 = 1000 rad, the example's row at t = 9.78 s otherwise) must be flagged,
+    not crash the estimator: today it raises, so `uhp estimate` prints a traceback."""
+    from uhp.estimate import estimate_kinematics
+
+    est = estimate_kinematics(
+        nominal(),
+        np.array([[1000.0, -3.2604648972705146]]),
+        np.array([0.0007132716581801299]),
+        np.array([-0.0036080308393167046]),
+    )
+    assert est.flags[0] != 0

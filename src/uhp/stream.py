@@ -98,8 +98,10 @@ class _Writer:
         self.schema: pa.Schema | None = None
         self.first = True
 
-    def write(self, df: pd.DataFrame) -> None:
+    def write(self, base: pd.DataFrame, est: pd.DataFrame) -> None:
+        """Write the input columns ``base`` and the estimates ``est`` (same rows) side by side."""
         if self.fmt == "csv":
+            df = pd.concat([base.reset_index(drop=True), est.reset_index(drop=True)], axis=1)
             df.to_csv(
                 self.path, index=False, lineterminator="\n", header=self.first,
                 mode="w" if self.first else "a",
@@ -108,7 +110,12 @@ class _Writer:
             return
         import pyarrow.parquet as pq
 
-        table = pa.Table.from_pandas(df, preserve_index=False)
+        # Two conversions instead of one concatenated frame: the estimates' block goes to
+        # pyarrow without a copy into a 39-column frame first.
+        parts = [pa.Table.from_pandas(x, preserve_index=False) for x in (base, est)]
+        table = pa.Table.from_arrays(
+            parts[0].columns + parts[1].columns, names=parts[0].column_names + parts[1].column_names
+        )
         if self.pq is None:
             self.schema = table.schema.remove_metadata()
             self.pq = pq.ParquetWriter(self.path, self.schema, **PARQUET_OPTIONS)
@@ -209,10 +216,9 @@ class _Stream:
         _check_window(t, self.dt0, self.opts.gap_tolerance, a, self.src)
         est = self.opts.estimate(win).iloc[self.done - a : stop - a]
         core = slice(self.done - self.start, stop - self.start)
-        base = _base(self.raw.iloc[core], self.si.iloc[core], self.conv).reset_index(drop=True)
-        out = pd.concat([base, est.reset_index(drop=True)], axis=1)
-        self.writer.write(out)
-        self.run.add(out["flag"].to_numpy())
+        base = _base(self.raw.iloc[core], self.si.iloc[core], self.conv)
+        self.writer.write(base, est)
+        self.run.add(est["flag"].to_numpy())
         self.done = stop
         keep = max(0, self.done - self.W - self.start)
         self.raw = self.raw.iloc[keep:].reset_index(drop=True)
@@ -225,7 +231,7 @@ class _Stream:
         self._emit(final=True)
         if self.run.rows == 0:  # a header without rows: an output without rows, all columns
             est = self.opts.estimate(self.si)
-            self.writer.write(pd.concat([_base(self.raw, self.si, self.conv), est], axis=1))
+            self.writer.write(_base(self.raw, self.si, self.conv), est)
         return self.run
 
 
