@@ -295,3 +295,42 @@ def test_main_help_and_usage_errors(capsys):
     for argv in ([], ["--help"], ["nope"], ["estimate"], ["params"], ["simulate", "whole"]):
         code = main(argv)
         _check(code, capsys.readouterr().err)
+
+
+@pytest.mark.parametrize(
+    ("argv", "code", "words"),
+    [
+        (["simulate", "whole", "--duration", "inf", "--out", "{d}/s.csv"], 1, "--duration"),
+        (["simulate", "excite-motor", "--duration", "1", "--out", "{d}/s.csv"], 1, "too short"),
+        (["simulate", "whole", "--duration", "0.02", "--out", "{d}/s.csv", "--noise-seed", "-1"],
+         1, "--noise-seed"),
+        (["params", "check", "{d}/latin1.toml"], 1, "not a UTF-8 text file"),
+        (["estimate", "--example", "-o", "{d}/o.csv", "--observer-gain", "inf"], 2, "finite"),
+        (["estimate", "--example", "-o", "{d}/o.tdms"], 1, "cannot write TDMS"),
+        (["estimate", "--example", "-o", "{d}/o.csv", "--gap-tolerance", "2"], 2, "below 1"),
+    ],
+)  # fmt: skip
+def test_issue_examples_give_one_line(capsys, work, argv, code, words):
+    """The inputs issue 12 found by trying: each is one line naming the cause."""
+    (work / "latin1.toml").write_bytes("[drive]\nl1 = 0.25 # caf\xe9\n".encode("latin-1"))
+    got = main([a.format(d=work) for a in argv])
+    err = capsys.readouterr().err
+    _check(got, err)
+    assert got == code and words in err.strip().splitlines()[-1]
+
+
+def test_help_does_not_load_the_heavy_modules():
+    """`uhp --help` answers without SciPy's signal, Numba, Matplotlib or the twin (issue 12
+    item 6: they are imported by the commands that need them)."""
+    import subprocess
+    import sys
+
+    code = (
+        "import sys\nfrom uhp.cli import main\nmain(['--help'])\n"
+        "heavy = [m for m in ('scipy.signal', 'numba', 'matplotlib', 'uhp.twin', 'uhp.estimate')"
+        " if m in sys.modules]\nprint('HEAVY', heavy)"
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, check=True
+    ).stdout
+    assert "HEAVY []" in out
