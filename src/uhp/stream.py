@@ -19,6 +19,7 @@ pass-through column whose type changes along a CSV (Parquet needs one schema).
 from __future__ import annotations
 
 from collections.abc import Callable, Iterator
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Literal
@@ -97,6 +98,8 @@ class _Writer:
         self.pq: object | None = None
         self.schema: pa.Schema | None = None
         self.first = True
+        self.pool: ThreadPoolExecutor | None = None
+        self.pending: Future | None = None
 
     def write(self, base: pd.DataFrame, est: pd.DataFrame) -> None:
         """Write the input columns ``base`` and the estimates ``est`` (same rows) side by side."""
@@ -123,12 +126,28 @@ class _Writer:
             table = table.cast(self.schema)
         except (pa.ArrowInvalid, pa.ArrowTypeError, pa.ArrowNotImplementedError) as exc:
             raise _InMemory("a pass-through column changes type along the log") from exc
-        self.pq.write_table(table)  # type: ignore[attr-defined]
+        # Encoded and written on a second thread while the next chunk is estimated (pyarrow
+        # releases the GIL); at most one chunk waits, so memory stays bounded.
+        self._wait()
+        if self.pool is None:
+            self.pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="uhp-writer")
+        self.pending = self.pool.submit(self.pq.write_table, table)  # type: ignore[attr-defined]
+
+    def _wait(self) -> None:
+        if self.pending is not None:
+            pending, self.pending = self.pending, None
+            pending.result()  # the writer's error, if any, is raised here
 
     def close(self) -> None:
-        if self.pq is not None:
-            self.pq.close()  # type: ignore[attr-defined]
-            self.pq = None
+        try:
+            self._wait()
+        finally:
+            if self.pool is not None:
+                self.pool.shutdown()
+                self.pool = None
+            if self.pq is not None:
+                self.pq.close()  # type: ignore[attr-defined]
+                self.pq = None
 
 
 def _base(raw: pd.DataFrame, si: pd.DataFrame, conv: Converter) -> pd.DataFrame:
