@@ -85,8 +85,9 @@ def make_log(path: Path, rows: int) -> None:
     writer.close()
 
 
-def run_child(argv: list[str]) -> tuple[float, float, int]:
-    """Wall time [s], peak RSS [bytes] and exit status of a child process."""
+def run_child(argv: list[str]) -> tuple[float, float, int, float]:
+    """Wall time [s], peak RSS [bytes], exit status and CPU time (user + system) [s] of a
+    child process."""
     env = dict(os.environ, PYTHONPATH=str(SRC))
     t0 = time.perf_counter()
     proc = subprocess.Popen(argv, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
@@ -96,7 +97,7 @@ def run_child(argv: list[str]) -> tuple[float, float, int]:
     proc.returncode = os.waitstatus_to_exitcode(status)
     if proc.returncode != 0:
         print(err, file=sys.stderr)
-    return wall, usage.ru_maxrss * 1024.0, proc.returncode
+    return wall, usage.ru_maxrss * 1024.0, proc.returncode, usage.ru_utime + usage.ru_stime
 
 
 def main() -> int:
@@ -109,9 +110,11 @@ def main() -> int:
         make_log(src, args.rows)
         size = src.stat().st_size / 2**20
         print(f"log: {args.rows} rows at 1 kHz ({args.rows / 3.6e6:.2f} h), {size:.0f} MiB")
+        load = os.getloadavg()[0]
         # Warm-up: Numba's cache and the OS file cache, on a short run.
         run_child([sys.executable, "-m", "uhp", "estimate", "--example", "-o", str(out)])
-        wall, rss, code = run_child(
+        # (the I/O floor's CPU time exceeds its wall time: pyarrow reads and encodes on threads)
+        wall, rss, code, cpu = run_child(
             [sys.executable, "-m", "uhp", "estimate", str(src), "-o", str(out)]
         )
         if code != 0:
@@ -122,7 +125,7 @@ def main() -> int:
             print(f"uhp wrote {rows_out} rows of {args.rows}", file=sys.stderr)
             return 1
         n_est = len(uhp_io.ESTIMATE_COLUMNS)
-        floor, floor_rss, code = run_child(
+        floor, floor_rss, code, floor_cpu = run_child(
             [sys.executable, "-c", FLOOR, str(src), str(floor_out), str(CHUNK_ROWS), str(n_est),
              repr(PARQUET_OPTIONS)]
         )  # fmt: skip
@@ -130,12 +133,15 @@ def main() -> int:
             return 1
         print(
             f"uhp estimate: {wall:.2f} s, {args.rows / wall / 1e6:.3f} M rows/s, "
-            f"peak RSS {rss / 2**20:.0f} MiB"
+            f"peak RSS {rss / 2**20:.0f} MiB, CPU {cpu:.2f} s"
         )
         print(
             f"I/O floor (pyarrow read + write of the same columns, {PARQUET_OPTIONS}): "
             f"{floor:.2f} s, {args.rows / floor / 1e6:.3f} M rows/s, peak RSS "
-            f"{floor_rss / 2**20:.0f} MiB"
+            f"{floor_rss / 2**20:.0f} MiB, CPU {floor_cpu:.2f} s"
+        )
+        print(
+            f"load average before the runs: {load:.2f} on {os.cpu_count()} cores (shared machine)"
         )
         print("targets: >= 0.5 M rows/s, ratio <= 3, peak < 1024 MiB")
         print(f"ratio: {wall / floor:.2f}")
