@@ -6,7 +6,8 @@ repeated, written with pyarrow in row groups.  Then, each in a child process:
 
 * ``uhp estimate LOG -o OUT.parquet`` (the default inverse-dynamics contact force), timed
   wall-clock, its peak RSS from ``os.wait4``;
-* the I/O floor: reading the same input with pyarrow by record batches of the same size and
+* the I/O floor: reading the same input with pyarrow by record batches of the same size (row
+  group by row group, as uhp reads) and
   writing the same columns as uhp's output (the input's and 28 float64 columns of estimates)
   with ``pyarrow.parquet.ParquetWriter`` and uhp's writer options
   (:data:`uhp.stream.PARQUET_OPTIONS`).
@@ -47,7 +48,8 @@ src, out, rows, n_est = sys.argv[1], sys.argv[2], int(sys.argv[3]), int(sys.argv
 opts = eval(sys.argv[5])
 f = pq.ParquetFile(src)
 writer = None
-for batch in f.iter_batches(batch_size=rows):
+batches = (b for g in range(f.num_row_groups) for b in f.iter_batches(rows, row_groups=[g]))
+for batch in batches:  # by row group, as uhp reads
     cols = [batch.column(i) for i in range(batch.num_columns)]
     names = list(batch.schema.names)
     floats = [c for c in cols if pa.types.is_floating(c.type)]

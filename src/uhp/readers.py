@@ -176,8 +176,11 @@ def _parquet_chunks(path: Path, rows: int | None) -> Iterator[pd.DataFrame]:
         # A stored index is data, so it becomes leading column(s).
         yield df.reset_index(drop=isinstance(df.index, pd.RangeIndex))
         return
-    for batch in f.iter_batches(batch_size=rows):
-        yield batch.to_pandas()
+    # One row group at a time: iter_batches over the whole file keeps what it has read (its
+    # memory grows some 30 MB per million rows), over one row group it does not.
+    for group in range(f.num_row_groups):
+        for batch in f.iter_batches(batch_size=rows, row_groups=[group]):
+            yield batch.to_pandas()
 
 
 # ---------------------------------------------------------------------------------------------
