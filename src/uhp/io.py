@@ -8,7 +8,9 @@ A log has one row per sample and one column per signal, named as in spec §8, in
 * estimates (written by :func:`estimate_log`): :data:`ESTIMATE_COLUMNS`;
 * anything else passes through untouched, in its place.
 
-Files are CSV (``.csv``) or Parquet (``.parquet``, ``.pq``), chosen by the extension.  Rows are
+Files are CSV (``.csv``), Parquet (``.parquet``, ``.pq``), LabVIEW TDMS (``.tdms``, read only)
+or MATLAB (``.mat``), chosen by the extension (:mod:`uhp.readers`); a rig's own column names
+and units are mapped to these by :mod:`uhp.logmap` (docs/logs.md).  Rows are
 never dropped, reordered or deduplicated: a bad sample stays in its row, with NaN estimates and
 a :class:`~uhp.flags.Flag` bit mask that names the cause.
 """
@@ -57,6 +59,8 @@ __all__ = [
     "example_log",
     "log_format",
     "read_log",
+    "time_values",
+    "without_time",
     "write_log",
 ]
 

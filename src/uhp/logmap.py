@@ -49,7 +49,9 @@ __all__ = [
     "LogMap",
     "MapError",
     "check_plausible",
+    "default_converter",
     "load_map",
+    "map_from_dict",
 ]
 
 #: Default relative tolerance of the gap rule (a step of ``t`` more than 1 % off the sample

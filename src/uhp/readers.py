@@ -39,6 +39,7 @@ __all__ = [
     "TableInfo",
     "iter_tables",
     "log_format",
+    "one_line",
     "read_table",
     "row_count",
     "table_info",
