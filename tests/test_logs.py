@@ -126,6 +126,21 @@ def test_lab_layout_gives_the_si_estimates(lab, name, capsys):
     assert "map: " in capsys.readouterr().out
 
 
+@pytest.mark.parametrize("name", ["lab.tdms", "lab.csv"])
+def test_lab_layout_in_tiny_chunks(lab, name):
+    """Read and estimated 37 rows at a time (TDMS channel ranges, CSV chunks): the SI log's."""
+    d = lab["dir"]
+    ref, _ = uhp_io.estimate_log(nominal(), uhp_io.read_log(d / "si.csv"))
+    out = d / f"tiny_{name}.parquet"
+    stream.estimate_file(nominal(), d / name, out, logmap=load_map(d / "map.toml"), chunk_rows=37)
+    got = pd.read_parquet(out)
+    assert len(got) == lab["n"] and list(got.columns[:2]) == (
+        ["t", "Encoder 1"] if name.endswith(".tdms") else ["Time", "Encoder 1"]
+    )
+    for col in uhp_io.ESTIMATE_COLUMNS:
+        assert close(got[col], ref[col]), col
+
+
 def test_map_converts_to_si(lab):
     d = lab["dir"]
     m = load_map(d / "map.toml")
