@@ -359,3 +359,14 @@ def test_kernel_zero_division_on_the_sphere_edge():
         np.array([-0.0036080308393167046]),
     )
     assert est.flags[0] != 0
+
+
+def test_identify_reads_through_the_map(lab, capsys):
+    """`uhp identify --map` reads the lab's TDMS in SI (the example's motion is neither locked
+    nor carries F_Cn: a note per log and a one-line refusal)."""
+    d = lab["dir"]
+    argv = ["identify", str(d / "lab.tdms"), "--map", str(d / "map.toml"), "-o", str(d / "i.toml")]
+    assert main(argv) == 1
+    cap = capsys.readouterr()
+    assert f"{d / 'lab.tdms'}: not used" in cap.out
+    assert cap.err.startswith("uhp: error: cannot identify") and len(cap.err.splitlines()) == 1
