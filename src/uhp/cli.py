@@ -4,8 +4,11 @@ Verbs::
 
     uhp params show [FILE] [--d1-zero]   every parameter with its unit, and derived quantities
     uhp params check FILE                validate a parameter file: "ok" or the reason
-    uhp estimate LOG -o OUT [--params FILE]
-    uhp estimate --example -o OUT        estimate every sample of a log (spec §8)
+    uhp estimate LOG -o OUT [--params FILE] [--map MAP.toml] [--gap-tolerance R]
+    uhp estimate --example -o OUT        estimate every sample of a log (spec §8): CSV,
+                                         Parquet, TDMS or MAT in, in chunks (docs/logs.md)
+    uhp identify LOG... -o PARAMS.toml [--map MAP.toml]
+                                         motor and Pantograph parameters from logs
     uhp export-mjcf OUT.xml [--params FILE] [--no-tendons]
                                          MJCF (MuJoCo) model of the Pantograph
     uhp validate [--params FILE] [--truth-seed N] [--out DIR]
@@ -22,17 +25,15 @@ from __future__ import annotations
 import argparse
 import os
 import sys
-import warnings
 from collections.abc import Sequence
 from dataclasses import fields
 from pathlib import Path
 
 import numpy as np
 
-from . import __version__, mjcf
-from . import io as uhp_io
-from .estimate import MOMENTUM_GAIN
+from . import __version__
 from .flags import Flag
+from .logmap import GAP_TOLERANCE, LogMap, MapError, load_map
 from .params import (
     PARAM_UNITS,
     ParameterError,
@@ -42,10 +43,18 @@ from .params import (
     nominal,
 )
 from .params import nominal_d1_zero as _nominal_d1_zero
+from .readers import LogFormatError, log_format
+
+# The estimators, the twin, SciPy's signal, Numba's kernels and Matplotlib are imported by the
+# commands that need them, so that `uhp --help`, `uhp params` and usage errors answer at once.
 
 __all__ = ["PARAMETER_UNITS", "build_parser", "main"]
 
 PROG = "uhp"
+#: Longest simulated log [s] (``uhp simulate``, ``uhp validate --duration``): an hour at 1 kHz.
+MAX_DURATION = 3600.0
+#: Formats ``uhp estimate`` writes.
+WRITABLE = ("csv", "parquet", "mat")
 
 #: SI unit of every parameter, by dotted name (``-`` for dimensionless).
 PARAMETER_UNITS = PARAM_UNITS  # the parameter set's own table (uhp.params)
@@ -125,48 +134,98 @@ def _positive_float(text: str) -> float:
     return v
 
 
+def _finite_positive(text: str) -> float:
+    v = _positive_float(text)
+    if not np.isfinite(v):
+        raise argparse.ArgumentTypeError(f"must be finite, got {text}")
+    return v
+
+
+def _duration(text: str) -> float:
+    v = _finite_positive(text)
+    if v > MAX_DURATION:
+        raise argparse.ArgumentTypeError(f"at most {MAX_DURATION:g} s, got {text}")
+    return v
+
+
+def _fraction(text: str) -> float:
+    v = _finite_positive(text)
+    if not v < 0.5:
+        raise argparse.ArgumentTypeError(f"must be below 0.5 (of a period), got {text}")
+    return v
+
+
+def _load_map(path: Path | None) -> LogMap | None:
+    return None if path is None else load_map(path)
+
+
+#: Rows from which ``uhp estimate`` shows a progress bar (about 2 s of work).
+PROGRESS_ROWS = 1_000_000
+
+
 def _cmd_estimate(args: argparse.Namespace) -> int:
-    uhp_io.log_format(args.output)  # refuse a bad output name before doing any work
-    p, p_source = _load(args.params)
-    if args.example:
-        with uhp_io.example_log() as path:
-            df = uhp_io.read_log(path)
-        source = f"shipped synthetic example ({uhp_io.EXAMPLE_LOG})"
-    else:
-        df = uhp_io.read_log(args.log)
-        source = str(args.log)
+    from . import io as uhp_io
+    from . import stream
+
+    if log_format(args.output) not in WRITABLE:  # refuse a bad output before any work
+        raise _BadInput(f"{args.output}: cannot write TDMS (write .csv, .parquet or .mat)")
+    if not args.output.parent.is_dir():
+        raise _BadInput(f"{args.output}: cannot write: No such directory")
     if args.online and (args.causal or args.velocity != "savgol" or args.force == "none"):
         raise _BadInput(
             "--online is causal with its own velocity (the tracking filter) and a force "
             "estimator: leave out --causal, --velocity and --force none"
         )
     args.force = args.force or ("momentum" if args.online else "inverse-dynamics")
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always", uhp_io.ReplacedColumnsWarning)
-        if args.online:
-            out, counts = uhp_io.estimate_log_online(
-                p, df, force=args.force, gain=args.observer_gain
-            )
-        else:
-            force = None if args.force == "none" else args.force
-            out, counts = uhp_io.estimate_log(
-                p, df, force=force, causal=args.causal, gain=args.observer_gain,
-                velocity=args.velocity,
-            )  # fmt: skip
-    try:
-        uhp_io.write_log(out, args.output)
-    except OSError as exc:
-        raise _BadInput(f"{args.output}: cannot write: {exc.strerror or exc}") from exc
+    p, p_source = _load(args.params)
+    logmap = _load_map(args.map)
+    force = None if args.force == "none" else args.force
 
+    def progress(i: int, n: int) -> None:
+        if n >= PROGRESS_ROWS:
+            _progress(i, n, "estimate")
+
+    gain = uhp_io.MOMENTUM_GAIN if args.observer_gain is None else args.observer_gain
+
+    def run(path: Path) -> stream.EstimateRun:
+        return stream.estimate_file(
+            p, path, args.output, logmap=logmap, force=force, causal=args.causal,
+            gain=gain, velocity=args.velocity, gap_tolerance=args.gap_tolerance,
+            online=args.online, progress=progress,
+        )  # fmt: skip
+
+    try:
+        if args.example:
+            with uhp_io.example_log() as path:
+                res = run(path)
+            source = f"shipped synthetic example ({uhp_io.EXAMPLE_LOG})"
+        else:
+            res = run(args.log)
+            source = str(args.log)
+    except OSError as exc:  # the readers report input errors as LogFormatError
+        raise _BadInput(f"{args.output}: cannot write: {exc.strerror or exc}") from exc
+    _print_estimate(args, res, source, p_source, logmap)
+    return 0
+
+
+def _print_estimate(
+    args: argparse.Namespace, res: object, source: str, p_source: str, logmap: LogMap | None
+) -> None:
     print(f"input: {source}")
     print(f"parameters: {p_source}")
-    n_flagged = int((out["flag"].to_numpy() != 0).sum())
-    for line in _summary(len(df), len(out), counts, n_flagged):
+    if logmap is not None:
+        print(f"map: {logmap.source}")
+    for line in _summary(res.rows, res.rows, res.counts, res.flagged):  # type: ignore[attr-defined]
         print(line)
-    for col, n in df.attrs.get("coerced", {}).items():
-        print(f"note: {n} non-numeric cell(s) in {col} read as NaN (flagged NON_FINITE_INPUT)")
-    for w in caught:
-        print(f"note: {w.message}")
+    for col, n in res.coerced.items():  # type: ignore[attr-defined]
+        # NaN in q_m or n_S is flagged NON_FINITE_INPUT, a NaN time NON_FINITE_TIME (its row
+        # keeps its kinematics; the derivatives skip it)
+        flag = "flagged NON_FINITE_INPUT"
+        if col == (logmap or LogMap()).name("t"):
+            flag = "flagged NON_FINITE_TIME"
+        print(f"note: {n} non-numeric cell(s) in {col} read as NaN ({flag})")
+    for note in res.notes:  # type: ignore[attr-defined]
+        print(f"note: {note}")
     if args.force == "none":
         print("contact force: not estimated (F_Cn_est_x/y/z are NaN)")
     else:
@@ -182,7 +241,6 @@ def _cmd_estimate(args: argparse.Namespace) -> int:
             "component along the bar is unobservable from the drive"
         )
     print(f"output: {args.output}")
-    return 0
 
 
 def _cmd_export_c(args: argparse.Namespace) -> int:
@@ -190,8 +248,11 @@ def _cmd_export_c(args: argparse.Namespace) -> int:
     from .model import model
     from .online import c_sources_for, online_config
 
+    from .estimate import MOMENTUM_GAIN
+
+    gain = MOMENTUM_GAIN if args.observer_gain is None else args.observer_gain
     try:
-        cfg = online_config(dt=args.dt, force=args.force, gain=args.observer_gain)
+        cfg = online_config(dt=args.dt, force=args.force, gain=gain)
     except ValueError as exc:
         raise _BadInput(str(exc)) from exc
     if args.params_struct is not None:
@@ -226,6 +287,8 @@ def _cmd_export_mjcf(args: argparse.Namespace) -> int:
     if out.suffix.lower() != ".xml":  # also keeps a slip from overwriting a .toml parameter file
         raise _BadInput(f"{out}: the output must be an .xml file (MJCF)")
     p, p_source = _load(args.params)
+    from . import mjcf
+
     xml = mjcf.pantograph_mjcf(p, tendons=not args.no_tendons)
     try:
         out.write_text(xml, encoding="utf-8")
@@ -270,12 +333,15 @@ example:
 """
 
 _EPILOG_ESTIMATE = """\
-Reads a log (CSV or Parquet, spec §8 columns t, q_m1, q_m2, n_SA, n_SB; other columns pass
-through), estimates P_Tr, n_SC, n_SD, T_A..T_D, F_Tr, tau_S, alpha, phi1..3, P_H, P_Cn, the
-user's contact force F_Cn_est (its tangential part: the component along the bar is
+Reads a log (CSV, Parquet, LabVIEW TDMS or MATLAB .mat; spec §8 columns t, q_m1, q_m2, n_SA,
+n_SB in SI, or a rig's own names and units through --map; other columns pass through),
+estimates P_Tr, n_SC, n_SD, T_A..T_D, F_Tr, tau_S, alpha, phi1..3, P_H, P_Cn, the user's
+contact force F_Cn_est (its tangential part: the component along the bar is
 unobservable from the drive) and a per-row flag, and writes the log with these columns
-appended (format by the extension of OUT: .csv, .parquet, .pq).  Bad rows are kept, with NaN
-estimates and a flag naming the cause.
+appended (format by the extension of OUT: .csv, .parquet, .pq, .mat).  Bad rows are kept,
+with NaN estimates and a flag naming the cause.  Logs of any length are processed in chunks in
+bounded memory; a log whose values cannot be SI is refused, naming the column and its probable
+unit.
 
 The contact force comes from inverse dynamics on an offline, zero-phase Savitzky-Golay
 differentiator (default), the same with the causal differentiator (--causal, as online), or a
@@ -285,6 +351,7 @@ examples:
   uhp estimate --example -o example_estimates.csv
   uhp estimate run1.parquet -o run1_estimates.parquet --params my_robot.toml
   uhp estimate run1.csv -o online.csv --force momentum --observer-gain 100
+  uhp estimate rig.tdms -o rig_estimates.parquet --map rig_map.toml
 """
 
 
@@ -401,14 +468,20 @@ def _cmd_validate(args: argparse.Namespace) -> int:
 
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
+    from . import io as uhp_io
     from .twin import scenarios
     from .twin.logs import simulate_log
     from .twin.sensors import SPEC_SENSORS
     from .twin.truth import truth_params
 
-    uhp_io.log_format(args.out)
-    if not args.duration > 0:
-        raise _BadInput(f"--duration must be positive, got {args.duration}")
+    if log_format(args.out) not in WRITABLE:
+        raise _BadInput(f"{args.out}: cannot write TDMS (write .csv, .parquet or .mat)")
+    if not (0 < args.duration <= MAX_DURATION):  # also NaN and inf
+        raise _BadInput(
+            f"--duration must be positive and at most {MAX_DURATION:g} s, got {args.duration}"
+        )
+    if args.noise_seed is not None and not 0 <= args.noise_seed < 2**63:
+        raise _BadInput(f"--noise-seed must be a non-negative integer, got {args.noise_seed}")
     p, p_source = _load(args.params)
     robot = truth_params(p, args.truth_seed)
     seed = 0 if args.truth_seed is None else args.truth_seed
@@ -418,11 +491,15 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         "excite-workspace": scenarios.workspace_excitation,
     }
     scenario = args.scenario
-    if scenario in excitations:
-        scenario = excitations[scenario](robot.params, duration=args.duration, seed=seed)
-    log = simulate_log(
-        scenario, robot, SPEC_SENSORS, seed=seed, duration=args.duration, noise_seed=args.noise_seed
-    )
+    try:
+        if scenario in excitations:
+            scenario = excitations[scenario](robot.params, duration=args.duration, seed=seed)
+        log = simulate_log(
+            scenario, robot, SPEC_SENSORS, seed=seed, duration=args.duration,
+            noise_seed=args.noise_seed,
+        )  # fmt: skip
+    except ValueError as exc:  # e.g. a duration too short for an excitation's sweep
+        raise _BadInput(f"{args.scenario}: --duration {args.duration:g} s: {exc}") from exc
     try:
         uhp_io.write_log(log, args.out)
     except OSError as exc:
@@ -451,13 +528,24 @@ examples:
 
 
 def _cmd_identify(args: argparse.Namespace) -> int:
-    from .identify import IdentificationError, identify_logs
+    from .identify import IdentificationError, identify_logs, is_locked
+    from .logmap import check_plausible
     from .params import dump_params
 
     if args.output.suffix.lower() != ".toml":
         raise _BadInput(f"{args.output}: the parameter file must end in .toml")
     p, p_source = _load(args.params)
-    logs = [(str(path), uhp_io.read_log(path)) for path in args.logs]
+    logmap = _load_map(args.map)
+    from . import io as uhp_io
+
+    logs = [(str(path), uhp_io.read_log(path, logmap, p)) for path in args.logs]
+    for name, log in logs:
+        check_plausible(log, p, logmap or LogMap(), name)
+        if not is_locked(log, p) and not {"F_Cn_x", "F_Cn_y", "F_Cn_z"} <= set(log.columns):
+            print(
+                f"note: {name}: not used: neither taken with the Pantograph locked at P0 (motor "
+                "identification) nor carrying F_Cn_x/y/z (Pantograph identification)"
+            )
     try:
         res = identify_logs(logs, p, args.what)
     except IdentificationError as exc:
@@ -553,7 +641,9 @@ def _add_estimate(verbs: argparse._SubParsersAction) -> None:
         formatter_class=_Formatter,
     )
     inp = est.add_mutually_exclusive_group(required=True)
-    inp.add_argument("log", nargs="?", type=Path, metavar="LOG", help="input log (.csv/.parquet)")
+    inp.add_argument(
+        "log", nargs="?", type=Path, metavar="LOG", help="input log (.csv/.parquet/.tdms/.mat)"
+    )
     inp.add_argument("--example", action="store_true", help="use the shipped synthetic log")
     est.add_argument("-o", "--output", type=Path, required=True, metavar="OUT", help="output log")
     est.add_argument("--params", type=Path, metavar="FILE", help="parameter file (TOML)")
@@ -581,11 +671,21 @@ def _add_estimate(verbs: argparse._SubParsersAction) -> None:
     )
     est.add_argument(
         "--observer-gain",
-        type=_positive_float,
-        default=MOMENTUM_GAIN,
+        type=_finite_positive,
+        default=None,
         metavar="K",
-        help=f"momentum-observer gain [1/s] (default {MOMENTUM_GAIN:g})",
+        help="momentum-observer gain [1/s] (default: uhp.estimate.MOMENTUM_GAIN, 300)",
     )
+    est.add_argument(
+        "--map", type=Path, metavar="MAP.toml",
+        help="the log's column names and units (TOML: [columns], [units], [scale], [offset], "
+        "[tdms], [encoder], [motor]; docs/logs.md)",
+    )  # fmt: skip
+    est.add_argument(
+        "--gap-tolerance", type=_fraction, default=GAP_TOLERANCE, metavar="R",
+        help="a step of t more than this fraction off the sample period is a gap (default "
+        f"{GAP_TOLERANCE:g}: 1 %%; host timestamps that jitter need more)",
+    )  # fmt: skip
     est.set_defaults(func=_cmd_estimate)
 
 
@@ -623,7 +723,7 @@ def _add_export_c(verbs: argparse._SubParsersAction) -> None:
         help="print FILE's set as a C initialiser of uhp_params (for uhp_set_params) instead",
     )
     exp.add_argument(
-        "--dt", type=_positive_float, default=1e-3, metavar="S", help="loop period (default 1e-3)"
+        "--dt", type=_finite_positive, default=1e-3, metavar="S", help="loop period (default 1e-3)"
     )
     exp.add_argument(
         "--force",
@@ -633,10 +733,10 @@ def _add_export_c(verbs: argparse._SubParsersAction) -> None:
     )
     exp.add_argument(
         "--observer-gain",
-        type=_positive_float,
-        default=MOMENTUM_GAIN,
+        type=_finite_positive,
+        default=None,
         metavar="K",
-        help=f"momentum-observer gain [1/s] (default {MOMENTUM_GAIN:g})",
+        help="momentum-observer gain [1/s] (default: uhp.estimate.MOMENTUM_GAIN, 300)",
     )
     exp.add_argument(
         "--check", action="store_true", help="also compile it here (OUTDIR/build) as a check"
@@ -671,7 +771,7 @@ def _add_validate(verbs: argparse._SubParsersAction) -> None:
         "default: the --params set). Use it to judge identified parameters.",
     )  # fmt: skip
     val.add_argument(
-        "--duration", type=_positive_float, default=20.0, metavar="S",
+        "--duration", type=_duration, default=20.0, metavar="S",
         help="seconds logged per experiment (default 20, the paper's four 5 s periods)",
     )  # fmt: skip
     val.set_defaults(func=_cmd_validate)
@@ -702,7 +802,10 @@ def _add_simulate(verbs: argparse._SubParsersAction) -> None:
         "excitations excite-motor (Pantograph locked), excite-pantograph (the user moves the "
         "handle) and excite-workspace (the drums sweep the workspace, nobody at the handle)",
     )
-    sim.add_argument("--duration", type=float, required=True, metavar="S", help="seconds to log")
+    sim.add_argument(
+        "--duration", type=float, required=True, metavar="S",
+        help=f"seconds to log (at most {MAX_DURATION:g})",
+    )  # fmt: skip
     sim.add_argument("--out", type=Path, required=True, metavar="LOG", help="log (.csv/.parquet)")
     sim.add_argument("--params", type=Path, metavar="FILE", help="parameter file (TOML)")
     sim.add_argument(
@@ -722,12 +825,17 @@ def _add_identify(verbs: argparse._SubParsersAction) -> None:
         epilog=_EPILOG_IDENTIFY,
         formatter_class=_Formatter,
     )
-    ide.add_argument("logs", nargs="+", type=Path, metavar="LOG", help="logs (.csv/.parquet)")
+    ide.add_argument(
+        "logs", nargs="+", type=Path, metavar="LOG", help="logs (.csv/.parquet/.tdms/.mat)"
+    )
     ide.add_argument(
         "--what", choices=("motor", "pantograph", "all"), default="all", help="what to identify"
     )
     ide.add_argument("-o", "--output", type=Path, required=True, metavar="PARAMS.toml")
     ide.add_argument("--params", type=Path, metavar="FILE", help="starting parameter set")
+    ide.add_argument(
+        "--map", type=Path, metavar="MAP.toml", help="the logs' column names and units"
+    )
     ide.set_defaults(func=_cmd_identify)
 
 
@@ -764,7 +872,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         devnull = os.open(os.devnull, os.O_WRONLY)
         os.dup2(devnull, sys.stdout.fileno())  # no second error when Python flushes at exit
         return 0
-    except (_BadInput, uhp_io.LogFormatError, OSError) as exc:
+    except (_BadInput, LogFormatError, MapError, OSError) as exc:
         if isinstance(exc, OSError) and exc.filename is not None:
             msg = f"{exc.filename}: {exc.strerror or exc}"
         else:

@@ -32,6 +32,7 @@ import numpy as np
 from scipy.signal import lfilter, lfilter_zi, savgol_coeffs, savgol_filter
 
 from ._online_kernels import schedule
+from .flags import GAP_TOLERANCE
 
 __all__ = [
     "GAP_TOLERANCE",
@@ -45,9 +46,6 @@ __all__ = [
     "sample_period",
 ]
 
-#: Default relative tolerance of a time step [-]: a step within ``GAP_TOLERANCE`` sample
-#: periods of one period continues a run (:func:`runs`).
-GAP_TOLERANCE = 0.01
 
 
 # Defaults from the noise study in docs/estimators.md (spec §6 sensors, 1 kHz): window spans

@@ -6,7 +6,13 @@ import enum
 
 import numpy as np
 
-__all__ = ["INVALIDATING", "Flag", "describe_flags", "flag_counts"]
+__all__ = ["GAP_TOLERANCE", "INVALIDATING", "Flag", "describe_flags", "flag_counts"]
+
+#: Default relative tolerance of a time step [-]: a step within ``GAP_TOLERANCE`` sample
+#: periods of one period is on the grid; beyond it the step is flagged (``TIME_GAP``,
+#: ``TIME_JITTER``, ``TIME_REPEAT``) and the filters restart or skip the row
+#: (docs/estimators.md §8).  ``uhp estimate --gap-tolerance`` changes it.
+GAP_TOLERANCE = 0.01
 
 
 class Flag(enum.IntFlag):

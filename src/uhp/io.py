@@ -8,7 +8,9 @@ A log has one row per sample and one column per signal, named as in spec §8, in
 * estimates (written by :func:`estimate_log`): :data:`ESTIMATE_COLUMNS`;
 * anything else passes through untouched, in its place.
 
-Files are CSV (``.csv``) or Parquet (``.parquet``, ``.pq``), chosen by the extension.  Rows are
+Files are CSV (``.csv``), Parquet (``.parquet``, ``.pq``), LabVIEW TDMS (``.tdms``, read only)
+or MATLAB (``.mat``), chosen by the extension (:mod:`uhp.readers`); a rig's own column names
+and units are mapped to these by :mod:`uhp.logmap` (docs/logs.md).  Rows are
 never dropped, reordered or deduplicated: a bad sample stays in its row, with NaN estimates and
 a :class:`~uhp.flags.Flag` bit mask that names the cause.
 """
@@ -29,7 +31,7 @@ import pyarrow as pa
 
 from ._kernels import contact_velocity
 from ._online_kernels import time_flags_array
-from .differentiator import GAP_TOLERANCE, Differentiator, TrackingFilter, sample_period
+from .differentiator import Differentiator, TrackingFilter, sample_period
 from .estimate import (
     MOMENTUM_GAIN,
     ForceEstimate,
@@ -38,25 +40,34 @@ from .estimate import (
     estimate_kinematics,
 )
 from .flags import Flag, flag_counts
+from .logmap import GAP_TOLERANCE, Converter, LogMap, MapError, default_converter
 from .model import model
 from .online import COLUMNS, OnlineEstimator
 from .params import Params
+from .readers import LogFormatError, log_format, one_line, read_table, table_info, write_mat
 
 __all__ = [
     "ESTIMATE_COLUMNS",
     "EXAMPLE_LOG",
+    "GAP_TOLERANCE",
     "OPTIONAL_COLUMNS",
     "RATE_COLUMNS",
     "REQUIRED_COLUMNS",
     "LogFormatError",
+    "MapError",
     "ReplacedColumnsWarning",
+    "apply_map",
     "coerce_required",
+    "estimate_frame",
+    "estimate_frame_online",
     "estimate_log",
     "estimate_log_online",
     "estimates_to_frame",
     "example_log",
     "log_format",
     "read_log",
+    "time_values",
+    "without_time",
     "write_log",
 ]
 
@@ -93,51 +104,9 @@ RATE_COLUMNS: tuple[str, ...] = ("alpha_dot", "phi1_dot", *(f"P_Cn_dot_{a}" for 
 #: File name of the shipped synthetic example log (in the package data ``uhp/data``).
 EXAMPLE_LOG = "example_synthetic.csv"
 
-_FORMATS: dict[str, Literal["csv", "parquet"]] = {
-    ".csv": "csv",
-    ".parquet": "parquet",
-    ".pq": "parquet",
-}
-
-# pandas >= 3 parses floats exactly by default (and deprecates the option); older versions
-# need the round-trip parser, since their default "high" converter may miss the last bit.
-_CSV_READ_OPTIONS: dict[str, str] = (
-    {} if int(pd.__version__.split(".")[0]) >= 3 else {"float_precision": "round_trip"}
-)
-
-
-class LogFormatError(ValueError):
-    """A log cannot be read or written: unknown extension, unreadable or corrupt file, or a
-    missing required column.  The message is one line and names the file and the reason."""
-
 
 class ReplacedColumnsWarning(UserWarning):
     """:func:`estimate_log` replaced input columns that carry the name of an estimate."""
-
-
-def log_format(path: str | Path) -> Literal["csv", "parquet"]:
-    """The log format chosen by the extension of ``path`` (case-insensitive).
-
-    Raises
-    ------
-    LogFormatError
-        The extension is none of ``.csv``, ``.parquet``, ``.pq``.
-    """
-    path = Path(path)
-    fmt = _FORMATS.get(path.suffix.lower())
-    if fmt is None:
-        known = ", ".join(_FORMATS)
-        raise LogFormatError(
-            f"{path}: unknown log format {path.suffix or '(no extension)'!r} (expected {known})"
-        )
-    return fmt
-
-
-def _one_line(exc: BaseException) -> str:
-    if isinstance(exc, OSError) and exc.strerror:
-        return exc.strerror  # the file name is in the caller's message already
-    text = " ".join(str(exc).split())
-    return text or type(exc).__name__
 
 
 def _as_float(x: object) -> float:
@@ -195,67 +164,129 @@ def _check_required(df: pd.DataFrame, source: str) -> None:
         )
 
 
-def read_log(path: str | Path) -> pd.DataFrame:
-    """Read a log (spec §8) from CSV or Parquet, by the extension of ``path``.
+def apply_map(raw: pd.DataFrame, conv: Converter, source: str = "log") -> pd.DataFrame:
+    """A raw log's columns under their spec §8 names, in SI (see :mod:`uhp.logmap`).
+
+    Mapped columns are renamed to their spec name and converted; other columns pass through
+    untouched and in their place.  The required columns are made float64 as by
+    :func:`coerce_required` (the counts of non-numeric cells are left in
+    ``attrs["coerced"]``, by the log's column name).
+
+    Raises
+    ------
+    LogFormatError
+        A mapped column is not in the log, or a mapped name collides with another column.
+    """
+    m = conv.logmap
+    for spec, name in m.columns.items():
+        if name not in raw.columns:
+            raise LogFormatError(
+                f"{source}: no column {name!r} (the map's {spec}; the log has "
+                f"{', '.join(map(str, raw.columns[:12]))}{', ...' if raw.shape[1] > 12 else ''})"
+            )
+        if spec != name and spec in raw.columns:
+            raise LogFormatError(
+                f"{source}: column {spec!r} is in the log and the map names {name!r} as {spec}"
+            )
+    df = raw.rename(columns={v: k for k, v in m.columns.items()}) if m.columns else raw
+    _check_required(df, source)
+    df, coerced = coerce_required(df)
+    for spec in (*REQUIRED_COLUMNS, *OPTIONAL_COLUMNS):
+        if spec not in df.columns:
+            continue
+        col = raw[m.name(spec)]
+        is_time = pd.api.types.is_datetime64_any_dtype(col.dtype)
+        if not (is_time or any(spec in d for d in (m.units, m.scale, m.offset, m.sign))):
+            continue
+        values = time_values(col) if is_time else _float_column(df[spec])[0]
+        df[spec] = conv.si(spec, values)
+        if is_time:
+            coerced.pop(spec, None)
+    df.attrs["coerced"] = {m.name(k): v for k, v in coerced.items()}
+    return df
+
+
+def time_values(col: pd.Series) -> np.ndarray:
+    """A column as datetime64[ns] (UTC, zone dropped) when it holds timestamps, else as it is."""
+    if not pd.api.types.is_datetime64_any_dtype(col.dtype):
+        return col.to_numpy()
+    return pd.to_datetime(col, utc=True).dt.tz_localize(None).to_numpy("datetime64[ns]")
+
+
+def read_log(
+    path: str | Path,
+    logmap: LogMap | None = None,
+    p: Params | None = None,
+) -> pd.DataFrame:
+    """Read a log (spec §8) from CSV, Parquet, TDMS or MAT, by the extension of ``path``.
 
     The required columns (:data:`REQUIRED_COLUMNS`) are made float64; a non-numeric cell in
     them becomes NaN (see :func:`coerce_required`) and the number of such cells per column is
     left in ``df.attrs["coerced"]``.  Every other column, known or not, passes through
     untouched and in its place.  CSV cells that pandas reads as missing by default (empty,
-    ``NA``, ``NaN``, ...) are NaN.
+    ``NA``, ``NaN``, ...) are NaN.  Notes about the file (a cut-off last row) are left in
+    ``df.attrs["notes"]``.
 
     Parameters
     ----------
     path : str or Path
-        ``.csv``, ``.parquet`` or ``.pq`` file.
+        ``.csv``, ``.parquet``, ``.pq``, ``.tdms`` or ``.mat`` file.
+    logmap : LogMap, optional
+        The log's column names and units (:mod:`uhp.logmap`); default spec §8 names in SI.
+    p : Params, optional
+        Parameter set for unit conversions that need one (motor current); default nominal.
 
     Returns
     -------
     DataFrame
         One row per sample, in file order, with a default ``RangeIndex`` (a stored Parquet
-        index that is not a plain range becomes leading column(s)).
+        index that is not a plain range becomes leading column(s)); spec names, SI units.
 
     Raises
     ------
     LogFormatError
-        Unknown extension, unreadable or corrupt file, or a missing required column.
+        Unknown extension, unreadable or corrupt file, duplicated column names, a missing
+        required or mapped column.
     """
-    path = Path(path)
-    fmt = log_format(path)
-    # pyarrow's messages for these name only the path: say what is wrong.
-    if not path.exists():
-        raise LogFormatError(f"{path}: cannot read as {fmt.upper()}: No such file")
-    if path.is_dir():
-        raise LogFormatError(f"{path}: cannot read as {fmt.upper()}: Is a directory")
-    try:
-        if fmt == "csv":
-            df = pd.read_csv(path, **_CSV_READ_OPTIONS)
-        else:
-            df = pd.read_parquet(path)
-    except (OSError, ValueError, pa.ArrowException) as exc:
-        # OSError: missing, a directory, unreadable; ValueError: the parsers' errors
-        # (pandas' ParserError and EmptyDataError, a bad encoding, pyarrow's ArrowInvalid).
-        raise LogFormatError(f"{path}: cannot read as {fmt.upper()}: {_one_line(exc)}") from exc
-    # A Parquet file may carry a stored index: it is data, so it becomes leading column(s).
-    df = df.reset_index(drop=isinstance(df.index, pd.RangeIndex))
-    _check_required(df, str(path))
-    df, coerced = coerce_required(df)
-    df.attrs["coerced"] = coerced
+    conv = default_converter(p)
+    if logmap is not None:
+        conv = Converter(logmap, conv.p)
+    info = table_info(path, tdms_group=conv.logmap.tdms_group, time_name=conv.logmap.name("t"))
+    if info.waveform_time:
+        conv = Converter(without_time(conv.logmap), conv.p)
+    raw = read_table(path, tdms_group=conv.logmap.tdms_group, time_name=conv.logmap.name("t"))
+    if conv.logmap.name("t") in raw.columns:
+        conv = conv.anchored(time_values(raw[conv.logmap.name("t")]))
+    df = apply_map(raw, conv, str(path))
+    df.attrs["notes"] = list(info.notes)
     return df
 
 
+def without_time(m: LogMap) -> LogMap:
+    """``m`` without its entries for ``t`` (the time came from TDMS waveform properties)."""
+    from dataclasses import replace
+
+    def drop(d: dict) -> dict:
+        return {k: v for k, v in d.items() if k != "t"}
+
+    return replace(
+        m, columns=drop(m.columns), units=drop(m.units), scale=drop(m.scale),
+        offset=drop(m.offset), sign=drop(m.sign),
+    )  # fmt: skip
+
+
 def write_log(df: pd.DataFrame, path: str | Path) -> None:
-    """Write a log to CSV or Parquet, by the extension of ``path``.
+    """Write a log to CSV, Parquet or MAT, by the extension of ``path``.
 
     The index is not written.  CSV floats are written in their shortest exact form, so that
     :func:`read_log` reads back the same bits; NaN is an empty cell; lines end in ``\\n`` on
-    every platform.
+    every platform.  MAT (v5) has one column vector per column.
 
     Raises
     ------
     LogFormatError
-        Unknown extension, or the frame cannot be stored in that format (e.g. a Parquet
-        column mixing numbers and text).
+        Unknown or read-only extension (TDMS), or the frame cannot be stored in that format
+        (e.g. a Parquet column mixing numbers and text).
     OSError
         The file cannot be written (missing directory, permissions).
     """
@@ -264,10 +295,15 @@ def write_log(df: pd.DataFrame, path: str | Path) -> None:
     if fmt == "csv":
         df.to_csv(path, index=False, lineterminator="\n")
         return
+    if fmt == "mat":
+        write_mat(df, path)
+        return
+    if fmt != "parquet":
+        raise LogFormatError(f"{path}: cannot write {fmt.upper()} (write .csv, .parquet or .mat)")
     try:
         df.to_parquet(path, index=False)
     except (pa.ArrowInvalid, pa.ArrowTypeError, pa.ArrowNotImplementedError) as exc:
-        raise LogFormatError(f"{path}: cannot write as PARQUET: {_one_line(exc)}") from exc
+        raise LogFormatError(f"{path}: cannot write as PARQUET: {one_line(exc)}") from exc
 
 
 def estimates_to_frame(
@@ -315,10 +351,15 @@ def estimates_to_frame(
         cols(est.P_Cn, 3),
         np.full((n, 3), np.nan) if force is None else cols(force.F_Cn, 3),
     ]
-    values = np.concatenate(blocks, axis=1)
-    data: dict[str, np.ndarray] = dict(zip(ESTIMATE_COLUMNS[:-1], values.T, strict=True))
-    data["flag"] = flags.astype(np.int64)
-    return pd.DataFrame(data, index=index if index is not None else pd.RangeIndex(n))
+    # One (27, N) block, column after column: pandas keeps it as is (no copy), and each column
+    # is contiguous for the writers.  The kernels' outputs are rows already, so this is a copy.
+    values = np.concatenate([b.T for b in blocks], axis=0)
+    frame = pd.DataFrame(
+        values.T, columns=list(ESTIMATE_COLUMNS[:-1]), copy=False,
+        index=index if index is not None else pd.RangeIndex(n),
+    )  # fmt: skip
+    frame["flag"] = flags.astype(np.int64)
+    return frame
 
 
 def estimate_log(
@@ -334,6 +375,45 @@ def estimate_log(
     rates: bool = False,
 ) -> tuple[pd.DataFrame, dict[Flag, int]]:
     """Run the estimators over a log and append the estimates (spec §8).
+
+    :func:`estimate_frame` on ``df``, appended to its columns (see there for the estimators
+    and the parameters).
+
+    Returns
+    -------
+    out : DataFrame
+        Every column of ``df`` in its order and with its values, then the
+        :data:`ESTIMATE_COLUMNS`; same rows, same order, same index.  An input column with the
+        name of an estimate (e.g. a log that was estimated before) is replaced by the new
+        estimate, with a :class:`ReplacedColumnsWarning` that names it.
+    counts : dict of Flag to int
+        Number of rows that carry each flag (a row may carry several).
+
+    Raises
+    ------
+    LogFormatError
+        A required column is missing, or ``t`` is not strictly increasing (force estimate).
+    """
+    frame = estimate_frame(
+        p, df, force=force, causal=causal, gain=gain, velocity=velocity, dt=dt,
+        gap_tolerance=gap_tolerance, rates=rates,
+    )  # fmt: skip
+    return _appended(df, frame), flag_counts(frame["flag"].to_numpy())
+
+
+def estimate_frame(
+    p: Params,
+    df: pd.DataFrame,
+    *,
+    force: Literal["inverse-dynamics", "momentum"] | None = "inverse-dynamics",
+    causal: bool = False,
+    gain: float = MOMENTUM_GAIN,
+    velocity: Literal["savgol", "tracking"] = "savgol",
+    dt: float | None = None,
+    gap_tolerance: float = GAP_TOLERANCE,
+    rates: bool = False,
+) -> pd.DataFrame:
+    """The estimates of every row of a log (spec §8), as columns :data:`ESTIMATE_COLUMNS`.
 
     :func:`~uhp.estimate.estimate_kinematics` sees ``q_m1``, ``q_m2``, ``n_SA``, ``n_SB``
     (non-numeric cells as NaN, see :func:`coerce_required`);
@@ -365,26 +445,25 @@ def estimate_log(
     dt : float, optional
         Sample period [s]; default the median positive step of ``t``.
     gap_tolerance : float
-        Relative tolerance of a time step [-] (:data:`uhp.differentiator.GAP_TOLERANCE`).
+        Relative tolerance of a time step [-] (:data:`GAP_TOLERANCE`): a step within that
+        fraction of the period continues a run (:func:`uhp.differentiator.runs`).
     rates : bool
-        Also append :data:`RATE_COLUMNS` (the force estimator's ``alpha_dot``, ``phi1_dot``
-        and the handle's velocity ``P_Cn_dot``), as the online estimator gives them.
+        Also give :data:`RATE_COLUMNS` (the force estimator's ``alpha_dot``, ``phi1_dot``
+        and the handle's velocity ``P_Cn_dot``) before ``flag``, as the online estimator does.
 
     Returns
     -------
-    out : DataFrame
-        Every column of ``df`` in its order and with its values, then the
-        :data:`ESTIMATE_COLUMNS` (and the rates, before ``flag``); same rows, same order, same
-        index.  An input column with the name of an estimate (e.g. a log that was estimated
-        before) is replaced by the new estimate, with a :class:`ReplacedColumnsWarning`.
-    counts : dict of Flag to int
-        Number of rows that carry each flag (a row may carry several).
+    DataFrame
+        The :data:`ESTIMATE_COLUMNS` (see :func:`estimates_to_frame`), one row per row of
+        ``df``, in its order, with its index.
 
     Raises
     ------
     LogFormatError
         A required column is missing, or the options are unusable.
     """
+    if not (0 < gap_tolerance < 0.5):
+        raise ValueError(f"gap_tolerance must be in (0, 0.5) periods, got {gap_tolerance!r}")
     _check_required(df, "log")
     if dt is not None and not (np.isfinite(dt) and dt > 0):
         raise LogFormatError(f"log: the sample period must be positive and finite, got {dt!r} s")
@@ -410,9 +489,7 @@ def estimate_log(
             raise LogFormatError(f"log: cannot estimate the contact force: {exc}") from exc
     frame = estimates_to_frame(est, index=df.index, force=f_est if force else None)
     frame["flag"] |= _time_flags(t, period, gap_tolerance)
-    if rates:
-        frame = _with_rates(p, frame, est, f_est)
-    return _appended(df, frame), flag_counts(frame["flag"].to_numpy())
+    return _with_rates(p, frame, est, f_est) if rates else frame
 
 
 def _appended(df: pd.DataFrame, frame: pd.DataFrame) -> pd.DataFrame:
@@ -469,6 +546,21 @@ def estimate_log_online(
     LogFormatError
         A required column is missing, or a setting is unusable.
     """
+    frame = estimate_frame_online(p, df, force=force, gain=gain, dt=dt, gap_tolerance=gap_tolerance)
+    return _appended(df, frame), flag_counts(frame["flag"].to_numpy())
+
+
+def estimate_frame_online(
+    p: Params,
+    df: pd.DataFrame,
+    *,
+    force: Literal["momentum", "inverse-dynamics"] = "momentum",
+    gain: float = MOMENTUM_GAIN,
+    dt: float | None = None,
+    gap_tolerance: float = GAP_TOLERANCE,
+) -> pd.DataFrame:
+    """The online estimator's columns (:data:`uhp.online.COLUMNS`) of every row of a log, with
+    its index (:func:`estimate_log_online`)."""
     _check_required(df, "log")
     t, q_m1, q_m2, n_SA, n_SB = (_float_column(df[c])[0] for c in REQUIRED_COLUMNS)
     try:
@@ -476,9 +568,10 @@ def estimate_log_online(
         est = OnlineEstimator(p, dt=period, force=force, gain=gain, gap_tolerance=gap_tolerance)
     except ValueError as exc:
         raise LogFormatError(f"log: cannot run the online estimator: {exc}") from exc
-    frame = pd.DataFrame(est.step_many(t, q_m1, q_m2, n_SA, n_SB), columns=list(COLUMNS))
+    out = est.step_many(t, q_m1, q_m2, n_SA, n_SB)
+    frame = pd.DataFrame(out, columns=list(COLUMNS), index=df.index)
     frame["flag"] = frame["flag"].astype(np.int64)
-    return _appended(df, frame), flag_counts(frame["flag"].to_numpy())
+    return frame
 
 
 def _time_flags(t: np.ndarray, dt: float, gap_tolerance: float) -> np.ndarray:
