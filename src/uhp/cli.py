@@ -245,10 +245,9 @@ def _print_estimate(
 
 def _cmd_export_c(args: argparse.Namespace) -> int:
     from .clib import CFLAGS, CLibraryError, build, params_initialiser
+    from .estimate import MOMENTUM_GAIN
     from .model import model
     from .online import c_sources_for, online_config
-
-    from .estimate import MOMENTUM_GAIN
 
     gain = MOMENTUM_GAIN if args.observer_gain is None else args.observer_gain
     try:
