@@ -82,9 +82,9 @@ def good_logs(draw) -> pd.DataFrame:
     for _ in range(draw(st.integers(0, 5))):
         i = draw(st.integers(0, len(df) - 1))
         c = draw(st.sampled_from(["t", "q_m1", "q_m2", "n_SA", "n_SB"]))
-        # (1e3 rad in q_m1 is left out: it hits a division by zero in the compiled drive solve,
-        # pinned by test_logs.py::test_kernel_zero_division_on_the_sphere_edge for the lead.)
-        df.loc[i, c] = draw(st.sampled_from([np.nan, np.inf, -1e9, 0.0, 1e2, -1e3]))
+        # (1e3 rad in q_m1 once hit a division by zero in the compiled drive solve:
+        # test_logs.py::test_kernel_zero_division_on_the_sphere_edge)
+        df.loc[i, c] = draw(st.sampled_from([np.nan, np.inf, -1e9, 0.0, 1e2, -1e3, 1e3]))
     return df
 
 

@@ -340,16 +340,10 @@ def _write(df: pd.DataFrame, path: Path) -> Path:
     return path
 
 
-@pytest.mark.xfail(
-    strict=True,
-    raises=ZeroDivisionError,
-    reason="uhp._kernels._solve_one (njit, error_model='python') divides by h = 0 when a Newton "
-    "iterate lands on the sphere's edge; found by tests/test_fuzz_cli.py; _kernels.py is the "
-    "lead's (error_model='numpy' there, or a guard on h, fixes it)",
-)
 def test_kernel_zero_division_on_the_sphere_edge():
-    """A bad row (q_m1 = 1000 rad, the example's row at t = 9.78 s otherwise) must be flagged,
-    not crash the estimator: today it raises, so `uhp estimate` prints a traceback."""
+    """A bad row (q_m1 = 1000 rad, the example's row at t = 9.78 s otherwise) is flagged, not a
+    crash: a Newton iterate on the sphere's edge divides by h = 0, which the kernels (IEEE
+    arithmetic, as the generated C) turn into a non-finite step and a flag."""
     from uhp.estimate import estimate_kinematics
 
     est = estimate_kinematics(

@@ -67,7 +67,7 @@ def _atan_series(t):
     return t * ((q0 + q1 * u4) + (q2 + q3 * u4) * (u4 * u4))
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _atan2_fast(y, x):
     """``atan2(y, x)``: :func:`_atan_series` for ``x > 0, |y| <= 0.3 x``, else the library's."""
     if x > 0.0 and abs(y) <= _ATAN_T_MAX * x:
@@ -99,8 +99,8 @@ def _compiled(func, simd: bool = False, inline: bool = False, **bindings):
     if simd:
         return numba.njit(cache=True, inline="always", error_model="numpy")(clone)
     if inline:
-        return numba.njit(cache=True, inline="always")(clone)
-    return numba.njit(cache=True)(clone)
+        return numba.njit(cache=True, inline="always", error_model="numpy")(clone)
+    return numba.njit(cache=True, error_model="numpy")(clone)
 
 
 def cable(s, z, u, s_c, r, sigma):
@@ -221,7 +221,7 @@ _initial_guess = _compiled(initial_guess, inline=True)
 _initial_guess_v = _compiled(initial_guess, simd=True)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _solve_one(q1, q2, nA, nB, m, tol, max_iter):
     """Newton solve of ``n_A = n_SA``, ``n_B = n_SB`` on the sphere (Eqs 5-9) for one sample.
 
@@ -307,7 +307,7 @@ def _solve_fast(q1, q2, nA, nB, m, tol, X, Y, Z, ok):
         X[i], Y[i], Z[i], ok[i] = _solve_fast_sample_v(q1[i], q2[i], nA[i], nB[i], m, tol)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def solve_drive(q1, q2, nA, nB, m, tol, max_iter):
     """Forward solve over arrays: the SIMD pass, then :func:`_solve_one` where it declines."""
     N = q1.shape[0]
@@ -544,7 +544,7 @@ def _torque_pass(TA, TB, TC, TD, tau1, tau2, m):
         tau1[i], tau2[i] = _spring_torques_v(TA[i], TB[i], TC[i], TD[i], m)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def kinematic_chain(q1, q2, nA, nB, m, tol, max_iter):
     """Fused sensor-to-estimate chain of :func:`uhp.estimate.estimate_kinematics`.
 
@@ -976,7 +976,7 @@ _contact_force_sample = _compiled(
 )
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def momentum_terms_batch(a, f, ad, fd, Fx, Fy, Fz, m):
     """:func:`momentum_terms` over arrays, compiled (the online step's arithmetic).
 
@@ -990,7 +990,7 @@ def momentum_terms_batch(a, f, ad, fd, Fx, Fy, Fz, m):
     return out
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def inverse_dynamics_batch(a, f, ad, fd, add, fdd, Fx, Fy, Fz, m):
     """``M``, ``C q̇``, ``G``, ``Q`` and the tangential ``F_Cn`` for arrays of samples.
 

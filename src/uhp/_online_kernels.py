@@ -349,7 +349,7 @@ def _from_vector(cls: type, widths: tuple[int, ...]):
     src = f"def from_vector(v):\n    return {cls.__name__}({', '.join(args)})\n"
     scope = {cls.__name__: cls}
     exec(src, scope)  # a generated constructor: one line, from the fields' widths
-    return numba.njit(cache=False)(scope["from_vector"])
+    return numba.njit(cache=False, error_model="numpy")(scope["from_vector"])
 
 
 _CHAIN = {"chain_fast": K._chain_fast}
@@ -390,42 +390,29 @@ _model_from_vector = _from_vector(Model, MODEL_WIDTHS)
 _config_from_vector = _from_vector(OnlineConfig, CONFIG_WIDTHS)
 
 
-@numba.njit(cache=True)
-def _guarded_step(s, m, cfg, t, q1, q2, nA, nB, out):
-    # The exact scalar kernels use Python's error model: a division by an exact zero (a
-    # singular pose, measure zero) raises there; the step reports it as a failed solve.
-    try:
-        return _online_step(s, m, cfg, t, q1, q2, nA, nB, out)
-    except Exception:
-        for i in range(N_OUT):
-            out[i] = np.nan
-        out[O_FLAG] = float(K._NOT_CONVERGED)
-        return K._NOT_CONVERGED
-
-
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def step_vectors(s, P, C, t, q1, q2, nA, nB, out):
     """:func:`online_step` with the model and the settings as vectors (:func:`to_vector`)."""
-    return _guarded_step(s, _model_from_vector(P), _config_from_vector(C), t, q1, q2, nA, nB, out)
+    return _online_step(s, _model_from_vector(P), _config_from_vector(C), t, q1, q2, nA, nB, out)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def step_block(s, P, C, t, q1, q2, nA, nB, OUT):
     """:func:`step_vectors` over a block of samples: row ``k`` of ``OUT`` (N, N_OUT)."""
     m = _model_from_vector(P)
     cfg = _config_from_vector(C)
     for k in range(t.shape[0]):
-        _guarded_step(s, m, cfg, t[k], q1[k], q2[k], nA[k], nB[k], OUT[k])
+        _online_step(s, m, cfg, t[k], q1[k], q2[k], nA[k], nB[k], OUT[k])
     return OUT
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def reset_vector(s):
     """:func:`reset_state`, compiled."""
     _reset_state(s)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def time_flags_array(t, dt, tol):
     """:func:`time_flags` of every row against the last finite time before it."""
     out = np.zeros(t.shape[0], dtype=np.int64)
@@ -437,7 +424,7 @@ def time_flags_array(t, dt, tol):
     return out
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def schedule(t, usable, dt, tol):
     """The filters' run of each row (:func:`run_action`): ``0, 1, ...``, or -1 where skipped.
 
