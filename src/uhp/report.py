@@ -49,7 +49,7 @@ from .validation import (
     spring_series,
 )
 
-__all__ = ["FIGURES", "MAX_PLOT_POINTS", "figures", "write_report"]
+__all__ = ["CSS", "FIGURES", "MAX_PLOT_POINTS", "figures", "write_report"]
 
 #: Figure names and what they show (the HTML captions), in report order.
 FIGURES: dict[str, str] = {
@@ -369,7 +369,8 @@ def figures(
 # ---------------------------------------------------------------------------------------------
 # HTML
 
-_CSS = """
+#: The stylesheet of the HTML pages (the validation report, the study page).
+CSS = """
 body { font-family: sans-serif; max-width: 72em; margin: 1em auto; padding: 0 1em;
        color: #222; line-height: 1.4; }
 table { border-collapse: collapse; margin: 0.5em 0 1em; }
@@ -442,7 +443,7 @@ def _report_html(
 <head>
 <meta charset="utf-8">
 <title>uhp validation report</title>
-<style>{_CSS}</style>
+<style>{CSS}</style>
 </head>
 <body>
 <h1>uhp validation: the paper's four experiments on the digital twin</h1>

@@ -36,7 +36,7 @@ from .params import Params
 from .twin.logs import simulate_log
 from .twin.scenarios import DURATION, EXPERIMENTS, ExperimentName
 from .twin.sensors import SPEC_SENSORS, SensorConfig
-from .twin.truth import TruthRobot, truth_params
+from .twin.truth import SPEC_TOLERANCES, Tolerances, TruthRobot, truth_params
 
 __all__ = [
     "EDGE",
@@ -395,21 +395,26 @@ def run_all(
     sensor_config: SensorConfig | None = None,
     duration: float = DURATION,
     progress: Callable[[int, int, str], object] | None = None,
+    tolerances: Tolerances = SPEC_TOLERANCES,
+    robot: TruthRobot | None = None,
 ) -> dict[str, ExperimentResult]:
     """All four experiments, estimated with ``p``, on the truth robot of ``truth_seed``.
 
-    The truth robot is ``truth_base`` (default ``p``) with the seeded tolerances (None: no
-    tolerances).  To judge identified parameters, estimate with them and keep the truth robot
-    of the set they were identified from: ``run_all(p_identified, seed, truth_base=p_nominal)``.
-    ``sensor_config`` defaults to the spec §6 sensors; ``progress(i, n, name)`` is called
-    before each experiment and once at the end (``i == n``).  Also ``uhp.run_validation``.
+    The truth robot is ``truth_base`` (default ``p``) with the seeded ``tolerances`` (default
+    spec §6; ``truth_seed`` None: no tolerances), or ``robot`` if given (then ``truth_seed``
+    only seeds the tremor and the sensors).  To judge identified parameters, estimate with
+    them and keep the truth robot of the set they were identified from:
+    ``run_all(p_identified, seed, truth_base=p_nominal)``.  ``sensor_config`` defaults to the
+    spec §6 sensors; ``progress(i, n, name)`` is called before each experiment and once at
+    the end (``i == n``).  Also ``uhp.run_validation``.
 
     Returns
     -------
     dict of str to ExperimentResult
         Keyed by experiment name, in the order of :data:`uhp.twin.scenarios.EXPERIMENTS`.
     """
-    robot = truth_params(p if truth_base is None else truth_base, truth_seed)
+    if robot is None:
+        robot = truth_params(p if truth_base is None else truth_base, truth_seed, tolerances)
     cfg = SPEC_SENSORS if sensor_config is None else sensor_config
     seed = 0 if truth_seed is None else int(truth_seed)
     out: dict[str, ExperimentResult] = {}

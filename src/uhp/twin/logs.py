@@ -17,11 +17,25 @@ from .. import drive, pantograph
 from .. import dynamics as dy
 from ..params import Params
 from .scenarios import DURATION, EXPERIMENTS, ExperimentName, Scenario, scenario
-from .sensors import LOG_COLUMNS, LoopSensors, SensorConfig, loop_sensors
+from .sensors import (
+    LOG_COLUMNS,
+    LoopSensors,
+    SensorConfig,
+    SensorErrors,
+    draw_sensor_errors,
+    loop_sensors,
+)
 from .simulator import SimResult, User, simulate
 from .truth import TruthRobot
 
-__all__ = ["TRUE_COLUMNS", "run_scenario", "simulate_log", "static_equilibrium", "true_signals"]
+__all__ = [
+    "TRUE_COLUMNS",
+    "experiment_sensor_errors",
+    "run_scenario",
+    "simulate_log",
+    "static_equilibrium",
+    "true_signals",
+]
 
 
 def static_equilibrium(p: Params, user: User | None = None) -> np.ndarray:
@@ -141,6 +155,27 @@ def true_signals(p: Params, sc: Scenario, joint_damping: float, substeps: int = 
     return _truth_frame(run_scenario(p, sc, joint_damping, substeps=substeps))
 
 
+def _sensor_rng(name: ExperimentName | Scenario, seed: int) -> np.random.Generator:
+    """The generator of a run's sensors: its fixed errors first, then its noise streams."""
+    if isinstance(name, Scenario):
+        stream = len(EXPERIMENTS) + sum(map(ord, name.name))  # its own noise stream
+    else:
+        stream = EXPERIMENTS.index(name)
+    return np.random.default_rng([seed, stream])
+
+
+def experiment_sensor_errors(
+    name: ExperimentName | Scenario, seed: int, sensor_config: SensorConfig
+) -> SensorErrors:
+    """The fixed sensor errors (bows, biases, gains) of the log :func:`simulate_log` makes.
+
+    Each run draws its own set, from the generator of its noise seed (``seed``, or
+    ``noise_seed`` there) and of its experiment: these are exactly the errors of
+    ``simulate_log(name, robot, sensor_config, seed=seed)`` (or ``noise_seed=seed``).
+    """
+    return draw_sensor_errors(_sensor_rng(name, seed), sensor_config)
+
+
 def simulate_log(
     name: ExperimentName | Scenario,
     truth_robot: TruthRobot,
@@ -182,13 +217,11 @@ def simulate_log(
     """
     if isinstance(name, Scenario):
         sc = name
-        stream = len(EXPERIMENTS) + sum(map(ord, sc.name))  # its own noise stream
     else:
         sc = scenario(name, truth_robot.params, duration=duration, seed=seed)
-        stream = EXPERIMENTS.index(name)
     dt = float(sc.t[1] - sc.t[0])
     keep = _logged(sc.t)
-    rng = np.random.default_rng([seed if noise_seed is None else noise_seed, stream])
+    rng = _sensor_rng(name, seed if noise_seed is None else noise_seed)
     S = loop_sensors(
         sensor_config, rng, len(sc.t), int(np.count_nonzero(~keep)), truth_robot, dt=dt
     )

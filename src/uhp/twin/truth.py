@@ -40,8 +40,10 @@ from ..params import DriveParams, PantographParams, Params
 
 __all__ = [
     "CM_OFFSET_TOL",
+    "DEVIATION_NAMES",
     "DRAW_ORDER",
     "FRICTION_REL_TOL",
+    "GROUP_TOLERANCE",
     "INERTIA_REL_TOL",
     "JOINT_DAMPING",
     "K_T_REL_TOL",
@@ -56,6 +58,10 @@ __all__ = [
     "T0_REL_TOL",
     "Tolerances",
     "TruthRobot",
+    "deviation_bands",
+    "drawn_deviations",
+    "truth_draws",
+    "truth_from_draws",
     "truth_params",
 ]
 
@@ -91,6 +97,36 @@ DRAW_ORDER: tuple[tuple[str, int], ...] = (
 )
 #: Number of uniform draws per robot.
 N_DRAWS = sum(n for _, n in DRAW_ORDER)
+
+_BODIES = ("E1", "E2", "E3", "E4", "E5")
+#: The name of each draw, in :data:`DRAW_ORDER` (``N_DRAWS`` names): the parameter it
+#: deviates (``S_<body>_<axis>`` the principal second moments; ``I_m_rotor``, ``I_m_rest`` the
+#: two parts of the drum inertia).
+DEVIATION_NAMES: tuple[str, ...] = (
+    *LENGTH_NAMES,
+    "r_p1", "r_p2",
+    "k_S_A", "k_S_B", "k_S_C", "k_S_D",
+    "T0",
+    *(f"m_{b}" for b in _BODIES),
+    *(f"S_{b}_{axis}" for b in _BODIES for axis in ("axial", "in_plane", "normal")),
+    *(f"lcm_{b}" for b in _BODIES),
+    "I_m_rotor", "I_m_rest",
+    "B_m", "F_c",
+    "k_t",
+)  # fmt: skip
+#: The :class:`Tolerances` field that scales each group of :data:`DRAW_ORDER`.
+GROUP_TOLERANCE: dict[str, str] = {
+    "lengths": "length",
+    "pulley_radii": "pulley_radius",
+    "k_S": "k_S",
+    "T0": "T0",
+    "masses": "mass",
+    "second_moments": "inertia",
+    "cm_offsets": "cm_offset",
+    "drum_inertia": "inertia",
+    "friction": "friction",
+    "k_t": "k_t",
+}
 
 
 @dataclass(frozen=True)
@@ -202,6 +238,46 @@ def _split(u: np.ndarray) -> dict[str, np.ndarray]:
     return out
 
 
+def truth_draws(seed: int) -> np.ndarray:
+    """The seed's ``N_DRAWS`` uniform draws in ``[-1, 1)``, in :data:`DRAW_ORDER` (spec §6).
+
+    One call ``numpy.random.default_rng(seed).uniform(-1, 1, N_DRAWS)``: the only randomness
+    of a truth robot (:func:`truth_params` scales them by the tolerances).
+    """
+    return np.random.default_rng(seed).uniform(-1.0, 1.0, N_DRAWS)
+
+
+def _band(tolerances: Tolerances) -> np.ndarray:
+    """The half-width of the band of every draw, (N_DRAWS,) in :data:`DRAW_ORDER`."""
+    return np.concatenate(
+        [np.full(n, getattr(tolerances, GROUP_TOLERANCE[g]), dtype=float) for g, n in DRAW_ORDER]
+    )
+
+
+def deviation_bands(tolerances: Tolerances = SPEC_TOLERANCES) -> dict[str, float]:
+    """The band half-width of every draw, by name (:data:`DEVIATION_NAMES`), in the units of
+    :func:`drawn_deviations` (m, or a fraction of the nominal value)."""
+    return {name: float(v) for name, v in zip(DEVIATION_NAMES, _band(tolerances), strict=True)}
+
+
+def drawn_deviations(seed: int, tolerances: Tolerances = SPEC_TOLERANCES) -> dict[str, float]:
+    """The drawn deviation of every drawn value of the seed's truth robot, by name.
+
+    Each is the draw of :func:`truth_draws` times its band (:data:`GROUP_TOLERANCE`), exactly
+    what :func:`truth_params` adds to the nominal value: in metres for the lengths, pulley
+    radii and ``lcm`` (``d1`` is then reflected at zero, which only a ``d1 = 0`` variant ever
+    does), and as a fraction of the nominal value for ``k_S``, ``T0``, the masses, the second
+    moments, the two parts of ``I_m``, ``B_m``, ``F_c`` and ``k_t``.
+
+    Returns
+    -------
+    dict of str to float
+        Keyed by :data:`DEVIATION_NAMES`, in that order.
+    """
+    dev = truth_draws(seed) * _band(tolerances)
+    return {name: float(v) for name, v in zip(DEVIATION_NAMES, dev, strict=True)}
+
+
 def _inertias(I_E: tuple[tuple[float, float, float], ...], factors: np.ndarray) -> tuple:
     """Principal inertias with each principal second moment scaled by its factor, (5, 3)."""
     I = np.asarray(I_E, dtype=float)
@@ -244,56 +320,88 @@ def truth_params(
     uhp.params.ParameterError
         If the drawn set is invalid (only possible with tolerances far beyond spec §6).
     """
-    k_t_nom = p.motor.k_t
     if seed is None:
+        k_t_nom = p.motor.k_t
         return TruthRobot(
             params=p, joint_damping=0.0, k_t_true=k_t_nom, k_t_nominal=k_t_nom, nominal=p
         )
+    return truth_from_draws(p, truth_draws(seed), tolerances, seed=seed)
+
+
+def truth_from_draws(
+    p: Params,
+    draws: np.ndarray,
+    tolerances: Tolerances = SPEC_TOLERANCES,
+    *,
+    seed: int | None = None,
+) -> TruthRobot:
+    """The truth robot of given uniform draws (what :func:`truth_params` does with a seed's).
+
+    Parameters
+    ----------
+    p : Params
+        Nominal parameter set.
+    draws : (N_DRAWS,) array_like
+        One value in ``[-1, 1]`` per draw of :data:`DRAW_ORDER` (:func:`truth_draws`); a zero
+        leaves that value nominal, so draws that are all zero but one give the robot that
+        differs from the nominal one by that one deviation (a one-at-a-time study).
+    tolerances : Tolerances
+        Band half-widths; default :data:`SPEC_TOLERANCES` (its ``joint_damping`` is kept).
+    seed : int, optional
+        Recorded in :attr:`TruthRobot.seed`.
+
+    Returns
+    -------
+    TruthRobot
+        As :func:`truth_params`.
+    """
+    u = np.asarray(draws, dtype=float)
+    if u.shape != (N_DRAWS,):
+        raise ValueError(f"need {N_DRAWS} draws, got shape {u.shape}")
+    k_t_nom = p.motor.k_t
     tol = tolerances
-    u = _split(np.random.default_rng(seed).uniform(-1.0, 1.0, N_DRAWS))
+    e = _split(u * _band(tol))  # the drawn deviations (drawn_deviations), by group
     d, mo, pp = p.drive, p.motor, p.pantograph
 
     lengths = {
-        name: getattr(d if name in _DRIVE_LENGTHS else pp, name) + tol.length * e
-        for name, e in zip(LENGTH_NAMES, u["lengths"], strict=True)
+        name: getattr(d if name in _DRIVE_LENGTHS else pp, name) + dev
+        for name, dev in zip(LENGTH_NAMES, e["lengths"], strict=True)
     }
     lengths["d1"] = abs(lengths["d1"])  # a slider extension cannot be negative
 
-    def rel(nominal: float, e: float, band: float) -> float:
-        return float(nominal * (1.0 + band * e))
+    def rel(nominal: float, dev: float) -> float:
+        return float(nominal * (1.0 + dev))
 
     drive = DriveParams(
         l1=float(lengths["l1"]),
         l2=float(lengths["l2"]),
-        r_p1=float(d.r_p1 + tol.pulley_radius * u["pulley_radii"][0]),
-        r_p2=float(d.r_p2 + tol.pulley_radius * u["pulley_radii"][1]),
-        k_S=tuple(rel(k, e, tol.k_S) for k, e in zip(d.k_S, u["k_S"], strict=True)),
+        r_p1=float(d.r_p1 + e["pulley_radii"][0]),
+        r_p2=float(d.r_p2 + e["pulley_radii"][1]),
+        k_S=tuple(rel(k, dev) for k, dev in zip(d.k_S, e["k_S"], strict=True)),
         n_max=d.n_max,
-        T0=rel(d.T0, u["T0"][0], tol.T0),
+        T0=rel(d.T0, e["T0"][0]),
     )
 
     rotor = mo.N_gear**2 * mo.J_rotor
     rest = mo.I_m - rotor  # gearhead and drum, >= 0 by validation
-    f_rotor = 1.0 + tol.inertia * u["drum_inertia"][0]
-    f_rest = 1.0 + tol.inertia * u["drum_inertia"][1]
-    k_t_true = rel(k_t_nom, u["k_t"][0], tol.k_t)
+    f_rotor = 1.0 + e["drum_inertia"][0]
+    f_rest = 1.0 + e["drum_inertia"][1]
+    k_t_true = rel(k_t_nom, e["k_t"][0])
     motor = dataclasses.replace(
         mo,
         J_rotor=float(mo.J_rotor * f_rotor),
         I_m=float(mo.I_m + rotor * (f_rotor - 1.0) + rest * (f_rest - 1.0)),
-        B_m=rel(mo.B_m, u["friction"][0], tol.friction),
-        F_c=rel(mo.F_c, u["friction"][1], tol.friction),
+        B_m=rel(mo.B_m, e["friction"][0]),
+        F_c=rel(mo.F_c, e["friction"][1]),
         k_t=k_t_true,
     )
 
     pantograph = PantographParams(
         **{name: float(lengths[name]) for name in LENGTH_NAMES if name not in _DRIVE_LENGTHS},
         g=pp.g,
-        m=tuple(rel(m, e, tol.mass) for m, e in zip(pp.m, u["masses"], strict=True)),
-        lcm=tuple(
-            float(c + tol.cm_offset * e) for c, e in zip(pp.lcm, u["cm_offsets"], strict=True)
-        ),
-        I_E=_inertias(pp.I_E, 1.0 + tol.inertia * u["second_moments"].reshape(5, 3)),
+        m=tuple(rel(m, dev) for m, dev in zip(pp.m, e["masses"], strict=True)),
+        lcm=tuple(float(c + dev) for c, dev in zip(pp.lcm, e["cm_offsets"], strict=True)),
+        I_E=_inertias(pp.I_E, 1.0 + e["second_moments"].reshape(5, 3)),
     )
 
     true_p = Params(drive=drive, motor=motor, pantograph=pantograph, workspace=p.workspace)
@@ -303,5 +411,5 @@ def truth_params(
         k_t_true=k_t_true,
         k_t_nominal=k_t_nom,
         nominal=p,
-        seed=int(seed),
+        seed=None if seed is None else int(seed),
     )
