@@ -12,6 +12,8 @@ Verbs::
                                          the paper's four experiments on the digital twin
     uhp simulate SCENARIO --duration S --out LOG [--params FILE] [--truth-seed N]
                                          one experiment's sensor log (and true_* columns)
+    uhp study [--seeds A:B] [--tolerances FILE | --tolerance-scale X] [--scheduler ADDRESS]
+              [--workers N] [--out DIR]  the validation over many truth robots, on Dask
 
 Bad input ends with one line ``uhp: error: ...`` on stderr and a non-zero exit status (1; 2 for
 a malformed command line), never a traceback.
@@ -636,6 +638,165 @@ def _add_identify(verbs: argparse._SubParsersAction) -> None:
     ide.set_defaults(func=_cmd_identify)
 
 
+# ---------------------------------------------------------------------------------------------
+# uhp study
+
+_EPILOG_STUDY = """\
+Runs, for every truth seed of A:B (half-open: 0:200 is 200 seeds), exactly what
+`uhp validate --truth-seed S` runs with the same options, one Dask task per seed: on a local
+cluster of one single-threaded worker per core (--workers N), or on an existing Dask cluster
+(--scheduler tcp://HOST:PORT; its workers need uhp installed).  Each seed's result is written
+to DIR/seeds/ as it completes; rerunning with the same DIR skips the seeds done (Ctrl-C leaves
+a valid partial result); a failed task is retried once, then reported with its error.  Writes,
+in DIR: per_seed.parquet (one row per seed: every metric against the reference sensor and the
+truth, every drawn deviation dev_<name>, wall_s, worker), summary.csv and summary.md (median,
+95th percentile, worst and pass rate per metric), sensitivity.csv (which deviation drives each
+metric), one_at_a_time.csv (the top ones checked by runs with only that deviation), failures.csv,
+figures/*.png and *.svg, study.html.
+
+tolerance file (TOML; fields of uhp.twin.truth.Tolerances, SI units, relative bands as
+fractions; the fields left out keep spec §6's values):
+  [tolerances]
+  length = 0.0001      # machine every length to +-0.1 mm
+  k_t = 0.01           # a 1 % torque constant
+
+examples:
+  uhp study --seeds 0:8
+  uhp study --seeds 0:200 --workers 2 --out runs/study200
+  uhp study --seeds 0:200 --tolerances tight.toml --out runs/tight
+  uhp study --seeds 0:1000 --scheduler tcp://10.0.0.5:8786 --out runs/cluster
+"""
+
+
+def _seed_range(text: str) -> range:
+    start, sep, stop = text.partition(":")
+    try:
+        a, b = int(start), int(stop)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not A:B with integers A < B: {text!r}") from None
+    if not sep or a < 0 or b <= a:
+        raise argparse.ArgumentTypeError(f"need A:B with 0 <= A < B, got {text!r}")
+    return range(a, b)
+
+
+def _positive_int(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
+    if v < 1:
+        raise argparse.ArgumentTypeError(f"must be >= 1, got {v}")
+    return v
+
+
+def _study_options(args: argparse.Namespace) -> tuple[object, str, str]:
+    from . import study
+    from .twin.truth import SPEC_TOLERANCES
+
+    p, p_source = _load(args.params)
+    try:
+        if args.tolerances is not None:
+            tol, tol_source = study.load_tolerances(args.tolerances), str(args.tolerances)
+        elif args.tolerance_scale is not None:
+            tol = study.scale_tolerances(args.tolerance_scale)
+            tol_source = f"spec §6 x {args.tolerance_scale:g}"
+        else:
+            tol, tol_source = SPEC_TOLERANCES, "spec §6"
+    except ValueError as exc:
+        raise _BadInput(str(exc)) from exc
+    options = study.StudyOptions(params=p, tolerances=tol, duration=args.duration)
+    return options, p_source, tol_source
+
+
+def _cmd_study(args: argparse.Namespace) -> int:
+    if args.scheduler is not None and args.workers is not None:
+        raise _BadInput("--workers is for the local cluster: with --scheduler, start the workers")
+    if args.check_top < 0:
+        raise _BadInput(f"--check-top must be >= 0, got {args.check_top}")
+    try:
+        return _run_study(args)
+    except KeyboardInterrupt:  # before the tasks ran or while the cluster stopped
+        print(f"{PROG}: interrupted; rerun with --out {args.out} to resume", file=sys.stderr)
+        return 130
+
+
+def _run_study(args: argparse.Namespace) -> int:
+    from . import study
+
+    options, p_source, tol_source = _study_options(args)
+    meta = {"parameters": p_source, "tolerance source": tol_source,
+            "command": " ".join(["uhp", *sys.argv[1:]]), "uhp version": __version__}  # fmt: skip
+    try:
+        with study.open_client(args.scheduler, args.workers) as client:
+            res = study.study(
+                client, args.seeds, args.out, options, check_top=args.check_top,
+                progress=_progress, meta=meta,
+            )  # fmt: skip
+    except ValueError as exc:  # a directory of another study
+        raise _BadInput(str(exc)) from exc
+    run = res.run
+    paper = res.summary[res.summary["in_paper"] & (res.summary["against"] == "reference")]
+    print(f"seeds done: {len(run.table)} of {len(run.seeds)} ({run.skipped} from an earlier "
+          f"run); failed: {len(run.failures)}")  # fmt: skip
+    for r in paper.itertuples():
+        print(f"  {r.experiment:<10} {r.quantity:<34} pass rate {100 * r.pass_rate:5.1f} %, "
+              f"median {r.median:.3g} {r.unit}, worst {r.worst:.3g} {r.unit}")  # fmt: skip
+    for seed, error in sorted(run.failures.items()):
+        print(f"  seed {seed} failed: {error}")
+    print(f"wrote: {res.paths['per_seed.parquet']}, {res.paths['summary_md']}, "
+          f"{res.paths['html']} and the rest in {args.out}/")  # fmt: skip
+    if run.interrupted:
+        print(f"{PROG}: interrupted: partial result in {args.out}/ (rerun to resume)",
+              file=sys.stderr)  # fmt: skip
+        return 130
+    if run.failures:
+        print(f"{PROG}: error: {len(run.failures)} seeds failed (errors in {args.out}/failures.csv"
+              "; rerun to retry them)", file=sys.stderr)  # fmt: skip
+        return 1
+    return 0
+
+
+def _add_study(verbs: argparse._SubParsersAction) -> None:
+    """``uhp study``."""
+    st = verbs.add_parser(
+        "study",
+        help="Monte Carlo of the validation over the tolerances, on Dask",
+        description="How accurate will the robot be? The validation over many truth robots.",
+        epilog=_EPILOG_STUDY,
+        formatter_class=_Formatter,
+    )
+    st.add_argument(
+        "--seeds", type=_seed_range, default=range(0, 200), metavar="A:B",
+        help="truth seeds A..B-1 (default 0:200)",
+    )  # fmt: skip
+    st.add_argument("--params", type=Path, metavar="FILE", help="parameter file (TOML)")
+    tol = st.add_mutually_exclusive_group()
+    tol.add_argument("--tolerances", type=Path, metavar="FILE", help="tolerance file (TOML)")
+    tol.add_argument(
+        "--tolerance-scale", type=float, metavar="X", help="every band of spec §6 times X"
+    )
+    st.add_argument(
+        "--scheduler", metavar="ADDRESS", help="an existing Dask scheduler, tcp://HOST:PORT"
+    )
+    st.add_argument(
+        "--workers", type=_positive_int, metavar="N",
+        help="local cluster's workers (default: one per core)",
+    )  # fmt: skip
+    st.add_argument(
+        "--out", type=Path, default=Path("uhp-study"), metavar="DIR",
+        help="output directory (default: uhp-study)",
+    )  # fmt: skip
+    st.add_argument(
+        "--duration", type=_positive_float, default=20.0, metavar="S",
+        help="seconds logged per experiment (default 20, as uhp validate)",
+    )  # fmt: skip
+    st.add_argument(
+        "--check-top", type=int, default=1, metavar="K",
+        help="one-at-a-time runs for the top K robot deviations of each metric (0: none)",
+    )  # fmt: skip
+    st.set_defaults(func=_cmd_study)
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of the ``uhp`` command."""
     parser = argparse.ArgumentParser(
@@ -652,6 +813,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_validate(verbs)
     _add_simulate(verbs)
     _add_identify(verbs)
+    _add_study(verbs)
     return parser
 
 
