@@ -529,8 +529,9 @@ def deviation_band(options: StudyOptions) -> dict[str, float]:
 def _fit(x: np.ndarray, y: np.ndarray, band: float) -> dict[str, float] | None:
     """Least squares ``y = b0 + b1 z + b2 w`` on the standardised deviation ``z`` and its
     standardised magnitude ``w``, with :data:`CONFIDENCE` intervals; None if it cannot be
-    fitted (too few values, no spread, or deviations all of one sign).  ``fit_plus``, ``fit_minus``: the fitted change of
-    ``y`` from a zero deviation to ``±band``, with the half-widths of their intervals."""
+    fitted (too few values, no spread, or deviations all of one sign).  ``fit_plus``,
+    ``fit_minus``: the fitted change of ``y`` from a zero deviation to ``±band``, with the
+    half-widths of their intervals."""
     ok = np.isfinite(y) & np.isfinite(x)
     x, y = x[ok], y[ok]
     n = x.size
@@ -562,6 +563,20 @@ def _fit(x: np.ndarray, y: np.ndarray, band: float) -> dict[str, float] | None:
     return out
 
 
+def _aliases(table: pd.DataFrame) -> dict[str, str]:
+    """Per ``dev_`` column, the others proportional to it over the seeds (comma-separated):
+    their effects cannot be told apart (e.g. draws that share a random stream)."""
+    devs = [c for c in table.columns if c.startswith("dev_") and np.ptp(table[c]) > 0]
+    if len(table) < 3 or not devs:
+        return {}
+    corr = np.atleast_2d(np.corrcoef(table[devs].to_numpy(dtype=float), rowvar=False))
+    out = {}
+    for i, dev in enumerate(devs):
+        same = [devs[j].removeprefix("dev_") for j in np.flatnonzero(np.abs(corr[i]) > 1 - 1e-9)]
+        out[dev] = ", ".join(d for d in same if d != dev.removeprefix("dev_"))
+    return out
+
+
 def sensitivity(table: pd.DataFrame, bands: Mapping[str, float]) -> pd.DataFrame:
     """Which deviation drives each metric: one least-squares fit per metric and deviation.
 
@@ -586,9 +601,12 @@ def sensitivity(table: pd.DataFrame, bands: Mapping[str, float]) -> pd.DataFrame
         1 is the largest): ``metric``, ``deviation``, ``rank``, ``n``, ``r2``, ``signed``
         and ``magnitude`` (the change of the metric per standard deviation of the deviation
         and of its magnitude, SI units) with ``_lo``/``_hi`` interval bounds, ``band`` and
-        ``fit_plus``/``fit_minus`` (the fitted change at ``±band``) with their ``_ci``.
+        ``fit_plus``/``fit_minus`` (the fitted change at ``±band``) with their ``_ci``, and
+        ``aliases``: the deviations proportional to this one over the seeds, whose effect the
+        fit cannot tell from its own.
     """
     robot = [f"dev_{k}" for k in DEVIATION_NAMES if f"dev_{k}" in table.columns]
+    aliases = _aliases(table)
     rows = []
     for col in metric_columns(table):
         own = [c for c in table.columns if c.startswith(f"dev_{col.split('.')[0]}_")]
@@ -597,12 +615,13 @@ def sensitivity(table: pd.DataFrame, bands: Mapping[str, float]) -> pd.DataFrame
         for dev in robot + own:
             f = _fit(table[dev].to_numpy(dtype=float), y, float(bands.get(dev, math.nan)))
             if f is not None:
-                fits.append({"metric": col, "deviation": dev.removeprefix("dev_"), **f})
+                fits.append({"metric": col, "deviation": dev.removeprefix("dev_"), **f,
+                             "aliases": aliases.get(dev, "")})  # fmt: skip
         fits.sort(key=lambda f: -f["r2"] if math.isfinite(f["r2"]) else math.inf)
         rows += [{**f, "rank": i} for i, f in enumerate(fits, 1)]
     columns = ["metric", "deviation", "rank", "n", "r2", "signed", "signed_lo", "signed_hi",
                "magnitude", "magnitude_lo", "magnitude_hi", "band", "fit_plus", "fit_plus_ci",
-               "fit_minus", "fit_minus_ci"]  # fmt: skip
+               "fit_minus", "fit_minus_ci", "aliases"]  # fmt: skip
     return pd.DataFrame(rows, columns=columns)
 
 

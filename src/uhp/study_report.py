@@ -61,7 +61,10 @@ def _histograms(table: pd.DataFrame, summary: pd.DataFrame) -> Figure:
         rows = summary[(summary["experiment"] == experiment) & (summary["metric"] == metric)]
         unit, goal = rows["unit"].iloc[0], float(rows["target"].iloc[0])
         for against, style in (("reference", {"color": "C1"}), ("truth", {"color": "k"})):
-            v = table[f"{experiment}.{metric}.{against}"].to_numpy(dtype=float)
+            col = f"{experiment}.{metric}.{against}"
+            if col not in table:
+                continue
+            v = table[col].to_numpy(dtype=float)
             v = v[np.isfinite(v)] * _scale(unit)
             if v.size:
                 ax.hist(v, bins=20, histtype="step", label=f"vs {against}", **style)
@@ -123,10 +126,15 @@ def _paper_rows(summary: pd.DataFrame) -> list[list[str]]:
     rows = []
     goal = summary[np.isfinite(summary["target"])]
     for (experiment, _), g in goal.groupby(["experiment", "metric"], sort=False):
-        ref, tru = (g[g["against"] == a].iloc[0] for a in ("reference", "truth"))
-        u = ref["unit"]
+        first = g.iloc[0]
+        missing = pd.Series(math.nan, index=["median", "p95", "worst", "pass_rate"])
+        ref, tru = (
+            g[g["against"] == a].iloc[0] if (g["against"] == a).any() else missing
+            for a in ("reference", "truth")
+        )
+        u = first["unit"]
         rows.append(
-            [experiment, ref["quantity"], _g(ref["target"], u), _g(ref["median"], u),
+            [experiment, first["quantity"], _g(first["target"], u), _g(ref["median"], u),
              _g(ref["p95"], u), _g(ref["worst"], u), _pct(ref["pass_rate"]),
              _g(tru["median"], u), _g(tru["p95"], u), _g(tru["worst"], u), _pct(tru["pass_rate"])]
         )  # fmt: skip
