@@ -8,9 +8,11 @@ import functools
 import json
 import math
 import os
+import signal
 import socket
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -24,6 +26,8 @@ from uhp.twin.scenarios import EXPERIMENTS
 from uhp.twin.truth import DEVIATION_NAMES, SPEC_TOLERANCES, Tolerances
 from uhp.validation import run_all
 
+# the scheduler's HTTP server (no dashboard) tries 8787 on 127.0.0.1 first, then any free port
+pytestmark = pytest.mark.filterwarnings("ignore:Port 8787 is already in use")
 SRC = str(Path(study.__file__).resolve().parents[1])
 SHORT = 1.0  # [s] per experiment: the metrics are defined (EDGE is 0.5 * the 0.1 s span)
 OPTIONS = study.StudyOptions(duration=SHORT)
@@ -339,6 +343,40 @@ def test_external_scheduler_gives_the_same_seeds_bit_for_bit(external_cluster, t
         a, b = local[c].to_numpy(), remote[c].to_numpy()
         assert np.array_equal(a, b, equal_nan=True), c
     assert set(remote["worker"]) <= set(workers) and not set(local["worker"]) & set(workers)
+
+
+@pytest.mark.slow
+def test_ctrl_c_leaves_a_valid_partial_result_and_the_rerun_completes(tmp_path):
+    """SIGINT to the command's whole process group, as a terminal's Ctrl-C: exit 130, no
+    traceback, the seeds done so far in per_seed.parquet; the rerun does only the rest."""
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([SRC, os.environ.get("PYTHONPATH", "")])}
+    out = tmp_path / "run"
+    argv = ["study", "--seeds", "0:30", "--duration", "5", "--workers", "2", "--out", str(out)]
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "uhp", *argv], env=env, start_new_session=True, text=True,
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
+    )  # fmt: skip
+    try:
+        deadline = time.monotonic() + 120
+        while len(list((out / "seeds").glob("seed_*.json"))) < 3:
+            assert proc.poll() is None and time.monotonic() < deadline
+            time.sleep(0.05)
+        os.killpg(proc.pid, signal.SIGINT)
+        _, err = proc.communicate(timeout=120)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+    assert proc.returncode == 130 and "Traceback" not in err and "interrupted" in err
+    done = pd.read_parquet(out / "per_seed.parquet")
+    assert 3 <= len(done) < 30
+    assert sorted(done["seed"]) == sorted(
+        int(f.stem.split("_")[1]) for f in (out / "seeds").glob("seed_*.json")
+    )
+    assert main([*argv, "--check-top", "0"]) == 0
+    table = pd.read_parquet(out / "per_seed.parquet")
+    assert list(table["seed"]) == list(range(30))
+    assert f"({len(done)} from an earlier run)" in (out / "summary.md").read_text()
 
 
 # ---------------------------------------------------------------------------------------------

@@ -730,7 +730,7 @@ def _run_study(args: argparse.Namespace) -> int:
         with study.open_client(args.scheduler, args.workers) as client:
             res = study.study(
                 client, args.seeds, args.out, options, check_top=args.check_top,
-                progress=_progress, meta=meta,
+                progress=lambda i, n, _: _progress(i, n, "seeds"), meta=meta,
             )  # fmt: skip
     except ValueError as exc:  # a directory of another study
         raise _BadInput(str(exc)) from exc
@@ -746,7 +746,7 @@ def _run_study(args: argparse.Namespace) -> int:
     print(f"wrote: {res.paths['per_seed.parquet']}, {res.paths['summary_md']}, "
           f"{res.paths['html']} and the rest in {args.out}/")  # fmt: skip
     if run.interrupted:
-        print(f"{PROG}: interrupted: partial result in {args.out}/ (rerun to resume)",
+        print(f"\n{PROG}: interrupted: partial result in {args.out}/ (rerun to resume)",
               file=sys.stderr)  # fmt: skip
         return 130
     if run.failures:

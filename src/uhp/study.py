@@ -342,14 +342,30 @@ def open_client(scheduler: str | None = None, workers: int | None = None) -> Ite
     n = default_workers() if workers is None else int(workers)
     if n < 1:
         raise ValueError(f"need at least one worker, got {n}")
-    with (
-        LocalCluster(
+    with _sigint_ignored():  # Ctrl-C is the client's: the workers, spawned now, ignore it
+        cluster = LocalCluster(
             n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
             dashboard_address=None, silence_logs=logging.ERROR,
-        ) as cluster,
-        Client(cluster) as client,
-    ):  # fmt: skip
+        )  # fmt: skip
+    with cluster, Client(cluster) as client:
         yield client
+
+
+@contextlib.contextmanager
+def _sigint_ignored() -> Iterator[None]:
+    """Ignore SIGINT meanwhile (in the main thread), so that processes started meanwhile
+    inherit its being ignored: a terminal's Ctrl-C reaches the whole process group."""
+    import signal
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
 
 
 @dataclass(frozen=True)

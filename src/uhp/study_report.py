@@ -167,8 +167,9 @@ def _sens_rows(sens: pd.DataFrame, metrics: list[str]) -> list[list[str]]:
     rows = []
     for metric in metrics:
         for r in sens[sens["metric"] == metric].nsmallest(TOP, "rank").itertuples():
+            name = f"{r.deviation} (= {r.aliases})" if r.aliases else r.deviation
             rows.append(
-                [metric, r.deviation, str(r.rank), f"{r.r2:.2f}",
+                [metric, name, str(r.rank), f"{r.r2:.2f}",
                  _ci(r.signed, r.signed_lo, r.signed_hi),
                  _ci(r.magnitude, r.magnitude_lo, r.magnitude_hi)]
             )  # fmt: skip
@@ -226,7 +227,9 @@ def summary_markdown(
             "Each deviation fitted on its own (least squares of the metric on the standardised "
             "deviation and on its standardised magnitude); R² is the fraction of the metric's "
             "variance across the seeds it explains; the coefficients are the metric's change "
-            "per standard deviation, SI units (m, N).", "",
+            "per standard deviation, SI units (m, N). \"a (= b)\": the draws of a and b are "
+            "proportional over the seeds, so the fit cannot tell their effects apart (the "
+            "one-at-a-time check can, for a robot deviation).", "",
             _md_table(SENS_HEAD, _sens_rows(sens, metrics)),
         ]  # fmt: skip
     if len(oat):
