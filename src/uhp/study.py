@@ -579,9 +579,9 @@ def _fit(x: np.ndarray, y: np.ndarray, band: float) -> dict[str, float] | None:
     return out
 
 
-def _aliases(table: pd.DataFrame) -> dict[str, str]:
-    """Per ``dev_`` column, the others proportional to it over the seeds (comma-separated):
-    their effects cannot be told apart (e.g. draws that share a random stream)."""
+def _aliases(table: pd.DataFrame) -> dict[str, list[str]]:
+    """Per ``dev_`` column, the others proportional to it over the seeds (names without
+    ``dev_``): their effects cannot be told apart (e.g. draws that share a random stream)."""
     devs = [c for c in table.columns if c.startswith("dev_") and np.ptp(table[c]) > 0]
     if len(table) < 3 or not devs:
         return {}
@@ -589,7 +589,7 @@ def _aliases(table: pd.DataFrame) -> dict[str, str]:
     out = {}
     for i, dev in enumerate(devs):
         same = [devs[j].removeprefix("dev_") for j in np.flatnonzero(np.abs(corr[i]) > 1 - 1e-9)]
-        out[dev] = ", ".join(d for d in same if d != dev.removeprefix("dev_"))
+        out[dev] = [d for d in same if d != dev.removeprefix("dev_")]
     return out
 
 
@@ -628,11 +628,13 @@ def sensitivity(table: pd.DataFrame, bands: Mapping[str, float]) -> pd.DataFrame
         own = [c for c in table.columns if c.startswith(f"dev_{col.split('.')[0]}_")]
         y = table[col].to_numpy(dtype=float)
         fits = []
+        candidates = {d.removeprefix("dev_") for d in robot + own}
         for dev in robot + own:
             f = _fit(table[dev].to_numpy(dtype=float), y, float(bands.get(dev, math.nan)))
             if f is not None:
+                same = ", ".join(a for a in aliases.get(dev, ()) if a in candidates)
                 fits.append({"metric": col, "deviation": dev.removeprefix("dev_"), **f,
-                             "aliases": aliases.get(dev, "")})  # fmt: skip
+                             "aliases": same})  # fmt: skip
         fits.sort(key=lambda f: -f["r2"] if math.isfinite(f["r2"]) else math.inf)
         rows += [{**f, "rank": i} for i, f in enumerate(fits, 1)]
     columns = ["metric", "deviation", "rank", "n", "r2", "signed", "signed_lo", "signed_hi",
@@ -772,7 +774,7 @@ def _meta(run: StudyRun, options: StudyOptions, extra: Mapping[str, object]) -> 
         "interrupted": "yes: a partial result" if run.interrupted else "no",
         "tolerances": "spec §6" + (f", except {changed}" if changed else ""),
         "duration per experiment": f"{options.duration:g} s",
-        "wall time of this run": f"{run.wall_s:.1f} s",
+        "wall time of this run's tasks": f"{run.wall_s:.1f} s",
     }
     if len(t):
         w = t["wall_s"].to_numpy(dtype=float)
