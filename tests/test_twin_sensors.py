@@ -349,3 +349,23 @@ def test_apply_sensors_refuses_bad_input():
         apply_sensors(dict(tr, n_SA=tr["n_SA"][:-1]), rng, SPEC_SENSORS, robot=NOMINAL_ROBOT)
     with pytest.raises(KeyError, match="q_m"):
         apply_sensors({"t": tr["t"]}, rng, SPEC_SENSORS)
+
+
+def test_experiment_sensor_errors_are_the_logs(monkeypatch):
+    """The fixed errors experiment_sensor_errors names are those simulate_log's run uses."""
+    from uhp.twin import logs, sensors
+
+    used = []
+
+    def spy(*args, **kwargs):
+        used.append(sensors.loop_sensors(*args, **kwargs))
+        return used[-1]
+
+    monkeypatch.setattr(logs, "loop_sensors", spy)
+    robot = truth_params(NOMINAL, 3)
+    for name in ("kinematics", "whole"):
+        logs.simulate_log(name, robot, sensors.SPEC_SENSORS, seed=3, duration=0.2)
+        e = logs.experiment_sensor_errors(name, 3, sensors.SPEC_SENSORS)
+        assert used[-1].bow == tuple(e.pot_bow) and used[-1].incl_bias == tuple(e.incl_bias)
+        assert used[-1].force_gain == tuple(e.force_gain)
+    assert used[0].bow != used[1].bow  # each experiment its own draw

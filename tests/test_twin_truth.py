@@ -10,11 +10,17 @@ import pytest
 from conftest import D1_ZERO, NOMINAL
 from uhp.params import Params, params_to_dict
 from uhp.twin.truth import (
+    DEVIATION_NAMES,
     LENGTH_NAMES,
+    N_DRAWS,
     NO_TOLERANCES,
     SPEC_TOLERANCES,
     Tolerances,
     TruthRobot,
+    deviation_bands,
+    drawn_deviations,
+    truth_draws,
+    truth_from_draws,
     truth_params,
 )
 
@@ -161,3 +167,49 @@ def test_truth_robot_checks_consistency():
         TruthRobot(r.params, 0.02, r.k_t_true * 1.01, r.k_t_nominal, NOMINAL)
     with pytest.raises(ValueError, match="tolerance"):
         Tolerances(length=-1.0)
+
+
+def test_drawn_deviations_are_what_the_robot_deviates_by():
+    """Each named deviation against the robot built from the seed (absolute in m, relative as
+    a fraction), read back from the parameters, not from the draw logic."""
+    dev = drawn_deviations(7)
+    assert list(dev) == list(DEVIATION_NAMES) and len(set(DEVIATION_NAMES)) == N_DRAWS
+    p, t = NOMINAL, truth_params(NOMINAL, 7).params
+    absolute = {
+        "l1": (t.drive.l1, p.drive.l1), "l3": (t.pantograph.l3, p.pantograph.l3),
+        "l10": (t.pantograph.l10, p.pantograph.l10), "r_p2": (t.drive.r_p2, p.drive.r_p2),
+        "lcm_E4": (t.pantograph.lcm[3], p.pantograph.lcm[3]),
+    }  # fmt: skip
+    for name, (true, nom) in absolute.items():
+        assert true - nom == pytest.approx(dev[name], abs=1e-15)
+    relative = {
+        "k_S_C": (t.drive.k_S[2], p.drive.k_S[2]), "T0": (t.drive.T0, p.drive.T0),
+        "m_E2": (t.pantograph.m[1], p.pantograph.m[1]), "B_m": (t.motor.B_m, p.motor.B_m),
+        "F_c": (t.motor.F_c, p.motor.F_c), "k_t": (t.motor.k_t, p.motor.k_t),
+        "I_m_rotor": (t.motor.J_rotor, p.motor.J_rotor),
+    }  # fmt: skip
+    for name, (true, nom) in relative.items():
+        assert true / nom - 1.0 == pytest.approx(dev[name], abs=1e-12)
+    bands = deviation_bands()
+    assert bands["l3"] == SPEC_TOLERANCES.length and bands["I_m_rest"] == SPEC_TOLERANCES.inertia
+    assert all(abs(dev[k]) <= bands[k] for k in dev)
+
+
+def test_truth_params_is_the_seeds_draws():
+    a = truth_params(NOMINAL, 5)
+    b = truth_from_draws(NOMINAL, truth_draws(5), seed=5)
+    assert a == b
+
+
+def test_one_deviation_alone():
+    """All draws zero: the nominal robot (with the damping); one draw on: only that value."""
+    zero = truth_from_draws(NOMINAL, np.zeros(N_DRAWS))
+    assert params_to_dict(zero.params) == params_to_dict(NOMINAL)
+    assert zero.joint_damping == SPEC_TOLERANCES.joint_damping
+    u = np.zeros(N_DRAWS)
+    u[DEVIATION_NAMES.index("k_t")] = 1.0
+    only = truth_from_draws(NOMINAL, u)
+    assert only.k_t_true == pytest.approx(NOMINAL.motor.k_t * (1 + SPEC_TOLERANCES.k_t))
+    assert only.params.drive == NOMINAL.drive and only.params.pantograph == NOMINAL.pantograph
+    with pytest.raises(ValueError, match="draws"):
+        truth_from_draws(NOMINAL, np.zeros(N_DRAWS - 1))
