@@ -399,6 +399,8 @@ class StudyRun:
 def _error_text(fut: Any) -> str:
     try:
         exc = fut.exception()
+    except KeyboardInterrupt:
+        raise
     except BaseException as err:  # cancelled: asking for the exception raises
         exc = err
     return " ".join(f"{type(exc).__name__}: {exc}".split())
