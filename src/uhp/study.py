@@ -54,12 +54,19 @@ from .twin.truth import (
 from .validation import EXTRA, PAPER, run_all
 
 __all__ = [
+    "MAX_ONE_AT_A_TIME",
+    "OAT_COLUMNS",
     "SENSOR_ERROR_NAMES",
+    "SUMMARY_COLUMNS",
     "StudyOptions",
     "StudyResult",
     "StudyRun",
+    "default_workers",
+    "deviation_band",
+    "headline_metrics",
     "load_rows",
     "load_tolerances",
+    "metric_columns",
     "one_at_a_time",
     "open_client",
     "run_seed",
@@ -69,6 +76,7 @@ __all__ = [
     "sensor_deviations",
     "study",
     "summarise",
+    "target",
 ]
 
 #: The fixed errors of one experiment's sensors, as ``dev_<experiment>_<name>`` columns:
