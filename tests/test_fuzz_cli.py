@@ -307,7 +307,7 @@ def test_main_help_and_usage_errors(capsys):
         (["params", "check", "{d}/latin1.toml"], 1, "not a UTF-8 text file"),
         (["estimate", "--example", "-o", "{d}/o.csv", "--observer-gain", "inf"], 2, "finite"),
         (["estimate", "--example", "-o", "{d}/o.tdms"], 1, "cannot write TDMS"),
-        (["estimate", "--example", "-o", "{d}/o.csv", "--gap-tolerance", "2"], 2, "below 1"),
+        (["estimate", "--example", "-o", "{d}/o.csv", "--gap-tolerance", "2"], 2, "below 0.5"),
     ],
 )  # fmt: skip
 def test_issue_examples_give_one_line(capsys, work, argv, code, words):

@@ -47,7 +47,6 @@ __all__ = [
 ]
 
 
-
 # Defaults from the noise study in docs/estimators.md (spec §6 sensors, 1 kHz): window spans
 # and polynomial orders.
 OFFLINE_SPAN, OFFLINE_ORDER = 0.100, 5  # s: 101 samples at 1 kHz
