@@ -277,6 +277,28 @@ def test_export_mjcf_any_arguments(capsys, out, params, tendons):
         shutil.rmtree(d, ignore_errors=True)
 
 
+@fuzz(12)
+@given(
+    out=st.sampled_from(["c", "no/such/c", ""]),
+    params=st.sampled_from([None, "missing.toml", "bad.toml"]),
+    struct=st.booleans(),
+    dt=st.sampled_from([None, "1e-3", "0", "-1", "inf", "x"]),
+    force=st.sampled_from([None, "momentum", "inverse-dynamics", "magic"]),
+)
+def test_export_c_any_arguments(capsys, out, params, struct, dt, force):
+    d = Path(tempfile.mkdtemp(prefix="uhp-fuzz-"))
+    try:
+        (d / "bad.toml").write_text("[drive]\nl1 = 'x'\n", encoding="utf-8")
+        argv = ["export-c"] + ([str(d / out)] if out else [])
+        if params is not None:
+            argv += ["--params-struct" if struct else "--params", str(d / params)]
+        argv += [] if dt is None else ["--dt", dt]
+        argv += [] if force is None else ["--force", force]
+        _run(capsys, *argv)
+    finally:
+        shutil.rmtree(d, ignore_errors=True)
+
+
 @pytest.mark.slow
 @fuzz(4)
 @given(
