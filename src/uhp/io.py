@@ -392,7 +392,7 @@ def estimate_log(
     Raises
     ------
     LogFormatError
-        A required column is missing, or ``t`` is not strictly increasing (force estimate).
+        A required column is missing, or the options are unusable.
     """
     frame = estimate_frame(
         p, df, force=force, causal=causal, gain=gain, velocity=velocity, dt=dt,
