@@ -60,6 +60,7 @@ static int cmp(const void *a, const void *b) {
     double x = *(const double *)a, y = *(const double *)b; return (x > y) - (x < y);
 }
 int main(int argc, char **argv) {
+    if (argc != 4) return 1;
     FILE *f = fopen(argv[1], "rb"); long n = atol(argv[2]); int reps = atoi(argv[3]);
     double *in = malloc(sizeof(double) * 5 * n), *lat = malloc(sizeof(double) * n);
     double *block = malloc(sizeof(double) * reps), out[UHP_N_OUT], sink = 0.0;
