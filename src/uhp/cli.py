@@ -677,6 +677,110 @@ def _add_validate(verbs: argparse._SubParsersAction) -> None:
     val.set_defaults(func=_cmd_validate)
 
 
+_EPILOG_CONTROL = """\
+Runs the interaction-control exercises of CONTROL.md §5 (guidance, transparency, admittance,
+assist, coupled_stability, safety) on the digital twin, each law on each feedback source
+(virtual: the online estimator alone; sensor: the handle's force sensor; truth: the twin's true
+signals, the bound), and prints the comparison table.  The controllers use --params (default:
+the built-in nominal set, which uhp validate estimates with); the truth robot is drawn around
+--truth-params (default: the nominal set) with the spec's tolerances (--truth-seed).  Writes
+DIR/table.csv, DIR/table.md and DIR/logs/*.parquet (the true signals, the readings and the
+controller's set points, feedback and safety mode).
+
+examples:
+  uhp control
+  uhp control --exercise guidance,transparency --feedback virtual,sensor --truth-seed 2
+  uhp control --params identified.toml --out control-identified
+"""
+
+
+def _csv_choice(choices: tuple[str, ...], what: str):
+    def parse(text: str) -> list[str]:
+        items = [x.strip() for x in text.split(",") if x.strip()]
+        bad = [x for x in items if x not in choices]
+        if bad or not items:
+            raise argparse.ArgumentTypeError(
+                f"unknown {what} {', '.join(bad) or repr(text)} (expected some of "
+                f"{','.join(choices)})"
+            )
+        return items
+
+    return parse
+
+
+def _cmd_control(args: argparse.Namespace) -> int:
+    import time
+
+    from . import exercises as ex
+    from .twin.truth import truth_params
+
+    p, p_source = _load(args.params)
+    if args.truth_params is None:
+        base, base_source = nominal(), "built-in nominal (spec §5)"
+    else:
+        base, base_source = _load(args.truth_params)
+    robot = truth_params(base, args.truth_seed)
+    seed = 0 if args.truth_seed is None else args.truth_seed
+    seed_text = "none (nominal robot)" if args.truth_seed is None else args.truth_seed
+    print(f"controllers: {p_source}; truth robot: {base_source} with the spec's tolerances, "
+          f"seed {seed_text}")  # fmt: skip
+    t0 = time.perf_counter()
+    runs = ex.run_all(p, robot, exercises=args.exercise, feedbacks=args.feedback, seed=seed,
+                      progress=_progress)  # fmt: skip
+    meta = {"controllers' parameters": p_source,
+            "truth robot": f"{base_source} with the spec's tolerances, seed {seed_text}",
+            "command": " ".join(["uhp", *sys.argv[1:]]) if sys.argv else "uhp control",
+            "uhp version": __version__,
+            "simulation time": f"{time.perf_counter() - t0:.1f} s"}  # fmt: skip
+    try:
+        paths = ex.write_control(runs, args.out, meta)
+    except OSError as exc:
+        raise _BadInput(f"{args.out}: cannot write: {exc.strerror or exc}") from exc
+    print(ex.table_markdown(paths["table"]))
+    for run in runs:
+        for note in run.notes:
+            print(f"note: {note}")
+    print(f"wrote: {paths['table_md']}, {paths['table_csv']}, {args.out}/logs/")
+    print(f"time: {time.perf_counter() - t0:.1f} s")
+    return 0
+
+
+def _add_control(verbs: argparse._SubParsersAction) -> None:
+    """``uhp control``."""
+    from .control import FEEDBACKS
+    from .exercises import EXERCISES
+
+    ctl = verbs.add_parser(
+        "control",
+        help="interaction control on the virtual sensors, against the force sensor (twin)",
+        description="Interaction-control exercises on the digital twin (CONTROL.md).",
+        epilog=_EPILOG_CONTROL,
+        formatter_class=_Formatter,
+    )
+    ctl.add_argument(
+        "--exercise", type=_csv_choice(EXERCISES, "exercise"), default=list(EXERCISES),
+        metavar="A,B,...", help=f"exercises to run (default all: {','.join(EXERCISES)})",
+    )  # fmt: skip
+    ctl.add_argument(
+        "--feedback", type=_csv_choice(FEEDBACKS, "feedback"), default=list(FEEDBACKS),
+        metavar="F,...", help=f"feedback sources (default all: {','.join(FEEDBACKS)})",
+    )  # fmt: skip
+    ctl.add_argument(
+        "--truth-seed", type=_truth_seed, default=0, metavar="N",
+        help="seed of the truth robot's tolerances and the sensor noise ('none': nominal robot)",
+    )  # fmt: skip
+    ctl.add_argument("--params", type=Path, metavar="FILE", help="controllers' parameter file")
+    ctl.add_argument(
+        "--truth-params", type=Path, metavar="FILE",
+        help="parameter set the truth robot is drawn around (default: the built-in nominal)",
+    )  # fmt: skip
+    ctl.add_argument(
+        "--out", type=Path, default=Path("uhp-control"), metavar="DIR",
+        help="output directory (default: uhp-control)",
+    )  # fmt: skip
+    ctl.set_defaults(func=_cmd_control)
+
+
 def _add_simulate(verbs: argparse._SubParsersAction) -> None:
     """``uhp simulate``."""
     sim = verbs.add_parser(
@@ -748,6 +852,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_validate(verbs)
     _add_simulate(verbs)
     _add_identify(verbs)
+    _add_control(verbs)
     return parser
 
 

@@ -60,16 +60,21 @@ class ForceLoop:
     Attributes
     ----------
     K_f : float
-        Proportional gain [-].
+        Proportional gain [-]: 1 halves the feedforward's model error.  At 2 the loop on the
+        momentum observer's estimate (which lags the SEA by its 48 Hz bandwidth and sees the
+        bar's inertia) drove the drums into their torque limit (17 % of the periods saturated
+        in ``guidance``).
     K_i : float
-        Integral gain [1/s]; 30 puts the loop's crossover near 5 Hz, ten times the exercises'
-        path frequencies, below the SEA loop (23 Hz) and the observer (48 Hz).
+        Integral gain [1/s]: 5 removes the slow bias (gravity, pretension) at the paths' 0.2-0.4
+        Hz only partly but leaves the rigid contact stable; at 30 the integral made a lightly
+        damped 2 Hz mode with the rigid contact (0.5 mm peak-to-peak 3 s after the pulse at
+        ``K_v = 300`` on the truth; 0.05 mm at 5).
     cutoff : float
         [Hz] of the error's filter (the force estimate's noise).
     """
 
-    K_f: float = 0.5
-    K_i: float = 30.0
+    K_f: float = 1.0
+    K_i: float = 5.0
     cutoff: float = 20.0
 
 
