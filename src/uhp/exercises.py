@@ -391,12 +391,14 @@ def run_fault(p, robot, feedback, fault: Fault, *, seed=0, preroll=1.0, after=1.
 
 
 def fault_metrics(res: SimResult, log: pd.DataFrame, fault: Fault) -> list[tuple]:
-    """``max_commanded_force``, ``time_to_passive`` (NaN: no trip), ``time_to_zero_torque``
+    """``max_commanded_force`` (over the logged window), ``time_to_passive`` (from the
+    injection; NaN: no trip), ``time_to_zero_torque``
     (from the injection until the torque is zero), ``slack_cable`` (periods with a slack
     cable), ``non_finite_torque`` (periods)."""
     after = res.t >= fault.t - 1e-9
     F = _ctrl(log, "F_h_cmd")
-    fmax = float(np.nanmax(_norms(F[after]))) if np.any(np.isfinite(F[after])) else 0.0
+    logged = res.t >= 0.0
+    fmax = float(np.nanmax(_norms(F[logged]))) if np.any(np.isfinite(F[logged])) else 0.0
     mode = log["ctrl_safety_mode"].to_numpy()
     passive = np.flatnonzero(after & (mode == int(Mode.PASSIVE)))
     ttp = float(res.t[passive[0]] - fault.t) if passive.size else math.nan
@@ -480,14 +482,12 @@ def table_markdown(tab: pd.DataFrame) -> str:
     """The comparison table: one row per exercise, law, fault and metric, one column per
     feedback (CONTROL.md §5's headline comparison)."""
     keys = ["exercise", "law", "fault", "metric", "unit"]
-    wide = tab.pivot_table(index=keys, columns="feedback", values="value", sort=False,
-                           dropna=False)  # fmt: skip
-    cols = [f for f in ("virtual", "sensor", "truth") if f in wide.columns]
-    lines = ["| exercise | law | fault | metric | unit | " + " | ".join(cols) + " |",
-             "|" + "---|" * (5 + len(cols))]  # fmt: skip
-    for key, row in wide.iterrows():
-        vals = " | ".join("n/a" if pd.isna(row[c]) else f"{row[c]:.3g}" for c in cols)
-        lines.append("| " + " | ".join(str(k) for k in key) + " | " + vals + " |")
+    cols = [f for f in ("virtual", "sensor", "truth") if f in set(tab["feedback"])]
+    lines = ["| " + " | ".join(keys + cols) + " |", "|" + "---|" * (len(keys) + len(cols))]
+    for key, group in tab.groupby(keys, sort=False):
+        by = dict(zip(group["feedback"], group["value"], strict=True))
+        vals = ["n/a" if pd.isna(by.get(c, np.nan)) else f"{by[c]:.3g}" for c in cols]
+        lines.append("| " + " | ".join([*map(str, key), *vals]) + " |")
     return "\n".join(lines)
 
 
