@@ -514,3 +514,36 @@ def write_control(runs: list[ExerciseRun], out_dir, meta: dict[str, object]) -> 
         logs.append(path)
     return {"table_csv": out / "table.csv", "table_md": out / "table.md", "logs": logs,
             "table": tab}  # fmt: skip
+
+
+def feedforward_error(p: Params, robot: TruthRobot, res: SimResult) -> np.ndarray:
+    """The handle force the controller's feedforward leaves out, from the twin's truth (N, 3)
+    [N]: the robot's force on the user is ``F_h = F_h,cmd + F_err`` with
+
+    ``c J_Trᵀ F_err = M q̈ + C q̇ + G_true - G_model - J_Trᵀ (F_Tr,true - F_Tr,model)``
+
+    (the equation of motion, spec §3, with the set point solve of :mod:`uhp.control.sea`):
+    the bar's inertia (not compensated), gravity's and the drive's model errors (pretension,
+    spring rates, geometry) at the true state.  With a proportional force loop of gain ``K_f``
+    on a perfect force measurement, transparency leaves ``F_err / (1 + K_f)``.
+    """
+    from . import drive
+    from . import dynamics as dy
+    from . import pantograph as pg
+
+    tp = robot.params
+    q = np.stack([res.true("alpha"), res.true("phi1")], 1)
+    qd = np.stack([res.true("alpha_dot"), res.true("phi1_dot")], 1)
+    qdd = np.gradient(qd, DT, axis=0)
+    P_Tr, q_m = _true(res, "P_Tr"), np.stack([res.true("q_m1"), res.true("q_m2")], 1)
+    Q = (np.einsum("nij,nj->ni", dy.mass_matrix(tp, q), qdd)
+         + np.einsum("nij,nj->ni", dy.coriolis(tp, q, qd), qd)
+         + dy.gravity(tp, q) - dy.gravity(p, q))  # fmt: skip
+    dF = (drive.drive_state(tp, P_Tr, q_m, form="gradient").F_Tr
+          - drive.drive_state(p, P_Tr, q_m, form="gradient").F_Tr)  # fmt: skip
+    J = pg.J_Tr(tp, q[:, 0], q[:, 1])
+    Q = Q - np.einsum("nji,nj->ni", J, dF)
+    F = np.einsum(
+        "nij,nj->ni", J, np.linalg.solve(np.einsum("nji,njk->nik", J, J), Q[..., None])[..., 0]
+    )
+    return F / tp.c

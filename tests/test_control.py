@@ -1,0 +1,263 @@
+"""Interaction control (uhp.control, uhp.exercises): the set point solve against the model, the
+laws on the twin against physics, and the safety layer under the faults of CONTROL.md §3."""
+
+from __future__ import annotations
+
+import ast
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+
+import uhp
+from conftest import NOMINAL, assert_error_line, on_sphere, run_cli, workspace_xy
+from uhp import drive
+from uhp import dynamics as dy
+from uhp import exercises as ex
+from uhp import pantograph as pg
+from uhp.control import (
+    ForceLoop,
+    Impedance,
+    InteractionController,
+    Mode,
+    SafetyLayer,
+    SafetyLimits,
+    Transparency,
+    drum_setpoints,
+    model_vector,
+)
+from uhp.control.sea import GUARD_STROKE_MARGIN, GUARD_TENSION_MIN, N_SETPOINT
+from uhp.twin.truth import truth_params
+from uhp.twin.users import leading_user, passive_user
+
+ROBOT = truth_params(NOMINAL, 0)
+P_VEC = model_vector(NOMINAL)
+
+
+def _pose(rho: float, theta: float):
+    P = on_sphere(NOMINAL, workspace_xy(rho, theta))
+    alpha, phi1 = pg.plane_angles(NOMINAL, P)
+    return P, float(alpha), float(phi1)
+
+
+# ---------------------------------------------------------------------------------------------
+# the set point solve
+
+
+@given(st.floats(0.0, 0.8), st.floats(0.0, 2 * np.pi), st.floats(-5.0, 5.0), st.floats(-5.0, 5.0))
+def test_setpoints_give_the_generalised_force(rho, theta, fx, fy):
+    """At ``q_des`` the drive's gradient-form force satisfies ``J_Trᵀ F_Tr = G - c J_Trᵀ F_h``
+    (checked with the model modules, not the kernels), unless the guard clipped."""
+    P, a, f = _pose(rho, theta)
+    F = np.array([fx, fy, 0.0])
+    out = np.empty(N_SETPOINT)
+    drum_setpoints(P_VEC, *P, a, f, 0.0, 0.0, *F, out)
+    if out[6]:
+        return
+    st_ = drive.drive_state(NOMINAL, P, out[:2], form="gradient")
+    J = pg.J_Tr(NOMINAL, a, f)
+    want = dy.gravity(NOMINAL, np.array([a, f])) - NOMINAL.c * J.T @ F
+    np.testing.assert_allclose(J.T @ st_.F_Tr, want, atol=1e-9)  # a linear solve: rounding
+    np.testing.assert_allclose(out[4:6], st_.tau_S, atol=1e-12)
+
+
+def test_setpoint_rate_keeps_the_stretch():
+    """``q̇_des`` moves the drums with the Pantograph so that the stiffness-weighted stretch
+    rate of each drum's two springs is zero (finite difference over 1 µs)."""
+    P, a, f = _pose(0.5, 1.0)
+    ad, fd, h = 0.3, -0.2, 1e-6
+    out = np.empty(N_SETPOINT)
+    drum_setpoints(P_VEC, *P, a, f, ad, fd, 0.0, 0.0, 0.0, out)
+    P2 = pg.P_Tr_from_angles(NOMINAL, a + ad * h, f + fd * h)
+    q = np.array([0.3, -0.4])
+    dn = (drive.spring_elongations(NOMINAL, P2, q + h * out[2:4])
+          - drive.spring_elongations(NOMINAL, P, q)) / h  # fmt: skip
+    k = np.asarray(NOMINAL.drive.k_S)
+    s = np.array([1.0, 1.0, -1.0, -1.0])  # motor signs of A, B, C, D
+    for cables in ((0, 2), (1, 3)):
+        i = list(cables)
+        assert abs(np.sum(k[i] * s[i] * dn[i])) < 1e-6 * np.sum(k[i] * np.abs(dn[i]) + 1.0)
+
+
+def test_spring_guard_keeps_stroke_and_tension():
+    """A force far beyond the drive's range is clipped to the guard's limits."""
+    P, a, f = _pose(0.6, 0.3)
+    out = np.empty(N_SETPOINT)
+    drum_setpoints(P_VEC, *P, a, f, 0.0, 0.0, 400.0, -300.0, 0.0, out)
+    assert out[6] == 1.0
+    n = drive.spring_elongations(NOMINAL, P, out[:2])
+    T, _ = drive.tensions(NOMINAL, n)
+    assert np.all(np.abs(n) <= NOMINAL.drive.n_max - GUARD_STROKE_MARGIN + 1e-12)
+    assert np.all(T >= GUARD_TENSION_MIN - 1e-9)
+
+
+def test_control_does_not_import_the_twin():
+    """The same controller runs on a rig: nothing in uhp.control imports uhp.twin."""
+    for path in Path(uhp.__file__).parent.joinpath("control").glob("*.py"):
+        for node in ast.walk(ast.parse(path.read_text())):
+            names = []
+            if isinstance(node, ast.Import):
+                names = [a.name for a in node.names]
+            elif isinstance(node, ast.ImportFrom):
+                names = [(node.module or "")]
+            assert not any("twin" in n for n in names), (path.name, names)
+
+
+# ---------------------------------------------------------------------------------------------
+# the laws on the twin
+
+
+class DoNothing:
+    """Zero drum torque: the drums are free."""
+
+    def reset(self, p):
+        pass
+
+    def step(self, t, r):
+        return 0.0, 0.0
+
+
+def _guidance_error(ctrl, duration=3.0, preroll=1.0):
+    n, t0 = ex._grid(duration, preroll)
+    ref = ex.path_reference(NOMINAL, n, t0)
+    if ctrl is None:
+        ctrl = DoNothing()
+    else:
+        ctrl = InteractionController(NOMINAL, Impedance(ref), feedback=ctrl)
+    res = ex.simulate(
+        ROBOT.params, np.zeros(8), n, controller=ctrl, user=passive_user(ROBOT.params).arm,
+        user_signals=passive_user(ROBOT.params).signals, t0=t0,
+    )  # fmt: skip
+    P = ex._true(res, "P_Cn")
+    k = res.t >= 0
+    return 1e3 * np.mean(np.linalg.norm((ref.P - P)[k], axis=1)), res
+
+
+@pytest.mark.parametrize("feedback", ["virtual", "sensor"])
+def test_guidance_carries_the_passive_user(feedback):
+    """Impedance guidance carries the relaxed arm along the 90 mm path: its lag is what the
+    arm's 50 N/m pulls against the 300 N/m (about 90 · 50/300 = 15 mm), far below a
+    do-nothing controller's, which leaves the handle at rest (about 90 mm off)."""
+    err, res = _guidance_error(feedback)
+    err0, _ = _guidance_error(None)
+    assert err0 > 60.0
+    assert err < 20.0
+    assert not np.any(res.true("slack"))
+
+
+def _transparency(force_loop, duration=4.0, preroll=1.0):
+    n, t0 = ex._grid(duration, preroll)
+    ctrl = InteractionController(NOMINAL, Transparency(), feedback="truth", force_loop=force_loop)
+    res, _ = ex.simulate_control(ROBOT, ctrl, leading_user(ROBOT.params, 0, preroll=preroll), n,
+                                 t0=t0)  # fmt: skip
+    k = res.t >= 0
+    rms = lambda v: float(np.sqrt(np.mean(np.sum(v[k] ** 2, 1))))  # noqa: E731
+    return rms(ex._felt(res, ROBOT)), rms(ex.feedforward_error(NOMINAL, ROBOT, res)), res, k
+
+
+def test_transparency_residual_is_the_feedforward_error():
+    """Open loop, the felt force is the feedforward's model error (inertia, gravity and
+    drive model errors from the truth; :func:`uhp.exercises.feedforward_error`) to within what
+    the SEA's tracking leaves (0.15 N: the drum loop's 23 Hz against the tremor's 8-12 Hz); a
+    proportional loop of gain 1 on the true force halves it (within 10 % and that 0.05 N), and
+    the default PI loop does at least as well."""
+    felt0, _err0, res, k = _transparency(None)
+    assert felt0 > 0.2  # there is a residual to remove (the bar's inertia alone)
+    resid = ex._felt(res, ROBOT) - ex.feedforward_error(NOMINAL, ROBOT, res)
+    assert float(np.sqrt(np.mean(np.sum(resid[k] ** 2, 1)))) < 0.15
+    felt1, err1, *_ = _transparency(ForceLoop(K_f=1.0, K_i=0.0))
+    assert felt1 <= 1.1 * err1 / 2.0 + 0.05
+    felt_pi, err_pi, *_ = _transparency(ForceLoop())
+    assert felt_pi <= err_pi / 2.0
+    assert felt_pi < 0.3  # N: the bound, for this robot and user
+
+
+# ---------------------------------------------------------------------------------------------
+# the safety layer
+
+
+def test_torque_limits():
+    """Non-finite becomes the last torque; the rate limit and peak hold; a torque held above
+    the continuous rating for a second is capped at it."""
+    lim = SafetyLimits()
+    s = SafetyLayer(lim)
+    out = [s.limit_torque(np.array([10.0, -10.0])) for _ in range(1500)]
+    assert np.allclose(out[0], [1.0, -1.0])  # 1 N m per period
+    assert np.allclose(out[10], [4.0, -4.0])
+    assert np.allclose(out[-1], [lim.tau_rms, -lim.tau_rms])
+    assert np.all(np.isfinite(s.limit_torque(np.array([np.nan, np.inf]))))
+
+
+def _fault(kind, feedback="virtual", **kw):
+    fault = ex.Fault(kind, **kw)
+    res, log = ex.run_fault(NOMINAL, ROBOT, feedback, fault)
+    return dict((m, v) for m, v, _ in ex.fault_metrics(res, log, fault)), log
+
+
+def _no_harm(m):
+    assert m["slack_cable"] == 0.0 and m["non_finite_torque"] == 0.0
+
+
+def test_single_nan_is_held_over():
+    m, _log = _fault("nan-pot")
+    assert math.isnan(m["time_to_passive"])
+    assert m["max_commanded_force"] < 20.0
+    _no_harm(m)
+
+
+@pytest.mark.parametrize(
+    ("kind", "kw", "detect"),
+    [("nan-pot", {"duration": 0.030}, 0.0), ("stuck-pot", {"duration": 0.5}, 0.050),
+     ("encoder-jump", {}, 0.0)],
+)  # fmt: skip
+def test_faults_end_passive_in_time(kind, kw, detect):
+    """A fault that outlasts the 20 ms hold ends in passive mode after the detection time and
+    the hold, and the torque reaches zero within the spec's 100 ms after that."""
+    m, _log = _fault(kind, **kw)
+    hold = SafetyLimits().hold
+    assert m["time_to_passive"] <= detect + hold + 2e-3  # two periods of sampling
+    assert m["time_to_zero_torque"] - m["time_to_passive"] <= 0.100 + 1e-9
+    _no_harm(m)
+
+
+def test_push_is_capped_without_a_trip():
+    """The 60 N push: the commanded force reaches the 20 N cap and no further; no trip."""
+    m, log = _fault("push-60N")
+    assert 19.9 <= m["max_commanded_force"] <= 20.0 + 1e-9
+    assert math.isnan(m["time_to_passive"])
+    assert not np.any(log["ctrl_safety_mode"].to_numpy()[log["t"].to_numpy() >= 0] == Mode.PASSIVE)
+    _no_harm(m)
+
+
+@pytest.mark.slow
+def test_stiffness_sweep_finds_the_instability():
+    """A too-stiff K_v on the rigid contact goes unstable (or saturates); a soft one decays."""
+    assert ex.pulse_response(NOMINAL, ROBOT, "truth", 300.0)[0]
+    assert not ex.pulse_response(NOMINAL, ROBOT, "truth", 3000.0)[0]
+
+
+# ---------------------------------------------------------------------------------------------
+# the CLI
+
+
+def test_cli_control_bad_params(capsys, tmp_path):
+    code, _, err = run_cli(capsys, "control", "--params", str(tmp_path / "none.toml"))
+    assert code == 1
+    assert_error_line(err, "none.toml")
+
+
+@pytest.mark.slow
+def test_cli_control_writes_the_table(capsys, tmp_path):
+    code, out, _ = run_cli(capsys, "control", "--exercise", "safety", "--feedback", "truth",
+                           "--out", str(tmp_path))  # fmt: skip
+    assert code == 0
+    import pandas as pd
+
+    tab = pd.read_csv(tmp_path / "table.csv")
+    assert list(tab.columns) == ["exercise", "law", "feedback", "fault", "metric", "value", "unit"]
+    assert set(tab["fault"]) == set(ex.FAULTS)
+    assert "max_commanded_force" in out
+    assert list((tmp_path / "logs").glob("*.parquet"))
