@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import pandas as pd
+from scipy.signal import butter, filtfilt
 
 from .control import (
     Admittance,
@@ -57,6 +58,7 @@ DURATION = 20.0  #: [s] logged window of an exercise (CONTROL.md §5)
 EXERCISES = ("guidance", "transparency", "admittance", "assist", "coupled_stability", "safety")
 FAULTS = ("nan-pot", "stuck-pot", "encoder-jump", "push-60N")
 TUNNEL = 0.010  #: [m] the assist tunnel's radius
+FIT_CUTOFF = 2.0  #: [Hz] low-pass of the admittance exercise's fit (below its position loop)
 
 
 @dataclass
@@ -262,7 +264,8 @@ def transparency(p, robot, feedback, *, duration=DURATION, preroll=PREROLL, seed
 
 def admittance(p, robot, feedback, *, duration=DURATION, preroll=PREROLL, seed=0):
     """The virtual mass-damper led by the user (CONTROL.md §5 ``admittance``): the mass and
-    damping fitted from the true force on the handle and the true motion."""
+    damping fitted from the true force on the handle and the true motion (below
+    :data:`FIT_CUTOFF`)."""
     n, t0 = _grid(duration, preroll)
     law = Admittance(np.array([0.0, 0.0, p.pantograph.l3]), p.L_C, dt=DT)
     ctrl = _make(p, law, feedback, closed=False)
@@ -271,15 +274,25 @@ def admittance(p, robot, feedback, *, duration=DURATION, preroll=PREROLL, seed=0
     k = _window(res)
     P = _true(res, "P_Cn")
     e = _radial(robot.params, P)
-    V = _true(res, "P_Cn_dot")
+    V = _tang(_true(res, "P_Cn_dot"), e)
     A = np.gradient(V, DT, axis=0)
-    F_user = _tang(_true(res, "F_Cn"), e)[k]
-    MB = _fit(np.column_stack([_tang(A, e)[k].ravel(), _tang(V, e)[k].ravel()]), F_user.ravel())
+    F_user = _tang(_true(res, "F_Cn"), e)
+    # fitted below the position loop's bandwidth (about 3 Hz with K_p = 1000 N/m on the arm and
+    # the bar), where the admittance is what the user feels: zero-phase low-pass at 2 Hz
+    b, a = butter(4, FIT_CUTOFF * 2 * DT)
+    # a position-dependent force error (a centring stiffness: the pretension's, gravity's)
+    # would pass for mass on the circle (a = -ω² x); the figure-eight's two frequencies tell
+    # them apart, so the fit has a stiffness and an offset too
+    X = _tang(P - P[k][0], e)
+    V, A, F_user, X = (filtfilt(b, a, x, axis=0)[k] for x in (V, A, F_user, X))
+    ones = np.tile(np.eye(3), (A.shape[0], 1))
+    MB = _fit(np.column_stack([A.ravel(), V.ravel(), X.ravel(), ones]), F_user.ravel())
     f = _norms(_felt(res, robot)[k])
     metrics = [
         ("mass_error", float(100.0 * (MB[0] - law.M_v) / law.M_v), "%"),
         ("damping_error", float(100.0 * (MB[1] - law.B_v) / law.B_v), "%"),
         ("felt_force_rms", float(np.sqrt(np.mean(f**2))), "N"),
+        ("apparent_stiffness", float(MB[2]), "N/m"),
     ]
     return ExerciseRun("admittance", "admittance", feedback, "", metrics, log)
 

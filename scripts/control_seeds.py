@@ -1,0 +1,58 @@
+"""Print the comparison tables of ``uhp control`` for several truth seeds (docs/control.md).
+
+Runs :func:`uhp.exercises.run_all` (every exercise, every feedback) with the controllers on
+``--params`` (default the nominal set) on the truth robots of each seed, prints each seed's
+Markdown table, then the headline: ``virtual`` against ``sensor`` per seed for the goals of
+CONTROL.md §5.  About a minute per seed.
+
+    python scripts/control_seeds.py                      # seeds 0 1 2 3
+    python scripts/control_seeds.py 0 --params identified.toml
+"""
+
+from __future__ import annotations
+
+import argparse
+
+from uhp import exercises as ex
+from uhp.params import load_params, nominal
+from uhp.twin.truth import truth_params
+
+HEADLINE = (
+    ("guidance", "impedance", "position_error_mean", 1.0),
+    ("guidance", "impedance", "force_error_mean", 0.5),
+    ("transparency", "transparency", "felt_force_rms", 0.5),
+)
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("seeds", nargs="*", type=int, default=[0, 1, 2, 3])
+    ap.add_argument("--params", help="the controllers' parameter set (default nominal)")
+    ap.add_argument("--exercise", default=",".join(ex.EXERCISES))
+    a = ap.parse_args(argv)
+    p = nominal() if a.params is None else load_params(a.params)
+    tables = {}
+    for seed in a.seeds:
+        runs = ex.run_all(p, truth_params(nominal(), seed), exercises=a.exercise.split(","),
+                          seed=seed)  # fmt: skip
+        tables[seed] = ex.table(runs)
+        print(f"### truth seed {seed}\n\n{ex.table_markdown(tables[seed])}\n", flush=True)
+    print("### virtual against sensor (goal: within the stated difference)\n")
+    print("| exercise | metric | goal | " + " | ".join(f"seed {s}" for s in tables) + " |")
+    print("|---|---|---|" + "---|" * len(tables))
+    for exercise, law, metric, goal in HEADLINE:
+        cells = []
+        for t in tables.values():
+            rows = t[(t.exercise == exercise) & (t.law == law) & (t.metric == metric)]
+            if rows.empty:
+                cells.append("n/a")
+                continue
+            v = dict(zip(rows.feedback, rows.value, strict=True))
+            d = v["virtual"] - v["sensor"]
+            cells.append(f"{v['virtual']:.3g} vs {v['sensor']:.3g} ({d:+.2f})")
+        print(f"| {exercise} | {metric} | {goal} | " + " | ".join(cells) + " |")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
