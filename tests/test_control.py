@@ -234,9 +234,18 @@ def test_push_is_capped_without_a_trip():
 
 @pytest.mark.slow
 def test_stiffness_sweep_finds_the_instability():
-    """A too-stiff K_v on the rigid contact goes unstable (or saturates); a soft one decays."""
+    """A too-stiff K_v on the rigid contact goes unstable (or saturates); a soft one decays;
+    the linearised loop (uhp.control.linear) says the same at both points, and its limit is
+    above the twin's (the twin's pulse response saturates the drum torque first: the SEA needs
+    0.04 rad of drum per newton at the handle, 8 N m per newton through K_p)."""
+    from uhp.control.linear import closed_loop_map, linear_stability_limit, spectral_radius
+
     assert ex.pulse_response(NOMINAL, ROBOT, "truth", 300.0)[0]
     assert not ex.pulse_response(NOMINAL, ROBOT, "truth", 3000.0)[0]
+    assert spectral_radius(closed_loop_map(NOMINAL, 300.0, "truth")) < 1.0
+    assert spectral_radius(closed_loop_map(NOMINAL, 3000.0, "truth")) > 1.0
+    K_lin, censored = linear_stability_limit(NOMINAL, "virtual")
+    assert not censored and K_lin < linear_stability_limit(NOMINAL, "truth")[0]
 
 
 # ---------------------------------------------------------------------------------------------

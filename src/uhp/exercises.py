@@ -374,9 +374,13 @@ def stability_sweep(p, robot, feedback, *, seed=0, rel_tol=0.05, end=8.0):
 
 def coupled_stability(p, robot, feedback, *, seed=0):
     """CONTROL.md §5 ``coupled_stability``."""
+    from .control.linear import linear_stability_limit
+
     K, censored, log = stability_sweep(p, robot, feedback, seed=seed)
+    K_lin, _ = linear_stability_limit(p, feedback, K_range=K_RANGE)
     run = ExerciseRun("coupled_stability", "impedance", feedback, "",
-                      [("max_stable_stiffness", K, "N/m")],
+                      [("max_stable_stiffness", K, "N/m"),
+                       ("linear_stable_stiffness", K_lin, "N/m")],
                       log if log is not None else pd.DataFrame())  # fmt: skip
     if censored:
         run.notes.append(f"{feedback}: stable at the top of the range (censored = true)")

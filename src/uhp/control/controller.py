@@ -209,7 +209,10 @@ class InteractionController:
         drum_setpoints(self._P, *P_Tr, *ang, *F_cmd, sp)
         q_des, qd_des = sp[0:2].copy(), sp[2:4]
         g = self.sea
-        tau = sp[4:6] + drive.motor_friction(self.params, qd_des)
+        if g.coulomb_feedforward:
+            tau = sp[4:6] + drive.motor_friction(self.params, qd_des)
+        else:
+            tau = sp[4:6] + self.params.motor.B_m * qd_des
         tau = tau + g.Kp * (q_des - np.array(q[:2])) + g.Kd * (qd_des - qd)
         self._held = (q_des, sp[4:6].copy())
         return F_des, F_cmd, capped, bool(sp[6]), q_des, tau

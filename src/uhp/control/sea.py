@@ -64,11 +64,15 @@ class SEAGains:
     rate_time_constant : float
         [s] first-order filter of the encoder's difference (1 ms: the quantisation's 0.12
         rad/s steps are halved and the loop's phase at 23 Hz loses 8°).
+    coulomb_feedforward : bool
+        Feed the Coulomb part of Eq 19's friction forward at the set point's rate (the
+        viscous part always is).
     """
 
     Kp: float = 200.0
     Kd: float = 2.0
     rate_time_constant: float = 1e-3
+    coulomb_feedforward: bool = True
 
 
 def model_vector(p: Params) -> np.ndarray:
