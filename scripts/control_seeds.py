@@ -7,11 +7,18 @@ CONTROL.md §5.  About a minute per seed.
 
     python scripts/control_seeds.py                      # seeds 0 1 2 3
     python scripts/control_seeds.py 0 --params identified.toml
+    python scripts/control_seeds.py --identified --exercise guidance,transparency
+
+``--identified`` identifies each seed's robot first from its twin logs, as
+scripts/identification_seeds.py does (uhp identify: motors, Pantograph, pretension), and runs
+the controllers on that set.
 """
 
 from __future__ import annotations
 
 import argparse
+import os
+import sys
 
 from uhp import exercises as ex
 from uhp.params import load_params, nominal
@@ -24,15 +31,29 @@ HEADLINE = (
 )
 
 
+def _identified(seed: int):
+    """The parameter set ``uhp identify`` finds from seed ``seed``'s twin logs."""
+    sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+    from identification_seeds import logs_for
+
+    from uhp.identify import identify_logs
+
+    _, logs = logs_for(nominal(), seed)
+    return identify_logs(logs, nominal(), "all").params
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("seeds", nargs="*", type=int, default=[0, 1, 2, 3])
     ap.add_argument("--params", help="the controllers' parameter set (default nominal)")
     ap.add_argument("--exercise", default=",".join(ex.EXERCISES))
+    ap.add_argument("--identified", action="store_true", help="identify each seed's robot first")
     a = ap.parse_args(argv)
     p = nominal() if a.params is None else load_params(a.params)
     tables = {}
     for seed in a.seeds:
+        if a.identified:
+            p = _identified(seed)
         runs = ex.run_all(p, truth_params(nominal(), seed), exercises=a.exercise.split(","),
                           seed=seed)  # fmt: skip
         tables[seed] = ex.table(runs)

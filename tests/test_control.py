@@ -248,6 +248,29 @@ def test_stiffness_sweep_finds_the_instability():
     assert not censored and K_lin < linear_stability_limit(NOMINAL, "truth")[0]
 
 
+@pytest.mark.slow
+def test_compiled_impedance_equals_the_python_controller():
+    """The jitclass port gives the Python controller's torques (rounding only) with the spec's
+    sensors, through a NaN potentiometer sample."""
+    from uhp.control.compiled import READING_COLUMNS, compiled_impedance
+    from uhp.twin.sensors import LOG_COLUMNS, SPEC_SENSORS, loop_sensors
+
+    assert READING_COLUMNS == LOG_COLUMNS
+    n, t0 = ex._grid(1.5, 1.0)
+    ref = ex.path_reference(NOMINAL, n, t0)
+    user = passive_user(ROBOT.params)
+    taus = []
+    for ctrl in (InteractionController(NOMINAL, Impedance(ref)),
+                 compiled_impedance(NOMINAL, Impedance(ref))):  # fmt: skip
+        S = loop_sensors(SPEC_SENSORS, np.random.default_rng(0), n, 1000, ROBOT)
+        S.noise_nA[1200] = np.nan  # one NaN potentiometer sample
+        res = ex.simulate(ROBOT.params, np.zeros(8), n, controller=ctrl, user=user.arm,
+                          user_signals=user.signals, sensors=S, t0=t0)  # fmt: skip
+        taus.append(res.tau_m)
+    np.testing.assert_allclose(taus[1], taus[0], rtol=0, atol=1e-9)
+    assert np.max(np.abs(taus[0][1100:])) > 0.05  # the loop was active after the NaN
+
+
 # ---------------------------------------------------------------------------------------------
 # the CLI
 

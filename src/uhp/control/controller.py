@@ -31,7 +31,7 @@ from .laws import Feedback, tangential
 from .safety import Mode, SafetyLayer, SafetyLimits
 from .sea import N_SETPOINT, SEAGains, drum_setpoints, model_vector
 
-__all__ = ["FEEDBACKS", "LOG_SIGNALS", "ForceLoop", "InteractionController", "Law"]
+__all__ = ["BAD_FLAGS", "FEEDBACKS", "LOG_SIGNALS", "ForceLoop", "InteractionController", "Law"]
 
 FeedbackSource = Literal["virtual", "sensor", "truth"]
 FEEDBACKS: tuple[str, ...] = ("virtual", "sensor", "truth")
@@ -44,7 +44,8 @@ LOG_SIGNALS: tuple[str, ...] = (
     "F_h_cmd_x", "F_h_cmd_y", "F_h_cmd_z", "q_des_1", "q_des_2", "tau_cmd_1", "tau_cmd_2",
 )  # fmt: skip
 
-_BAD = int(fl.Flag.NON_FINITE_INPUT | fl.Flag.SPRING_OVER_RANGE | fl.Flag.OUTSIDE_WORKSPACE
+#: Estimator flags that make a sample bad for control (its estimates or rates are missing).
+BAD_FLAGS = int(fl.Flag.NON_FINITE_INPUT | fl.Flag.SPRING_OVER_RANGE | fl.Flag.OUTSIDE_WORKSPACE
            | fl.Flag.NOT_CONVERGED | fl.Flag.DERIVATIVE_UNAVAILABLE)  # fmt: skip
 _I = {name: i for i, name in enumerate(COLUMNS)}
 _EST = {k: _I[k] for k in ("P_Tr_x", "alpha", "phi1", "alpha_dot", "phi1_dot", "P_Cn_x",
@@ -174,7 +175,7 @@ class InteractionController:
                 F = np.array([r["F_Cn_x"], r["F_Cn_y"], r["F_Cn_z"]])
             else:
                 F = o[i["F_Cn_est_x"] : i["F_Cn_est_x"] + 3].copy()
-            bad = bool(int(o[i["flag"]]) & _BAD) or not math.isfinite(float(F @ F))
+            bad = bool(int(o[i["flag"]]) & BAD_FLAGS) or not math.isfinite(float(F @ F))
         d = P - self._P_E
         r = math.sqrt(float(d @ d))
         e = d / r if math.isfinite(r) and r > 0.0 else np.array([0.0, 0.0, 1.0])
