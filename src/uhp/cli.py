@@ -685,7 +685,7 @@ signals, the bound), and prints the comparison table.  The controllers use --par
 the built-in nominal set, which uhp validate estimates with); the truth robot is drawn around
 --truth-params (default: the nominal set) with the spec's tolerances (--truth-seed).  Writes
 DIR/table.csv, DIR/table.md and DIR/logs/*.parquet (the true signals, the readings and the
-controller's set points, feedback and safety mode).
+controller's set points, feedback and safety mode), DIR/figures/ and DIR/report.html.
 
 examples:
   uhp control
@@ -712,6 +712,7 @@ def _cmd_control(args: argparse.Namespace) -> int:
     import time
 
     from . import exercises as ex
+    from .control_report import write_control_report
     from .twin.truth import truth_params
 
     p, p_source = _load(args.params)
@@ -734,13 +735,15 @@ def _cmd_control(args: argparse.Namespace) -> int:
             "simulation time": f"{time.perf_counter() - t0:.1f} s"}  # fmt: skip
     try:
         paths = ex.write_control(runs, args.out, meta)
+        paths.update(write_control_report(runs, paths["table"], args.out, meta))
     except OSError as exc:
         raise _BadInput(f"{args.out}: cannot write: {exc.strerror or exc}") from exc
     print(ex.table_markdown(paths["table"]))
     for run in runs:
         for note in run.notes:
             print(f"note: {note}")
-    print(f"wrote: {paths['table_md']}, {paths['table_csv']}, {args.out}/logs/")
+    print(f"wrote: {paths['table_md']}, {paths['table_csv']}, {args.out}/logs/, "
+          f"{args.out}/figures/, {paths['html']}")  # fmt: skip
     print(f"time: {time.perf_counter() - t0:.1f} s")
     return 0
 

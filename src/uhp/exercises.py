@@ -72,6 +72,7 @@ class ExerciseRun:
     metrics: list[tuple[str, float, str]]
     log: pd.DataFrame = field(repr=False)
     notes: list[str] = field(default_factory=list)
+    sweep: list[tuple[float, float, bool]] = field(default_factory=list)  #: coupled stability
 
     def rows(self) -> list[dict[str, object]]:
         """The run's rows of ``table.csv``."""
@@ -246,6 +247,8 @@ def guidance(p, robot, feedback, *, closed=True, duration=DURATION, preroll=PRER
         ("force_error_max", float(np.max(ferr)), "N"),
         ("stiffness_error", float(100.0 * (KB[0] - law.K_v) / law.K_v), "%"),
     ]
+    for j, a in enumerate("xyz"):
+        log[f"ref_P_Cn_{a}"] = ref.P[:, j]
     name = "impedance" if closed else "impedance-open"
     return ExerciseRun("guidance", name, feedback, "", metrics, log)
 
@@ -355,16 +358,21 @@ def pulse_response(p, robot, feedback, K_v, *, seed=0, end=8.0):
     return (p2p < STABLE_P2P and not sat and not tripped), p2p, sat, tripped, log
 
 
-def stability_sweep(p, robot, feedback, *, seed=0, rel_tol=0.05, end=8.0):
+def stability_sweep(p, robot, feedback, *, seed=0, rel_tol=0.05, end=8.0, trials=None):
     """The largest stable ``K_v`` in :data:`K_RANGE` by bisection (geometric); returns
-    (K_max [N/m], censored, log of the last unstable run or None)."""
+    (K_max [N/m], censored, log of the last unstable run or None).  ``trials``, a list, gets
+    ``(K_v, peak-to-peak [m], stable)`` of every run."""
+    trials = [] if trials is None else trials
     lo, hi = K_RANGE
-    if pulse_response(p, robot, feedback, hi, seed=seed, end=end)[0]:
+    stable, p2p, *_ = pulse_response(p, robot, feedback, hi, seed=seed, end=end)
+    trials.append((hi, p2p, stable))
+    if stable:
         return hi, True, None
     bad_log = None
     while hi / lo > 1.0 + rel_tol:
         mid = math.sqrt(lo * hi)
-        stable, *_, log = pulse_response(p, robot, feedback, mid, seed=seed, end=end)
+        stable, p2p, *_, log = pulse_response(p, robot, feedback, mid, seed=seed, end=end)
+        trials.append((mid, p2p, stable))
         if stable:
             lo = mid
         else:
@@ -376,12 +384,14 @@ def coupled_stability(p, robot, feedback, *, seed=0):
     """CONTROL.md §5 ``coupled_stability``."""
     from .control.linear import linear_stability_limit
 
-    K, censored, log = stability_sweep(p, robot, feedback, seed=seed)
+    trials: list[tuple[float, float, bool]] = []
+    K, censored, log = stability_sweep(p, robot, feedback, seed=seed, trials=trials)
     K_lin, _ = linear_stability_limit(p, feedback, K_range=K_RANGE)
     run = ExerciseRun("coupled_stability", "impedance", feedback, "",
                       [("max_stable_stiffness", K, "N/m"),
                        ("linear_stable_stiffness", K_lin, "N/m")],
                       log if log is not None else pd.DataFrame())  # fmt: skip
+    run.sweep = trials
     if censored:
         run.notes.append(f"{feedback}: stable at the top of the range (censored = true)")
     return run
