@@ -106,6 +106,44 @@ def test_control_does_not_import_the_twin():
             assert not any("twin" in n for n in names), (path.name, names)
 
 
+def _feedback_at(P, V=(0.0, 0.0, 0.0), F_h=(0.0, 0.0, 0.0)):
+    from uhp.control import Feedback, tangential
+
+    P = np.asarray(P, float)
+    e = (P - [0.0, 0.0, NOMINAL.pantograph.l3]) / np.linalg.norm(P - [0, 0, NOMINAL.pantograph.l3])
+    return Feedback(P, np.asarray(V, float), tangential(np.asarray(F_h, float), e), e)
+
+
+def test_assist_is_zero_in_the_tunnel_and_pulls_outside():
+    from uhp.control import AssistAsNeeded
+
+    n, t0 = ex._grid(2.0, 1.0)
+    ref = ex.path_reference(NOMINAL, n, t0)
+    law = AssistAsNeeded(ref)
+    k = ref.index(1.0)
+    inside = _feedback_at(ref.P[k] + [0.005, 0.0, 0.0])
+    assert np.all(law.force(1.0, inside) == 0.0)
+    off = np.array([0.03, 0.0, 0.0])
+    out = law.force(1.0, _feedback_at(ref.P[k] + off))
+    # |F| = K_v (d - r) with d at most |off| (a nearer path point may exist), towards the path
+    assert 0.0 < np.linalg.norm(out) <= 300.0 * (0.03 - 0.010) + 1e-9
+    assert out @ off < 0.0
+
+
+def test_admittance_reaches_the_damping_speed():
+    """A constant tangential push ``F`` drives the virtual mass to ``F / B_v`` with the time
+    constant ``M_v / B_v`` (0.1 s): after 1 s the speed is within 1e-4 of it."""
+    from uhp.control import Admittance
+
+    P_E = np.array([0.0, 0.0, NOMINAL.pantograph.l3])
+    law = Admittance(P_E, NOMINAL.L_C)
+    law.reset()
+    rest = P_E + [0.0, 0.0, NOMINAL.L_C]
+    for i in range(1000):
+        law.force(i * 1e-3, _feedback_at(rest, F_h=(-2.0, 0.0, 0.0)))  # the user pushes +x, 2 N
+    assert abs(law._v[0] - 2.0 / law.B_v) < 1e-4
+
+
 # ---------------------------------------------------------------------------------------------
 # the laws on the twin
 

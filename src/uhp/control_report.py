@@ -26,6 +26,11 @@ __all__ = ["write_control_report"]
 _COLOURS = {"virtual": "C0", "sensor": "C1", "truth": "C2"}
 
 
+def _legend(ax, **kw) -> None:
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(**kw)
+
+
 def _pick(runs, exercise, law=None):
     return [r for r in runs if r.exercise == exercise and (law is None or r.law == law)]
 
@@ -45,7 +50,7 @@ def _paths(runs, ax_row) -> None:
         ax.set_xlabel("x [mm]")
         ax.set_ylabel("y [mm]")
         ax.set_aspect("equal")
-        ax.legend(fontsize=7)
+        _legend(ax, fontsize=7)
 
 
 def _forces(runs, ax) -> None:
@@ -60,7 +65,7 @@ def _forces(runs, ax) -> None:
     ax.set_title("guidance: handle force against its set point (horizontal)")
     ax.set_xlabel("t [s]")
     ax.set_ylabel("[N]")
-    ax.legend(fontsize=7, ncol=3)
+    _legend(ax, fontsize=7, ncol=3)
 
 
 def _felt(runs, ax) -> None:
@@ -72,7 +77,7 @@ def _felt(runs, ax) -> None:
     ax.set_title("transparency: felt force (horizontal, true)")
     ax.set_xlabel("t [s]")
     ax.set_ylabel("[N]")
-    ax.legend(fontsize=7)
+    _legend(ax, fontsize=7)
 
 
 def _sweep(runs, ax) -> None:
@@ -89,7 +94,7 @@ def _sweep(runs, ax) -> None:
     ax.set_title("stiffness sweep (dotted: linearised loop's limit)")
     ax.set_xlabel("K_v [N/m]")
     ax.set_ylabel("peak-to-peak, last 5 s [mm]")
-    ax.legend(fontsize=7)
+    _legend(ax, fontsize=7)
 
 
 def _faults(runs, axes) -> None:
@@ -103,7 +108,7 @@ def _faults(runs, axes) -> None:
         ax.plot(t[k], L["ctrl_safety_mode"][k], "k", lw=0.8, label="mode (0 active, 2 passive)")
         ax.set_title(f"fault {run.fault} ({run.feedback}) at t = 1 s")
         ax.set_xlabel("t [s]")
-        ax.legend(fontsize=6)
+        _legend(ax, fontsize=6)
 
 
 def write_control_report(runs: list[ExerciseRun], tab: pd.DataFrame, out_dir,
