@@ -287,6 +287,31 @@ def test_stiffness_sweep_finds_the_instability():
 
 
 @pytest.mark.slow
+@pytest.mark.parametrize("feedback", ["virtual", "truth"])
+def test_linearised_limit_is_the_twins_small_signal_limit(feedback, monkeypatch):
+    """With the torque and force limits out of the way (the sweep's limits are set by the
+    drum torque's saturation, docs/control.md), the twin's pulse response decays at 0.9 of the
+    linearised loop's K_v limit and grows at 1.1 of it (or grows until the safety layer's
+    screen trips it: a spring beyond its range): the two agree within 10 %."""
+    import functools
+
+    from uhp.control.linear import linear_stability_limit
+
+    K_lin, _ = linear_stability_limit(NOMINAL, feedback)
+    big = SafetyLimits(force_max=1e4, tau_peak=1e4, tau_rms=1e4, tau_rate=1e9)
+    monkeypatch.setattr(ex, "InteractionController",
+                        functools.partial(InteractionController, limits=big))  # fmt: skip
+    monkeypatch.setattr(ex, "simulate", functools.partial(ex.simulate, tau_peak=1e4))
+    robot = truth_params(NOMINAL, None)
+    for factor, grows in ((0.9, False), (1.1, True)):
+        _, _, _, tripped, log = ex.pulse_response(NOMINAL, robot, feedback, factor * K_lin)
+        x, t = log["true_P_Cn_x"].to_numpy(), log["t"].to_numpy()
+        early = np.ptp(x[(t >= 3.0) & (t < 4.0)])
+        late = np.ptp(x[(t >= 7.0) & (t < 8.0)])
+        assert (late > early or tripped) == grows, (factor, early, late, tripped)
+
+
+@pytest.mark.slow
 def test_compiled_impedance_equals_the_python_controller():
     """The jitclass port gives the Python controller's torques (rounding only) with the spec's
     sensors, through a NaN potentiometer sample."""
