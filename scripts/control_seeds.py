@@ -20,6 +20,8 @@ import argparse
 import os
 import sys
 
+import pandas as pd
+
 from uhp import exercises as ex
 from uhp.params import load_params, nominal
 from uhp.twin.truth import truth_params
@@ -29,6 +31,28 @@ HEADLINE = (
     ("guidance", "impedance", "force_error_mean", 0.5),
     ("transparency", "transparency", "felt_force_rms", 0.5),
 )
+
+
+def combined(tables: dict) -> str:
+    """One table: a row per exercise, law, fault and metric, a column per seed with ``virtual /
+    sensor / truth`` (docs/control.md; the slack and non-finite counts, always 0, and
+    ``time_to_zero_torque`` left out)."""
+    keys = ["exercise", "law", "fault", "metric", "unit"]
+    skip = {"slack_cable", "non_finite_torque", "time_to_zero_torque"}
+    lines = ["| " + " | ".join(keys + [f"seed {s}" for s in tables]) + " |",
+             "|" + "---|" * (len(keys) + len(tables))]  # fmt: skip
+    first = next(iter(tables.values()))
+    for key, _ in first.groupby(keys, sort=False):
+        if key[3] in skip:
+            continue
+        cells = []
+        for t in tables.values():
+            rows = t[(t[keys] == pd.Series(key, index=keys)).all(axis=1)]
+            v = dict(zip(rows.feedback, rows.value, strict=True))
+            cells.append(" / ".join("n/a" if pd.isna(v.get(f, float("nan"))) else f"{v[f]:.3g}"
+                                    for f in ("virtual", "sensor", "truth")))  # fmt: skip
+        lines.append("| " + " | ".join([*map(str, key), *cells]) + " |")
+    return "\n".join(lines)
 
 
 def _identified(seed: int):
@@ -58,6 +82,8 @@ def main(argv: list[str] | None = None) -> int:
                           seed=seed)  # fmt: skip
         tables[seed] = ex.table(runs)
         print(f"### truth seed {seed}\n\n{ex.table_markdown(tables[seed])}\n", flush=True)
+    print("### every seed: virtual / sensor / truth\n")
+    print(combined(tables) + "\n")
     print("### virtual against sensor (goal: within the stated difference)\n")
     print("| exercise | metric | goal | " + " | ".join(f"seed {s}" for s in tables) + " |")
     print("|---|---|---|" + "---|" * len(tables))
