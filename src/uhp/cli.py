@@ -750,7 +750,7 @@ def _cmd_control(args: argparse.Namespace) -> int:
 
 def _add_control(verbs: argparse._SubParsersAction) -> None:
     """``uhp control``."""
-    from .control import FEEDBACKS
+    from .control.controller import FEEDBACKS, HEADLINE_FEEDBACKS
     from .exercises import EXERCISES
 
     ctl = verbs.add_parser(
@@ -765,8 +765,9 @@ def _add_control(verbs: argparse._SubParsersAction) -> None:
         metavar="A,B,...", help=f"exercises to run (default all: {','.join(EXERCISES)})",
     )  # fmt: skip
     ctl.add_argument(
-        "--feedback", type=_csv_choice(FEEDBACKS, "feedback"), default=list(FEEDBACKS),
-        metavar="F,...", help=f"feedback sources (default all: {','.join(FEEDBACKS)})",
+        "--feedback", type=_csv_choice(FEEDBACKS, "feedback"), default=list(HEADLINE_FEEDBACKS),
+        metavar="F,...", help=f"feedback sources, of {','.join(FEEDBACKS)} (default "
+        f"{','.join(HEADLINE_FEEDBACKS)})",
     )  # fmt: skip
     ctl.add_argument(
         "--truth-seed", type=_truth_seed, default=0, metavar="N",

@@ -18,6 +18,7 @@ import pandas as pd
 from scipy.signal import butter, filtfilt
 
 from .control import (
+    FEEDBACKS,
     Admittance,
     AssistAsNeeded,
     ForceLoop,
@@ -509,7 +510,7 @@ def table_markdown(tab: pd.DataFrame) -> str:
     """The comparison table: one row per exercise, law, fault and metric, one column per
     feedback (CONTROL.md §5's headline comparison)."""
     keys = ["exercise", "law", "fault", "metric", "unit"]
-    cols = [f for f in ("virtual", "sensor", "truth") if f in set(tab["feedback"])]
+    cols = [f for f in FEEDBACKS if f in set(tab["feedback"])]
     lines = ["| " + " | ".join(keys + cols) + " |", "|" + "---|" * (len(keys) + len(cols))]
     for key, group in tab.groupby(keys, sort=False):
         by = dict(zip(group["feedback"], group["value"], strict=True))

@@ -9,9 +9,11 @@ object for the twin's controller hook or a rig's loop (CONTROL.md §1).
 Feedback sources (CONTROL.md §1): ``virtual`` takes everything from the online estimator
 (:class:`uhp.online.OnlineEstimator`, momentum observer) fed with ``q_m, n_SA, n_SB``;
 ``sensor`` takes the handle force from the force sensor (projected on the tangent plane) and
-the rest from the same estimator; ``truth`` takes the twin's true signals (the bound; the
-controller then has ``wants_truth``).  The controller imports nothing of the twin: ``step``
-reads a mapping of the readings of MODEL.md §8 (and, for ``truth``, one of the true signals).
+the rest from the same estimator; ``sensor-inclinometer`` also takes ``P_Cn`` from the
+inclinometer on the bar (its 20 ms lag makes it a poor feedback: a curiosity, CONTROL.md §1);
+``truth`` takes the twin's true signals (the bound; the controller then has ``wants_truth``).
+The controller imports nothing of the twin: ``step`` reads a mapping of the readings of
+MODEL.md §8 (and, for ``truth``, one of the true signals).
 """
 
 from __future__ import annotations
@@ -25,16 +27,27 @@ import numpy as np
 
 from .. import drive
 from .. import flags as fl
+from .. import pantograph as pg
 from ..online import COLUMNS, OnlineEstimator
 from ..params import Params
 from .laws import Feedback, tangential
 from .safety import Mode, SafetyLayer, SafetyLimits
 from .sea import N_SETPOINT, SEAGains, drum_setpoints, model_vector
 
-__all__ = ["BAD_FLAGS", "FEEDBACKS", "LOG_SIGNALS", "ForceLoop", "InteractionController", "Law"]
+__all__ = [
+    "BAD_FLAGS",
+    "FEEDBACKS",
+    "HEADLINE_FEEDBACKS",
+    "LOG_SIGNALS",
+    "ForceLoop",
+    "InteractionController",
+    "Law",
+]
 
-FeedbackSource = Literal["virtual", "sensor", "truth"]
-FEEDBACKS: tuple[str, ...] = ("virtual", "sensor", "truth")
+FeedbackSource = Literal["virtual", "sensor", "truth", "sensor-inclinometer"]
+FEEDBACKS: tuple[str, ...] = ("virtual", "sensor", "truth", "sensor-inclinometer")
+#: The comparison's feedbacks (CONTROL.md §1); ``sensor-inclinometer`` is the optional variant.
+HEADLINE_FEEDBACKS: tuple[str, ...] = ("virtual", "sensor", "truth")
 
 #: The controller's internal signals, one row per period (:meth:`InteractionController.log`).
 LOG_SIGNALS: tuple[str, ...] = (
@@ -104,7 +117,7 @@ class InteractionController:
         The controller's parameter set (nominal or identified; not the twin's truth).
     law : Law
         The interaction law.
-    feedback : {"virtual", "sensor", "truth"}
+    feedback : {"virtual", "sensor", "truth", "sensor-inclinometer"}
     force_loop : ForceLoop or None
         The closed force loop; None: open loop (the SEA loop alone tracks the set point).
     sea : SEAGains
@@ -171,8 +184,12 @@ class InteractionController:
             ang = (o[i["alpha"]], o[i["phi1"]], o[i["alpha_dot"]], o[i["phi1_dot"]])
             P = o[i["P_Cn_x"] : i["P_Cn_x"] + 3].copy()
             V = o[i["P_Cn_dot_x"] : i["P_Cn_dot_x"] + 3].copy()
-            if self.feedback == "sensor":
+            if self.feedback != "virtual":
                 F = np.array([r["F_Cn_x"], r["F_Cn_y"], r["F_Cn_z"]])
+            if self.feedback == "sensor-inclinometer":  # the bar's tilt: alpha, -phi1
+                P = pg.contact_from_transmission(
+                    self.params, pg.P_Tr_from_angles(self.params, r["incl_y"], -r["incl_x"])
+                )
             else:
                 F = o[i["F_Cn_est_x"] : i["F_Cn_est_x"] + 3].copy()
             bad = bool(int(o[i["flag"]]) & BAD_FLAGS) or not math.isfinite(float(F @ F))
