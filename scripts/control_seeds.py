@@ -1,0 +1,105 @@
+"""Print the comparison tables of ``uhp control`` for several truth seeds (docs/control.md).
+
+Runs :func:`uhp.exercises.run_all` (every exercise, every feedback) with the controllers on
+``--params`` (default the nominal set) on the truth robots of each seed, prints each seed's
+Markdown table, then the headline: ``virtual`` against ``sensor`` per seed for the goals of
+CONTROL.md §5.  About a minute per seed.
+
+    python scripts/control_seeds.py                      # seeds 0 1 2 3
+    python scripts/control_seeds.py 0 --params identified.toml
+    python scripts/control_seeds.py --identified --exercise guidance,transparency
+
+``--identified`` identifies each seed's robot first from its twin logs, as
+scripts/identification_seeds.py does (uhp identify: motors, Pantograph, pretension), and runs
+the controllers on that set.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+
+import pandas as pd
+
+from uhp import exercises as ex
+from uhp.params import load_params, nominal
+from uhp.twin.truth import truth_params
+
+HEADLINE = (
+    ("guidance", "impedance", "position_error_mean", 1.0),
+    ("guidance", "impedance", "force_error_mean", 0.5),
+    ("transparency", "transparency", "felt_force_rms", 0.5),
+)
+
+
+def combined(tables: dict) -> str:
+    """One table: a row per exercise, law, fault and metric, a column per seed with ``virtual /
+    sensor / truth`` (docs/control.md; the slack and non-finite counts, always 0, and
+    ``time_to_zero_torque`` left out)."""
+    keys = ["exercise", "law", "fault", "metric", "unit"]
+    skip = {"slack_cable", "non_finite_torque", "time_to_zero_torque"}
+    lines = ["| " + " | ".join(keys + [f"seed {s}" for s in tables]) + " |",
+             "|" + "---|" * (len(keys) + len(tables))]  # fmt: skip
+    first = next(iter(tables.values()))
+    for key, _ in first.groupby(keys, sort=False):
+        if key[3] in skip:
+            continue
+        cells = []
+        for t in tables.values():
+            rows = t[(t[keys] == pd.Series(key, index=keys)).all(axis=1)]
+            v = dict(zip(rows.feedback, rows.value, strict=True))
+            cells.append(" / ".join("n/a" if pd.isna(v.get(f, float("nan"))) else f"{v[f]:.3g}"
+                                    for f in ("virtual", "sensor", "truth")))  # fmt: skip
+        lines.append("| " + " | ".join([*map(str, key), *cells]) + " |")
+    return "\n".join(lines)
+
+
+def _identified(seed: int):
+    """The parameter set ``uhp identify`` finds from seed ``seed``'s twin logs."""
+    sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+    from identification_seeds import logs_for
+
+    from uhp.identify import identify_logs
+
+    _, logs = logs_for(nominal(), seed)
+    return identify_logs(logs, nominal(), "all").params
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("seeds", nargs="*", type=int, default=[0, 1, 2, 3])
+    ap.add_argument("--params", help="the controllers' parameter set (default nominal)")
+    ap.add_argument("--exercise", default=",".join(ex.EXERCISES))
+    ap.add_argument("--identified", action="store_true", help="identify each seed's robot first")
+    a = ap.parse_args(argv)
+    p = nominal() if a.params is None else load_params(a.params)
+    tables = {}
+    for seed in a.seeds:
+        if a.identified:
+            p = _identified(seed)
+        runs = ex.run_all(p, truth_params(nominal(), seed), exercises=a.exercise.split(","),
+                          seed=seed)  # fmt: skip
+        tables[seed] = ex.table(runs)
+        print(f"### truth seed {seed}\n\n{ex.table_markdown(tables[seed])}\n", flush=True)
+    print("### every seed: virtual / sensor / truth\n")
+    print(combined(tables) + "\n")
+    print("### virtual against sensor (goal: within the stated difference)\n")
+    print("| exercise | metric | goal | " + " | ".join(f"seed {s}" for s in tables) + " |")
+    print("|---|---|---|" + "---|" * len(tables))
+    for exercise, law, metric, goal in HEADLINE:
+        cells = []
+        for t in tables.values():
+            rows = t[(t.exercise == exercise) & (t.law == law) & (t.metric == metric)]
+            if rows.empty:
+                cells.append("n/a")
+                continue
+            v = dict(zip(rows.feedback, rows.value, strict=True))
+            d = v["virtual"] - v["sensor"]
+            cells.append(f"{v['virtual']:.3g} vs {v['sensor']:.3g} ({d:+.2f})")
+        print(f"| {exercise} | {metric} | {goal} | " + " | ".join(cells) + " |")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
