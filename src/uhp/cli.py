@@ -851,8 +851,7 @@ def _cmd_control(args: argparse.Namespace) -> int:
 
 def _add_control(verbs: argparse._SubParsersAction) -> None:
     """``uhp control``."""
-    from .control.controller import FEEDBACKS, HEADLINE_FEEDBACKS
-    from .exercises import EXERCISES
+    from .control import EXERCISES, FEEDBACKS, HEADLINE_FEEDBACKS
 
     ctl = verbs.add_parser(
         "control",

@@ -18,6 +18,8 @@ import pandas as pd
 from scipy.signal import butter, filtfilt
 
 from .control import (
+    EXERCISES,
+    FAULTS,
     FEEDBACKS,
     Admittance,
     AssistAsNeeded,
@@ -56,8 +58,6 @@ __all__ = [
 
 DT = 1e-3  #: [s] control period
 DURATION = 20.0  #: [s] logged window of an exercise (CONTROL.md §5)
-EXERCISES = ("guidance", "transparency", "admittance", "assist", "coupled_stability", "safety")
-FAULTS = ("nan-pot", "stuck-pot", "encoder-jump", "push-60N")
 TUNNEL = 0.010  #: [m] the assist tunnel's radius
 FIT_CUTOFF = 2.0  #: [Hz] low-pass of the admittance exercise's fit (below its position loop)
 

@@ -30,14 +30,13 @@ from .. import flags as fl
 from .. import pantograph as pg
 from ..online import COLUMNS, OnlineEstimator
 from ..params import Params
+from . import FEEDBACKS
 from .laws import Feedback, tangential
 from .safety import Mode, SafetyLayer, SafetyLimits
 from .sea import N_SETPOINT, SEAGains, drum_setpoints, model_vector
 
 __all__ = [
     "BAD_FLAGS",
-    "FEEDBACKS",
-    "HEADLINE_FEEDBACKS",
     "LOG_SIGNALS",
     "ForceLoop",
     "InteractionController",
@@ -45,10 +44,6 @@ __all__ = [
 ]
 
 FeedbackSource = Literal["virtual", "sensor", "truth", "sensor-inclinometer"]
-FEEDBACKS: tuple[str, ...] = ("virtual", "sensor", "truth", "sensor-inclinometer")
-#: The comparison's feedbacks (CONTROL.md §1); ``sensor-inclinometer`` is the optional variant.
-HEADLINE_FEEDBACKS: tuple[str, ...] = ("virtual", "sensor", "truth")
-
 #: The controller's internal signals, one row per period (:meth:`InteractionController.log`).
 LOG_SIGNALS: tuple[str, ...] = (
     "t", "safety_mode", "bad_sample", "force_capped", "guard_clipped",
