@@ -300,3 +300,48 @@ def test_pantograph_on_locked_springs_conserves_energy(T0):
     E = dy.kinetic_energy(p, q, qd) + dy.gravity_energy(p, q) + U_s
     assert np.ptp(q[:, 0]) > 0.1  # it oscillated through the workspace
     assert np.max(np.abs(E - E[0])) <= 1e-9
+
+
+@pytest.mark.parametrize("p", [NOMINAL, D1_ZERO])
+def test_momentum_terms_are_the_dynamics_modules_p_and_beta(p):
+    """The observer's kernel against the model functions composed independently: ``p = M q̇``
+    (:func:`dy.mass_matrix`), ``β = J_Trᵀ F_Tr + Cᵀ q̇ - G`` (:func:`dy.generalised_force`,
+    the Christoffel matrix of :func:`dy.coriolis`, :func:`dy.gravity`)."""
+    from uhp import _kernels as K
+    from uhp.model import model
+
+    rng = np.random.default_rng(61)
+    q = _random_q(p, 400, 61)
+    qd = rng.normal(size=q.shape)
+    F = rng.normal(scale=30.0, size=(len(q), 3))
+    sa, ca, s1, c1 = np.sin(q[:, 0]), np.cos(q[:, 0]), np.sin(q[:, 1]), np.cos(q[:, 1])
+    got = K.momentum_terms(sa, ca, s1, c1, qd[:, 0], qd[:, 1], *F.T, model(p))
+    mom = np.einsum("nij,nj->ni", dy.mass_matrix(p, q), qd)
+    CT = np.einsum("nji,nj->ni", dy.coriolis(p, q, qd), qd)
+    beta = dy.generalised_force(p, q, F) + CT - dy.gravity(p, q)
+    np.testing.assert_allclose(np.stack(got[:2], -1), mom, rtol=1e-12, atol=1e-14)
+    np.testing.assert_allclose(np.stack(got[2:], -1), beta, rtol=1e-11, atol=1e-11)
+    # and the compiled array version is the same arithmetic
+    batch = K.momentum_terms_batch(*(np.ascontiguousarray(c) for c in (*q.T, *qd.T, *F.T)),
+                                   model(p))  # fmt: skip
+    np.testing.assert_allclose(batch.T, np.stack(got, -1), rtol=1e-14, atol=1e-14)
+
+
+@pytest.mark.parametrize("p", [NOMINAL, D1_ZERO])
+def test_contact_velocity_is_the_time_derivative_of_the_contact_point(p):
+    """``Ṗ_Cn = -c J_Tr q̇`` against finite differences of ``P_Cn(q(t))`` along a motion."""
+    from uhp import _kernels as K
+    from uhp.model import model
+
+    q0 = _random_q(p, 50, 62)
+    rng = np.random.default_rng(62)
+    qd = rng.normal(scale=0.5, size=q0.shape)
+    h = 1e-6
+
+    def P_Cn(q):
+        return pg.contact_from_transmission(p, pg.P_Tr_from_angles(p, q[:, 0], q[:, 1]))
+
+    fd = (P_Cn(q0 + h * qd) - P_Cn(q0 - h * qd)) / (2 * h)
+    sa, ca, s1, c1 = np.sin(q0[:, 0]), np.cos(q0[:, 0]), np.sin(q0[:, 1]), np.cos(q0[:, 1])
+    got = np.stack(K.contact_velocity(sa, ca, s1, c1, qd[:, 0], qd[:, 1], model(p)), -1)
+    np.testing.assert_allclose(got, fd, rtol=1e-6, atol=1e-9)
