@@ -24,7 +24,7 @@ Bad samples (one semantics, batch and online, docs/estimators.md):
 
 from __future__ import annotations
 
-from typing import NamedTuple
+from typing import NamedTuple, get_args, get_type_hints
 
 import numba
 import numpy as np
@@ -385,7 +385,7 @@ def _example_model() -> Model:
 
 
 MODEL_WIDTHS = field_widths(_example_model())
-CONFIG_WIDTHS = (1, 1, 1, 3, 3, 3, 3, 2, 2, 2, 1, 1, 1, 1, 1)
+CONFIG_WIDTHS = tuple(len(get_args(h)) or 1 for h in get_type_hints(OnlineConfig).values())
 _model_from_vector = _from_vector(Model, MODEL_WIDTHS)
 _config_from_vector = _from_vector(OnlineConfig, CONFIG_WIDTHS)
 

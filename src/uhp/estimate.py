@@ -26,7 +26,7 @@ from .differentiator import (
     runs,
     sample_period,
 )
-from .flags import Flag
+from .flags import Flag, check_gap_tolerance
 from .model import model
 from .params import Params
 
@@ -252,8 +252,7 @@ def _check_options(method: str, gain: float, gap_tolerance: float) -> None:
         raise ValueError(f"unknown method {method!r} (expected 'inverse-dynamics' or 'momentum')")
     if method == "momentum" and not (gain > 0 and np.isfinite(gain)):
         raise ValueError(f"observer gain must be positive and finite, got {gain!r} 1/s")
-    if not 0.0 < gap_tolerance < 0.5:
-        raise ValueError(f"gap tolerance must lie in (0, 0.5) periods, got {gap_tolerance!r}")
+    check_gap_tolerance(gap_tolerance)
 
 
 def _period(dt: float) -> float:

@@ -6,13 +6,34 @@ import enum
 
 import numpy as np
 
-__all__ = ["GAP_TOLERANCE", "INVALIDATING", "Flag", "describe_flags", "flag_counts"]
+__all__ = [
+    "GAP_TOLERANCE",
+    "INVALIDATING",
+    "Flag",
+    "check_gap_tolerance",
+    "describe_flags",
+    "flag_counts",
+]
 
 #: Default relative tolerance of a time step [-]: a step within ``GAP_TOLERANCE`` sample
 #: periods of one period is on the grid; beyond it the step is flagged (``TIME_GAP``,
 #: ``TIME_JITTER``, ``TIME_REPEAT``) and the filters restart or skip the row
 #: (docs/estimators.md §8).  ``uhp estimate --gap-tolerance`` changes it.
 GAP_TOLERANCE = 0.01
+
+
+def check_gap_tolerance(tol: float) -> float:
+    """``tol`` as a float if it is a usable gap tolerance, in (0, 0.5) periods (beyond half a
+    period a step could both continue a run and be skipped).
+
+    Raises
+    ------
+    ValueError
+        Otherwise, naming the value.
+    """
+    if not 0.0 < tol < 0.5:
+        raise ValueError(f"the gap tolerance must lie in (0, 0.5) periods, got {tol!r}")
+    return float(tol)
 
 
 class Flag(enum.IntFlag):

@@ -28,6 +28,7 @@ from . import _kernels as K
 from . import _online_kernels as OK
 from .differentiator import GAP_TOLERANCE, TrackingFilter
 from .estimate import MOMENTUM_GAIN, OBSERVER_SETTLING
+from .flags import check_gap_tolerance
 from .model import model
 from .params import Params, dump_params
 
@@ -74,8 +75,7 @@ def online_config(
         raise ValueError(f"unknown force estimator {force!r} (expected one of {list(_FORCE)})")
     if not (np.isfinite(gain) and gain > 0):
         raise ValueError(f"the observer gain must be positive and finite, got {gain!r} 1/s")
-    if not 0.0 < gap_tolerance < 0.5:
-        raise ValueError(f"the gap tolerance must lie in (0, 0.5) periods, got {gap_tolerance!r}")
+    check_gap_tolerance(gap_tolerance)
     tf = velocity or TrackingFilter()
     b_x, b_v, b_a, a = tf.coefficients(dt)
 
