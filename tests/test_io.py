@@ -499,3 +499,18 @@ def test_parquet_refuses_a_mixed_column(tmp_path):
     with pytest.raises(uhp_io.LogFormatError) as exc:
         uhp_io.write_log(df, tmp_path / "out.parquet")
     _assert_one_line(exc, "out.parquet", "mixed")
+
+
+def test_the_time_flags_and_the_filters_take_one_period(p, good):
+    # Every third time is NaN: in time order the log's period is 10 ms (the finite steps next
+    # to each other), while the finite times sorted together would give 15 ms; the flags use
+    # the filters' period, so the pairs are on the grid and each step over a NaN is a gap.
+    df = good.iloc[:300].copy().reset_index(drop=True)
+    df.loc[2::3, "t"] = np.nan
+    out, _ = uhp_io.estimate_log(p, df)
+    flags = out["flag"].to_numpy()
+    assert not np.any(flags & Flag.TIME_JITTER)
+    np.testing.assert_array_equal(
+        np.flatnonzero(flags & Flag.NON_FINITE_TIME), np.arange(2, 300, 3)
+    )
+    np.testing.assert_array_equal(np.flatnonzero(flags & Flag.TIME_GAP), np.arange(3, 300, 3))

@@ -42,6 +42,7 @@ __all__ = [
     "Differentiator",
     "TrackingFilter",
     "differentiate",
+    "log_period",
     "runs",
     "sample_period",
 ]
@@ -230,6 +231,19 @@ def sample_period(t: np.ndarray) -> float:
     if dt.size == 0:
         raise ValueError("time has no two consecutive finite, increasing samples")
     return float(np.median(dt))
+
+
+def log_period(t: np.ndarray) -> float:
+    """A log's sample period [s] as the estimators take it: :func:`sample_period` in time
+    order (a log that goes back in time is estimated sorted).
+
+    Raises
+    ------
+    ValueError
+        No two consecutive finite, increasing samples.
+    """
+    t = np.asarray(t, dtype=float)
+    return sample_period(np.sort(t) if np.any(np.diff(t) < 0) else t)
 
 
 def runs(

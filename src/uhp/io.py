@@ -31,7 +31,7 @@ import pyarrow as pa
 
 from ._kernels import contact_velocity
 from ._online_kernels import time_flags_array
-from .differentiator import Differentiator, TrackingFilter, sample_period
+from .differentiator import Differentiator, TrackingFilter, log_period
 from .estimate import (
     MOMENTUM_GAIN,
     ForceEstimate,
@@ -39,7 +39,7 @@ from .estimate import (
     estimate_contact_force,
     estimate_kinematics,
 )
-from .flags import Flag, flag_counts
+from .flags import Flag, check_gap_tolerance, flag_counts
 from .logmap import GAP_TOLERANCE, Converter, LogMap, MapError, default_converter
 from .model import model
 from .online import COLUMNS, OnlineEstimator
@@ -462,8 +462,7 @@ def estimate_frame(
     LogFormatError
         A required column is missing, or the options are unusable.
     """
-    if not (0 < gap_tolerance < 0.5):
-        raise ValueError(f"gap_tolerance must be in (0, 0.5) periods, got {gap_tolerance!r}")
+    check_gap_tolerance(gap_tolerance)
     _check_required(df, "log")
     if dt is not None and not (np.isfinite(dt) and dt > 0):
         raise LogFormatError(f"log: the sample period must be positive and finite, got {dt!r} s")
@@ -471,7 +470,7 @@ def estimate_frame(
     t = _float_column(df["t"])[0]
     est = estimate_kinematics(p, np.stack([q_m1, q_m2], axis=-1), n_SA, n_SB)
     try:
-        period = sample_period(np.sort(t)) if dt is None else float(dt)  # (NaN sort last)
+        period = log_period(t) if dt is None else float(dt)
     except ValueError:  # no two increasing times: only the non-finite ones can be named
         period = np.nan
     f_est = None
@@ -483,7 +482,7 @@ def estimate_frame(
             f_est = estimate_contact_force(
                 p, t, np.stack([est.alpha, est.phi1], axis=-1), est.F_Tr,
                 method=force or "inverse-dynamics", differentiator=diff, gain=gain,
-                dt=dt, gap_tolerance=gap_tolerance,
+                dt=period if np.isfinite(period) else None, gap_tolerance=gap_tolerance,
             )  # fmt: skip
         except ValueError as exc:
             raise LogFormatError(f"log: cannot estimate the contact force: {exc}") from exc
@@ -564,7 +563,7 @@ def estimate_frame_online(
     _check_required(df, "log")
     t, q_m1, q_m2, n_SA, n_SB = (_float_column(df[c])[0] for c in REQUIRED_COLUMNS)
     try:
-        period = sample_period(np.sort(t)) if dt is None else float(dt)
+        period = log_period(t) if dt is None else float(dt)
         est = OnlineEstimator(p, dt=period, force=force, gain=gain, gap_tolerance=gap_tolerance)
     except ValueError as exc:
         raise LogFormatError(f"log: cannot run the online estimator: {exc}") from exc
