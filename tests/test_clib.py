@@ -64,22 +64,28 @@ def test_the_files_compile_without_a_warning_and_need_only_math_h(exported):
     assert f"#define UHP_OUT_FLAG {len(COLUMNS) - 1}" in h
 
 
+def _compile_and_run(tmp_path, lib_dir, body: str) -> list[str]:
+    """Compile ``body`` (after ``stdio.h`` and the header) with the library's source under the
+    issue's flags, run it, and return the words it printed."""
+    prog, exe = tmp_path / "caller.c", tmp_path / "caller"
+    prog.write_text('#include <stdio.h>\n#include "uhp_estimator.h"\n' + body)
+    src = str(lib_dir / "uhp_estimator.c")
+    cmd = [CC, *ISSUE_FLAGS, f"-I{lib_dir}", "-o", str(exe), str(prog), src, "-lm"]
+    subprocess.run(cmd, check=True, capture_output=True)
+    return subprocess.run([str(exe)], check=True, capture_output=True, text=True).stdout.split()
+
+
 def test_a_caller_allocates_the_state_from_the_header_alone(exported, tmp_path):
     # A LabVIEW-like caller: sizeof from the header equals uhp_state_size(); uhp_reset loads
     # the baked-in set; one step of a good sample gives flag 0 after the settling.
     out, _ = exported
-    prog = tmp_path / "caller.c"
-    prog.write_text(
-        '#include <stdio.h>\n#include "uhp_estimator.h"\n'
+    flag, z = _compile_and_run(
+        tmp_path, out,
         "int main(void) {\n  uhp_state s; double o[UHP_N_OUT]; int k, f = -1;\n"
         "  if ((int)sizeof(uhp_state) != uhp_state_size()) return 3;\n  uhp_reset(&s);\n"
         "  for (k = 0; k < 200; k++) f = uhp_step(&s, k * 1e-3, 0.0, 0.0, 0.0, 0.0, o);\n"
-        '  printf("%d %.17g\\n", f, o[UHP_OUT_P_CN_Z]);\n  return 0;\n}\n'
-    )
-    exe = tmp_path / "caller"
-    cmd = [CC, *ISSUE_FLAGS, f"-I{out}", "-o", str(exe), str(prog), str(out / "uhp_estimator.c")]
-    subprocess.run([*cmd, "-lm"], check=True, capture_output=True)
-    flag, z = subprocess.run([str(exe)], check=True, capture_output=True, text=True).stdout.split()
+        '  printf("%d %.17g\\n", f, o[UHP_OUT_P_CN_Z]);\n  return 0;\n}\n',
+    )  # fmt: skip
     est = OnlineEstimator(NOMINAL)
     for k in range(200):
         ref = est.step(k * 1e-3, 0.0, 0.0, 0.0, 0.0)
@@ -155,19 +161,15 @@ def test_the_params_struct_initialiser_compiles_and_is_the_set(tmp_path, capsys)
     out = tmp_path / "lib"
     assert main(["export-c", str(out)]) == 0
     capsys.readouterr()
-    prog = tmp_path / "lab.c"
-    prog.write_text(
-        '#include <stdio.h>\n#include "uhp_estimator.h"\n' + init + "int main(void) {\n"
+    text = _compile_and_run(
+        tmp_path, out,
+        init + "int main(void) {\n"
         "  uhp_state s; double o[UHP_N_OUT]; int k, rc;\n  uhp_reset(&s);\n"
         "  rc = uhp_set_params(&s, &uhp_lab_params);\n  if (rc) return rc;\n"
         "  for (k = 0; k < 3; k++) uhp_step(&s, k * 1e-3, 0.1, -0.2, 0.001, 0.002, o);\n"
-        '  printf("%.17g %.17g\\n", o[UHP_OUT_T_A], o[UHP_OUT_P_CN_X]);\n  return 0;\n}\n'
-    )
-    exe = tmp_path / "lab"
-    cmd = [CC, *ISSUE_FLAGS, f"-I{out}", "-o", str(exe), str(prog), str(out / "uhp_estimator.c")]
-    subprocess.run([*cmd, "-lm"], check=True, capture_output=True)
-    got = [float(v) for v in subprocess.run([str(exe)], check=True, capture_output=True,
-                                             text=True).stdout.split()]  # fmt: skip
+        '  printf("%.17g %.17g\\n", o[UHP_OUT_T_A], o[UHP_OUT_P_CN_X]);\n  return 0;\n}\n',
+    )  # fmt: skip
+    got = [float(v) for v in text]
     est = OnlineEstimator(p)
     for k in range(3):
         ref = est.step(k * 1e-3, 0.1, -0.2, 0.001, 0.002)
