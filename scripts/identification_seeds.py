@@ -57,7 +57,10 @@ def main(seeds: list[int]) -> None:
         nom = {n: f"{100 * (nomv[n] / tru[n] - 1):+.1f} %" for n in names}
 
         mot = " | ".join(
-            f"{100 * (getattr(g.motor, f) / getattr(t.motor, f) - 1):+.2f} %"
+            ", ".join(
+                f"{100 * (getattr(gm, f) / getattr(tm, f) - 1):+.2f} %"
+                for gm, tm in zip(g.motors, t.motors, strict=True)
+            )
             for f in ("I_m", "B_m", "F_c")
         )
         k = ", ".join(

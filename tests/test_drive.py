@@ -12,6 +12,7 @@ from conftest import NOMINAL, angles, drum, fractions, on_sphere, random_workspa
 from fd import central_jacobian, rel_err
 from uhp import drive
 from uhp.flags import Flag
+from uhp.twin.truth import truth_params
 
 P0 = np.zeros(3)
 
@@ -266,7 +267,7 @@ def test_slack_flag():
 
 def test_motor_model_eq19():
     p = NOMINAL
-    mo = p.motor
+    mo = p.motors[0]
     np.testing.assert_allclose(
         drive.motor_torque_from_current(p, [1.0, -2.0]),
         [mo.N_gear * mo.eta_gear * mo.k_t, -2 * mo.N_gear * mo.eta_gear * mo.k_t],
@@ -277,5 +278,21 @@ def test_motor_model_eq19():
     np.testing.assert_allclose(drive.motor_acceleration(p, w, tau_m, tau_S), acc, atol=1e-12)
     np.testing.assert_allclose(drive.spring_torques_from_motor(p, tau_m, w, acc), tau_S, atol=1e-12)
     # friction: odd, viscous + Coulomb; at standstill none, at speed B w + F_c sign(w)
-    f = drive.motor_friction(p, np.array([-10.0, 0.0, 10.0]))
+    f = drive.motor_friction(p, np.array([-10.0, 0.0, 10.0]), drum=0)
     np.testing.assert_allclose(f, [-(mo.B_m * 10 + mo.F_c), 0.0, mo.B_m * 10 + mo.F_c], rtol=1e-12)
+
+
+def test_each_drum_uses_its_own_motor():
+    """A last axis of drums takes each drum's motor; ``drum=j`` takes drum j's alone."""
+    p = truth_params(NOMINAL, 3).params
+    assert p.motors[0] != p.motors[1]
+    rng = np.random.default_rng(4)
+    w, acc, tau_S = rng.normal(0, 3, (3, 50, 2))
+    both = drive.motor_torque_required(p, w, acc, tau_S)
+    for j, mo in enumerate(p.motors):
+        fr = mo.B_m * w[:, j] + mo.F_c * np.tanh(mo.c_f * w[:, j])
+        np.testing.assert_allclose(both[:, j], mo.I_m * acc[:, j] + fr + tau_S[:, j], rtol=1e-13)
+        one = drive.motor_torque_required(p, w[:, j], acc[:, j], tau_S[:, j], drum=j)
+        np.testing.assert_array_equal(one, both[:, j])
+        amps = drive.motor_torque_from_current(p, 1.0, drum=j)
+        assert amps == pytest.approx(mo.N_gear * mo.eta_gear * mo.k_t, rel=1e-15)

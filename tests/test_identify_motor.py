@@ -34,10 +34,10 @@ R_P1_RTOL = 1e-3
 
 def _truth_products(robot, j: int) -> np.ndarray:
     """(gI, gB, gF, gK) of drum j on the truth robot: g = k_t_nominal / k_t_true."""
-    mo, d = robot.params.motor, robot.params.drive
+    mo, d = robot.params.motors[j], robot.params.drive
     k = d.k_S
     K = d.r_p1**2 * (k[j] + k[j + 2])
-    return robot.k_t_gain * np.array([mo.I_m, mo.B_m, mo.F_c, K])
+    return robot.k_t_gain[j] * np.array([mo.I_m, mo.B_m, mo.F_c, K])
 
 
 @pytest.fixture(scope="module")
@@ -71,8 +71,8 @@ def test_excitation_recovers_the_truth_robot(spec_logs, seed):
     """Spec sensors, truth seeds 0-2: I_m, B_m, F_c within 5 %, c_f within 30 %, the products
     within 1 %, the drum radius within 0.1 %; I_m is fitted."""
     robot, _, ident = spec_logs[seed]
-    mo = robot.params.motor
     for j, m in enumerate(ident.motors):
+        mo = robot.params.motors[j]
         assert m.inertia_fitted
         for name in ("I_m", "B_m", "F_c"):
             assert getattr(m, name) == pytest.approx(getattr(mo, name), rel=PHYSICAL_RTOL), name
@@ -82,7 +82,7 @@ def test_excitation_recovers_the_truth_robot(spec_logs, seed):
         # the torque gain is off by the spring sum's error only (the identifiability analysis)
         k = robot.params.drive.k_S
         sum_error = (NOMINAL.drive.k_S[j] + NOMINAL.drive.k_S[j + 2]) / (k[j] + k[j + 2])
-        assert m.torque_gain / robot.k_t_gain == pytest.approx(1.0 / sum_error, rel=PRODUCT_RTOL)
+        assert m.torque_gain / robot.k_t_gain[j] == pytest.approx(1.0 / sum_error, rel=PRODUCT_RTOL)
         # the residual is the current noise (σ 6.4 mN·m, halved in variance by the hold average)
         assert 4e-3 < m.rms_residual < 6e-3
 
@@ -100,15 +100,17 @@ def test_drive_experiment_gives_friction_but_not_inertia(drive_logs):
     """The drive experiment's sinusoid has q̈ = -ω² q: I_m is held at the prior (and a forced
     fit of it is nonsense), B_m and F_c are still within 5 %."""
     for robot, _, ident in drive_logs.values():
-        mo = robot.params.motor
-        for m in ident.motors:
-            assert not m.inertia_fitted and m.I_m == NOMINAL.motor.I_m and np.isnan(m.I_m_se)
+        for mo, m in zip(robot.params.motors, ident.motors, strict=True):
+            assert not m.inertia_fitted and m.I_m == NOMINAL.motors[0].I_m and np.isnan(m.I_m_se)
             assert m.B_m == pytest.approx(mo.B_m, rel=PHYSICAL_RTOL)
             assert m.F_c == pytest.approx(mo.F_c, rel=PHYSICAL_RTOL)
         assert any("I_m is not identifiable" in n for n in ident.notes)
     robot, log, _ = drive_logs[0]
     forced = im.identify_motor(log, NOMINAL, inertia="fit")
-    assert all(abs(m.I_m / robot.params.motor.I_m - 1.0) > 0.2 for m in forced.motors)
+    assert all(
+        abs(m.I_m / mo.I_m - 1.0) > 0.2
+        for m, mo in zip(forced.motors, robot.params.motors, strict=True)
+    )
 
 
 def test_ideal_sensors_nominal_robot_recovers_nominal_tightly(excitation):
@@ -116,7 +118,7 @@ def test_ideal_sensors_nominal_robot_recovers_nominal_tightly(excitation):
     reversals.  Measured: I_m, B_m, F_c within 0.03 %, c_f within 0.6 %, residual 0.08 mN·m."""
     log = simulate_log(excitation, truth_params(NOMINAL, None), IDEAL_SENSORS)
     ident = im.identify_motor(log, NOMINAL)
-    mo = NOMINAL.motor
+    mo = NOMINAL.motors[0]
     for m in ident.motors:
         for name in ("I_m", "B_m", "F_c"):
             assert getattr(m, name) == pytest.approx(getattr(mo, name), rel=1e-3), name
@@ -171,19 +173,26 @@ def test_motor_excitation_stays_in_its_limits(spec_logs, excitation):
 
 
 def test_apply_motor_gives_a_valid_parameter_set(spec_logs):
-    """Valid (it survives a dict round trip), the identified means, within 1 % of the truth
-    with the four springs' total assumed, and the drive's radius and spring sums updated."""
+    """Valid (it survives a dict round trip), each drum's own motor: its ``I_m, B_m, F_c``
+    within 1 % and its ``k_t`` within 0.2 % of the truth once the drum's spring-sum error
+    (assumed nominal, not identifiable here) is taken out; the drive's radius updated."""
     robot, _, ident = spec_logs[0]
     p = im.apply_motor(NOMINAL, ident)
     assert isinstance(p, Params) and params_from_dict(params_to_dict(p)) == p
-    mo, tm = p.motor, robot.params.motor
-    assert mo.I_m >= mo.N_gear**2 * mo.J_rotor
-    for name in ("I_m", "B_m", "F_c", "k_t"):
-        assert getattr(mo, name) == pytest.approx(getattr(tm, name), rel=0.01), name
-    assert mo.c_f == pytest.approx(np.mean([m.c_f for m in ident.motors]))
+    for j, (mo, tm, est) in enumerate(
+        zip(p.motors, robot.params.motors, ident.motors, strict=True)
+    ):
+        assert mo.I_m >= mo.N_gear**2 * mo.J_rotor
+        # each drum's k_t is off by its spring sum's error (assumed nominal), the rest within 1 %
+        k, kn = robot.params.drive.k_S, NOMINAL.drive.k_S
+        sum_ratio = (kn[j] + kn[j + 2]) / (k[j] + k[j + 2])  # assumed over true
+        assert mo.k_t == pytest.approx(tm.k_t * sum_ratio, rel=2e-3), j
+        for name in ("I_m", "B_m", "F_c"):  # as k_t: true products over the assumed sum
+            assert getattr(mo, name) == pytest.approx(getattr(tm, name) / sum_ratio, rel=0.01)
+        assert mo.c_f == est.c_f
+    assert p.motors[0] != p.motors[1]
     assert p.drive.r_p1 == pytest.approx(robot.params.drive.r_p1, rel=R_P1_RTOL)
-    k, kt = np.asarray(p.drive.k_S), np.asarray(robot.params.drive.k_S)
-    assert (k[0] + k[2]) / (k[1] + k[3]) == pytest.approx((kt[0] + kt[2]) / (kt[1] + kt[3]), 2e-3)
+    assert p.drive.k_S == NOMINAL.drive.k_S  # the spring sums are assumed, not identified
     assert p.drive.T0 == NOMINAL.drive.T0 and p.pantograph == NOMINAL.pantograph
     kept = im.apply_motor(NOMINAL, ident, drive=False)
     assert kept.drive == NOMINAL.drive
@@ -214,7 +223,8 @@ def test_validate_motor_on_another_log_matches_the_fit(spec_logs, excitation):
 
 
 def _with_k_t(p: Params, scale: float) -> Params:
-    return dataclasses.replace(p, motor=dataclasses.replace(p.motor, k_t=scale * p.motor.k_t))
+    motors = tuple(dataclasses.replace(m, k_t=scale * m.k_t) for m in p.motors)
+    return dataclasses.replace(p, motors=motors)
 
 
 def test_validate_motor_uses_the_torque_constant_of_the_set_it_is_given(spec_logs, excitation):
@@ -232,12 +242,13 @@ def test_validate_motor_uses_the_torque_constant_of_the_set_it_is_given(spec_log
     floor = im.validate_motor(other, p, k_t_reported=k_rep)
     assert floor == pytest.approx(fit_rms, rel=0.1)
     for q in (p, _with_k_t(p, 1.1), NOMINAL, _with_k_t(NOMINAL, 0.9)):
-        assert im.validate_motor(other, q) == im.validate_motor(other, q, k_t_reported=q.motor.k_t)
+        k_own = tuple(m.k_t for m in q.motors)
+        assert im.validate_motor(other, q) == im.validate_motor(other, q, k_t_reported=k_own)
     assert im.validate_motor(other, _with_k_t(NOMINAL, 0.9)) == pytest.approx(
         im.validate_motor(other, NOMINAL), rel=1e-12
     )
     # Only the ratio enters: scaling both constants changes nothing but rounding.
-    scaled = im.validate_motor(other, _with_k_t(p, 1.1), k_t_reported=1.1 * k_rep)
+    scaled = im.validate_motor(other, _with_k_t(p, 1.1), k_t_reported=1.1 * np.asarray(k_rep))
     assert scaled == pytest.approx(floor, rel=1e-12)
     # A k_t s times too large predicts (1 - 1/s) of the torque too little; that error is
     # nearly uncorrelated with the noise floor (measured within 2 % of the quadrature sum).
@@ -245,7 +256,7 @@ def test_validate_motor_uses_the_torque_constant_of_the_set_it_is_given(spec_log
     for s in (0.9, 1.05, 1.1):
         rms = im.validate_motor(other, _with_k_t(p, s), k_t_reported=k_rep)
         assert rms == pytest.approx(np.hypot(floor, (1.0 - 1.0 / s) * tau_rms), rel=0.05), s
-    assert abs(robot.k_t_gain - 1.0) > 0.02  # the premise of the next two checks
+    assert np.all(np.abs(robot.k_t_gain - 1.0) > 0.02)  # the premise of the next two checks
     truth_rms = im.validate_motor(other, robot.params, k_t_reported=robot.k_t_nominal)
     assert truth_rms == pytest.approx(fit_rms, rel=0.1)
     assert im.validate_motor(other, robot.params) > 2.0 * fit_rms

@@ -288,7 +288,7 @@ def test_physical_fit_gives_a_valid_parameter_set(spec_fits):
         assert min(a, b, c) > 0.0 and a + b >= c and b + c >= a and a + c >= b
     np.testing.assert_allclose(ip.base_parameters(p_id), res.physical.base, rtol=1e-12)
     # only the bodies change; the file round-trips
-    assert p_id.drive == p_fit.drive and p_id.motor == p_fit.motor
+    assert p_id.drive == p_fit.drive and p_id.motors == p_fit.motors
     assert dataclasses.replace(pan, m=p_fit.pantograph.m, lcm=p_fit.pantograph.lcm,
                                I_E=p_fit.pantograph.I_E) == p_fit.pantograph  # fmt: skip
     import tomllib

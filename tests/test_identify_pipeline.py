@@ -2,14 +2,12 @@
 
 from __future__ import annotations
 
-import dataclasses
-
 import numpy as np
 import pytest
 
 from uhp.identify import identify_logs
 from uhp.identify import pantograph as ip
-from uhp.params import nominal
+from uhp.params import nominal, with_motors
 from uhp.twin.logs import simulate_log
 from uhp.twin.scenarios import motor_excitation, pantograph_excitation, workspace_excitation
 from uhp.twin.sensors import SPEC_SENSORS
@@ -48,8 +46,9 @@ def test_pipeline_recovers_the_truth(seed):
     robot, logs = _logs(seed)
     res = identify_logs(logs, P, "all")
     truth, got = robot.params, res.params
-    for f in ("I_m", "B_m", "F_c"):
-        assert abs(getattr(got.motor, f) / getattr(truth.motor, f) - 1) < REL_TOL, f
+    for mo, tm in zip(got.motors, truth.motors, strict=True):
+        for f in ("I_m", "B_m", "F_c"):
+            assert abs(getattr(mo, f) / getattr(tm, f) - 1) < REL_TOL, f
     b_true = ip.base_parameters(truth)
     names = list(res.pantograph.names)
     for name in ("M_alpha[0]", "M_phi[0]", "S[0]", "S[2]"):
@@ -76,9 +75,10 @@ def test_motor_validation_does_not_depend_on_the_prior_torque_constant():
     logs = [
         (f"motor{n}", simulate_log(sc, robot, SPEC_SENSORS, seed=0, noise_seed=n)) for n in (1, 2)
     ]
-    off = dataclasses.replace(P, motor=dataclasses.replace(P.motor, k_t=1.1 * P.motor.k_t))
+    off = with_motors(P, k_t=1.1 * P.motors[0].k_t)
     ref, res = identify_logs(logs, P, "motor"), identify_logs(logs, off, "motor")
-    assert res.params.motor.k_t == pytest.approx(1.1 * ref.params.motor.k_t, rel=1e-12)
+    for a, b in zip(res.params.motors, ref.params.motors, strict=True):
+        assert a.k_t == pytest.approx(1.1 * b.k_t, rel=1e-12)
     for key in ("identified", "before"):
         assert res.validation["motor"][key] == pytest.approx(
             ref.validation["motor"][key], rel=1e-9

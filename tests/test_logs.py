@@ -148,7 +148,7 @@ def test_map_converts_to_si(lab):
     si = pd.read_csv(d / "si.csv")
     for c in ("t", "q_m1", "q_m2", "n_SA", "n_SB"):
         assert close(df[c], si[c], 1e-15), c
-    mo = nominal().motor
+    mo = nominal().motors[0]
     assert close(
         df["tau_m1"].iloc[[0, -1]], np.array([-0.5, 0.5]) * mo.N_gear * mo.eta_gear * mo.k_t
     )

@@ -16,11 +16,13 @@ from uhp.params import (
     check_plausible,
     derived_quantities,
     dump_params,
+    load_annex,
     load_params,
     nominal,
     nominal_d1_zero,
     params_from_dict,
     params_to_dict,
+    with_motors,
 )
 
 
@@ -184,3 +186,59 @@ def test_plausible_ranges_hold_the_shipped_sets():
     for p in (nominal(), nominal_d1_zero()):
         check_plausible(p)
     assert set(PLAUSIBLE) <= set(PARAM_UNITS)
+
+
+def _motor_dict(**drums) -> dict:
+    d = copy.deepcopy(params_to_dict(NOMINAL))
+    for drum, values in drums.items():
+        d["motor"][drum] = values
+    return d
+
+
+def test_each_drum_has_its_own_motor(tmp_path):
+    """``[motor]`` serves both drums; ``[motor.drum2]`` overrides drum 2's values only."""
+    p = params_from_dict(_motor_dict(drum2={"I_m": 0.011, "k_t": 0.031}))
+    assert p.motors[0] == NOMINAL.motors[0]
+    assert (p.motors[1].I_m, p.motors[1].k_t) == (0.011, 0.031)
+    assert p.motors[1].B_m == NOMINAL.motors[0].B_m
+    # the dump keeps the shared values in [motor] and writes what differs per drum
+    text = dump_params(p)
+    assert "[motor.drum1]" in text and "[motor.drum2]" in text
+    path = tmp_path / "drums.toml"
+    path.write_text(text)
+    assert load_params(path) == p
+    assert "[motor.drum" not in dump_params(NOMINAL)  # one motor for both: one table
+    q = with_motors(NOMINAL, 0, F_c=0.2)
+    assert q.motors[0].F_c == 0.2 and q.motors[1] == NOMINAL.motors[1]
+
+
+@pytest.mark.parametrize(
+    ("drums", "name"),
+    [
+        ({"drum2": {"I_m": -1.0}}, "motor.drum2.I_m"),
+        ({"drum1": {"eta_gear": 1.5}}, "motor.drum1.eta_gear"),
+        ({"drum2": {"torque": 1.0}}, "motor.drum2.torque"),
+        ({"drum3": {"I_m": 0.01}}, "motor.drum3"),
+        ({"drum2": {"k_t": 30.2}}, "motor.drum2.k_t"),  # implausible: mN m/A
+    ],
+)
+def test_a_bad_drum_motor_is_named(drums, name):
+    with pytest.raises(ParameterError) as err:
+        params_from_dict(_motor_dict(**drums))
+    assert err.value.name == name
+
+
+def test_annex_tables_are_passed_over_and_read_back(tmp_path):
+    annex = {
+        "provenance": {"drive.T0": "tension meter", "motor.drum1.k_t": "pulley weight"},
+        "covariance": {"names": ["drive.T0", "drive.l1"], "std": [0.3, 1e-4],
+                       "corr": [[1.0, 0.1], [0.1, 1.0]]},
+    }  # fmt: skip
+    path = tmp_path / "identified.toml"
+    path.write_text(dump_params(NOMINAL, annex))
+    assert load_params(path) == NOMINAL
+    assert load_annex(path) == annex
+    path.write_text(dump_params(NOMINAL))
+    assert load_annex(path) == {"provenance": {}, "covariance": {}}
+    with pytest.raises(ValueError, match="annex"):
+        dump_params(NOMINAL, {"extra": {}})

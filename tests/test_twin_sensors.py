@@ -152,7 +152,8 @@ def test_potentiometer_noise_is_20_um():
 
 
 def test_current_noise_is_10_mA():
-    N_eta_kt = NOMINAL.motor.N_gear * NOMINAL.motor.eta_gear * NOMINAL.motor.k_t
+    mo = NOMINAL.motors[0]
+    N_eta_kt = mo.N_gear * mo.eta_gear * mo.k_t
     tau = np.full((N_NOISE, 2), 0.7)
     y = motor_torque(tau, np.random.default_rng(3), SPEC_SENSORS, NOMINAL_ROBOT)
     for j in range(2):
@@ -225,8 +226,9 @@ def test_k_t_error_is_a_torque_gain_error():
     tau = np.linspace(-2.4, 2.4, 101)[:, None] * np.ones(2)
     y = motor_torque(tau, np.random.default_rng(0), IDEAL_SENSORS, robot)
     # reported = N eta k_t_nominal i, with i = tau / (N eta k_t_true)
-    np.testing.assert_allclose(y, tau * NOMINAL.motor.k_t / robot.k_t_true, rtol=1e-14)
-    assert robot.k_t_true != NOMINAL.motor.k_t
+    k_t_nom = np.array([m.k_t for m in NOMINAL.motors])
+    np.testing.assert_allclose(y, tau * k_t_nom / np.array(robot.k_t_true), rtol=1e-14)
+    assert np.all(np.array(robot.k_t_true) != k_t_nom) and robot.k_t_true[0] != robot.k_t_true[1]
 
 
 # -------------------------------------------------------------------------------------- lag

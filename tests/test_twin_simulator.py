@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import dataclasses
-
 import numpy as np
 import pytest
 
@@ -11,6 +9,7 @@ from conftest import NOMINAL
 from uhp import drive
 from uhp import dynamics as dy
 from uhp import pantograph as pg
+from uhp.params import with_motors
 from uhp.twin.physics import TRUTH_COLUMNS
 from uhp.twin.simulator import TAU_PEAK, DrivePD, EndStop, User, simulate, state_energy
 
@@ -18,7 +17,7 @@ X0 = np.array([0.1, -0.05, 0.2, -0.3, 0.5, -0.4, 1.0, 0.5])
 
 
 def _frictionless(p):
-    return dataclasses.replace(p, motor=dataclasses.replace(p.motor, B_m=0.0, F_c=0.0))
+    return with_motors(p, B_m=0.0, F_c=0.0)
 
 
 def test_undamped_uncontrolled_simulation_conserves_energy():

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from conftest import D1_ZERO, NOMINAL
-from uhp.params import Params, params_to_dict
+from uhp.params import DRUMS, Params, params_to_dict
 from uhp.twin.truth import (
     DEVIATION_NAMES,
     LENGTH_NAMES,
@@ -40,9 +40,12 @@ def _flat(p: Params) -> dict[str, float]:
         else:
             out[name] = float(v)
 
-    for sec, table in params_to_dict(p).items():
-        for k, v in table.items():
-            walk(f"{sec}.{k}", v)
+    sections = {"drive": p.drive, "pantograph": p.pantograph, "workspace": p.workspace}
+    sections |= {f"motor.{drum}": m for drum, m in zip(DRUMS, p.motors, strict=True)}
+    for sec, obj in sections.items():
+        for f in dataclasses.fields(obj):
+            v = getattr(obj, f.name)
+            walk(f"{sec}.{f.name}", list(np.asarray(v).tolist()) if isinstance(v, tuple) else v)
     return out
 
 
@@ -61,9 +64,10 @@ def _bands(p: Params, tol: Tolerances) -> dict[str, tuple[float, str]]:
         b[f"pantograph.lcm[{i}]"] = (tol.cm_offset, "abs")
         for j in range(3):
             b[f"pantograph.I_E[{i}][{j}]"] = (tol.inertia, "rel")
-    b["motor.I_m"] = b["motor.J_rotor"] = (tol.inertia, "rel")
-    b["motor.B_m"] = b["motor.F_c"] = (tol.friction, "rel")
-    b["motor.k_t"] = (tol.k_t, "rel")
+    for drum in DRUMS:
+        b[f"motor.{drum}.I_m"] = b[f"motor.{drum}.J_rotor"] = (tol.inertia, "rel")
+        b[f"motor.{drum}.B_m"] = b[f"motor.{drum}.F_c"] = (tol.friction, "rel")
+        b[f"motor.{drum}.k_t"] = (tol.k_t, "rel")
     return b
 
 
@@ -81,7 +85,12 @@ def test_seed_pins_the_robot_forever():
     assert r.params.pantograph.l10 == pytest.approx(0.25 + 0.5e-3 * u[9], rel=0, abs=1e-15)
     # literal values (NumPy 2.4, PCG64): the first and last draws, and a rebuilt inertia
     assert r.params.drive.l1 == pytest.approx(0.25013696168732147, rel=1e-14)
-    assert r.k_t_true == pytest.approx(0.029376015932470807, rel=1e-14)
+    assert r.k_t_true[0] == pytest.approx(0.029376015932470807, rel=1e-14)
+    # drum 2's motor: the draws appended after the 47 that drum 1 and everything else keep
+    u = np.random.default_rng(0).uniform(-1.0, 1.0, N_DRAWS)
+    assert N_DRAWS == 52 and np.array_equal(u[:47], np.random.default_rng(0).uniform(-1, 1, 47))
+    assert r.k_t_true[1] == pytest.approx(0.0302 * (1 + 0.05 * u[51]), rel=1e-14)
+    assert r.params.motors[1].B_m == pytest.approx(0.02 * (1 + 0.2 * u[49]), rel=1e-14)
     assert r.params.pantograph.I_E[0][1] == pytest.approx(0.012926063883005165, rel=1e-14)
 
 
@@ -92,6 +101,7 @@ def test_different_seeds_differ():
         values = {f[name] for f in flats}
         assert w == 0 or len(values) == len(robots), name
     assert len({r.k_t_true for r in robots}) == len(robots)
+    assert all(r.k_t_true[0] != r.k_t_true[1] for r in robots)  # each drum its own motor
 
 
 @pytest.mark.parametrize("p", [NOMINAL, D1_ZERO], ids=["nominal", "d1_zero"])
@@ -103,7 +113,8 @@ def test_drawn_values_lie_in_their_bands_and_fill_them(p):
         r = truth_params(p, seed)
         assert isinstance(r.params, Params)
         assert r.joint_damping == 0.02  # spec §6, N·m·s/rad
-        assert r.k_t_nominal == p.motor.k_t and r.k_t_true == r.params.motor.k_t
+        assert r.k_t_nominal == tuple(m.k_t for m in p.motors)
+        assert r.k_t_true == tuple(m.k_t for m in r.params.motors)
         assert r.nominal is p and r.seed == seed
         for name, v in _flat(r.params).items():
             dev[name].append(v - nom[name])
@@ -125,9 +136,10 @@ def test_drawn_values_lie_in_their_bands_and_fill_them(p):
 def test_uniform_bands_are_uniform():
     # Directly drawn values are uniform in their band: mean ~0 and variance w²/3 over 400 seeds.
     ks = np.array([truth_params(NOMINAL, s).k_t_true for s in range(400)])
-    e = (ks / NOMINAL.motor.k_t - 1.0) / SPEC_TOLERANCES.k_t
-    assert abs(e.mean()) < 0.1  # sigma of the mean is sqrt(1/3/400) = 0.029
-    assert np.var(e) == pytest.approx(1.0 / 3.0, rel=0.15)
+    e = (ks / NOMINAL.motors[0].k_t - 1.0) / SPEC_TOLERANCES.k_t
+    assert np.all(np.abs(e.mean(axis=0)) < 0.1)  # sigma of the mean is sqrt(1/3/400) = 0.029
+    np.testing.assert_allclose(np.var(e, axis=0), 1.0 / 3.0, rtol=0.15)
+    assert abs(np.corrcoef(e.T)[0, 1]) < 0.15  # the drums are drawn independently
 
 
 def test_inertias_stay_rigid_bodies():
@@ -136,8 +148,8 @@ def test_inertias_stay_rigid_bodies():
     for seed in range(200):
         for a, b, c in truth_params(NOMINAL, seed).params.pantograph.I_E:
             assert a + b >= c and b + c >= a and a + c >= b
-        mo = truth_params(NOMINAL, seed).params.motor
-        assert mo.I_m >= mo.N_gear**2 * mo.J_rotor
+        for mo in truth_params(NOMINAL, seed).params.motors:
+            assert mo.I_m >= mo.N_gear**2 * mo.J_rotor
 
 
 @pytest.mark.parametrize("p", [NOMINAL, D1_ZERO], ids=["nominal", "d1_zero"])
@@ -145,18 +157,18 @@ def test_nominal_case_returns_p_unchanged(p):
     r = truth_params(p, None)
     assert r.params is p
     assert r.joint_damping == 0.0
-    assert r.k_t_true == r.k_t_nominal == p.motor.k_t
-    assert r.k_t_gain == 1.0
+    assert r.k_t_true == r.k_t_nominal == (p.motors[0].k_t, p.motors[1].k_t)
+    assert np.all(r.k_t_gain == 1.0)
     assert r.seed is None
     # zero tolerances with a seed: the same parameter values, exactly
     z = truth_params(p, 3, NO_TOLERANCES)
-    assert z.params == p and z.joint_damping == 0.0 and z.k_t_gain == 1.0
+    assert z.params == p and z.joint_damping == 0.0 and np.all(z.k_t_gain == 1.0)
 
 
 def test_one_tolerance_off_keeps_the_others():
     full = truth_params(NOMINAL, 11)
     no_kt = truth_params(NOMINAL, 11, dataclasses.replace(SPEC_TOLERANCES, k_t=0.0))
-    assert no_kt.k_t_true == NOMINAL.motor.k_t
+    assert no_kt.k_t_true == (NOMINAL.motors[0].k_t, NOMINAL.motors[1].k_t)
     assert no_kt.params.pantograph == full.params.pantograph
     assert no_kt.params.drive == full.params.drive
 
@@ -164,7 +176,7 @@ def test_one_tolerance_off_keeps_the_others():
 def test_truth_robot_checks_consistency():
     r = truth_params(NOMINAL, 1)
     with pytest.raises(ValueError, match="k_t_true"):
-        TruthRobot(r.params, 0.02, r.k_t_true * 1.01, r.k_t_nominal, NOMINAL)
+        TruthRobot(r.params, 0.02, (r.k_t_true[0] * 1.01, r.k_t_true[1]), r.k_t_nominal, NOMINAL)
     with pytest.raises(ValueError, match="tolerance"):
         Tolerances(length=-1.0)
 
@@ -184,9 +196,12 @@ def test_drawn_deviations_are_what_the_robot_deviates_by():
         assert true - nom == pytest.approx(dev[name], abs=1e-15)
     relative = {
         "k_S_C": (t.drive.k_S[2], p.drive.k_S[2]), "T0": (t.drive.T0, p.drive.T0),
-        "m_E2": (t.pantograph.m[1], p.pantograph.m[1]), "B_m": (t.motor.B_m, p.motor.B_m),
-        "F_c": (t.motor.F_c, p.motor.F_c), "k_t": (t.motor.k_t, p.motor.k_t),
-        "I_m_rotor": (t.motor.J_rotor, p.motor.J_rotor),
+        "m_E2": (t.pantograph.m[1], p.pantograph.m[1]),
+        "B_m": (t.motors[0].B_m, p.motors[0].B_m), "F_c": (t.motors[0].F_c, p.motors[0].F_c),
+        "k_t": (t.motors[0].k_t, p.motors[0].k_t),
+        "I_m_rotor": (t.motors[0].J_rotor, p.motors[0].J_rotor),
+        "B_m_2": (t.motors[1].B_m, p.motors[1].B_m), "k_t_2": (t.motors[1].k_t, p.motors[1].k_t),
+        "I_m_rotor_2": (t.motors[1].J_rotor, p.motors[1].J_rotor),
     }  # fmt: skip
     for name, (true, nom) in relative.items():
         assert true / nom - 1.0 == pytest.approx(dev[name], abs=1e-12)
@@ -209,7 +224,8 @@ def test_one_deviation_alone():
     u = np.zeros(N_DRAWS)
     u[DEVIATION_NAMES.index("k_t")] = 1.0
     only = truth_from_draws(NOMINAL, u)
-    assert only.k_t_true == pytest.approx(NOMINAL.motor.k_t * (1 + SPEC_TOLERANCES.k_t))
+    assert only.k_t_true[0] == pytest.approx(NOMINAL.motors[0].k_t * (1 + SPEC_TOLERANCES.k_t))
+    assert only.k_t_true[1] == NOMINAL.motors[1].k_t
     assert only.params.drive == NOMINAL.drive and only.params.pantograph == NOMINAL.pantograph
     with pytest.raises(ValueError, match="draws"):
         truth_from_draws(NOMINAL, np.zeros(N_DRAWS - 1))

@@ -35,6 +35,7 @@ __all__ = [
     "motor_friction",
     "motor_torque_from_current",
     "motor_torque_required",
+    "motor_values",
     "solve_transmission_point",
     "spring_elongations",
     "spring_energy",
@@ -357,39 +358,64 @@ def drive_state(
 # Motor dynamics, Eq 19 at the drum: I_m q̈ + B_m q̇ + F_c tanh(c_f q̇) = tau_m - tau_S
 
 
-def motor_torque_from_current(p: Params, i: np.ndarray) -> np.ndarray:
-    """Drum torque from motor current, ``tau_m = N·eta·k_t·i`` [N·m] (spec §2; ``i`` in A)."""
-    mo = p.motor
-    return mo.N_gear * mo.eta_gear * mo.k_t * np.asarray(i, dtype=float)
+def motor_values(p: Params, name: str, drum: int | None = None) -> np.ndarray | float:
+    """One motor parameter ``name`` of :class:`~uhp.params.MotorParams`: of drum ``drum`` (0
+    or 1), or both drums' as a (2,) array that broadcasts over a last axis of drums."""
+    if drum is not None:
+        return float(getattr(p.motors[drum], name))
+    return np.array([getattr(m, name) for m in p.motors], dtype=float)
 
 
-def motor_friction(p: Params, q_m_dot: np.ndarray) -> np.ndarray:
+def motor_torque_from_current(p: Params, i: np.ndarray, drum: int | None = None) -> np.ndarray:
+    """Drum torque from motor current, ``tau_m = N·eta·k_t·i`` [N·m] (spec §2; ``i`` in A).
+
+    ``i`` has the drums on its last axis, or is drum ``drum``'s (as every function here).
+    """
+    gain = motor_values(p, "N_gear", drum) * motor_values(p, "eta_gear", drum)
+    return gain * motor_values(p, "k_t", drum) * np.asarray(i, dtype=float)
+
+
+def motor_friction(p: Params, q_m_dot: np.ndarray, drum: int | None = None) -> np.ndarray:
     """Friction torque at the drum ``B_m q̇ + F_c tanh(c_f q̇)`` [N·m] (Eq 19)."""
-    mo = p.motor
     w = np.asarray(q_m_dot, dtype=float)
-    return mo.B_m * w + mo.F_c * np.tanh(mo.c_f * w)
+    B_m, F_c, c_f = (motor_values(p, n, drum) for n in ("B_m", "F_c", "c_f"))
+    return B_m * w + F_c * np.tanh(c_f * w)
 
 
 def motor_torque_required(
-    p: Params, q_m_dot: np.ndarray, q_m_ddot: np.ndarray, tau_S: np.ndarray
+    p: Params,
+    q_m_dot: np.ndarray,
+    q_m_ddot: np.ndarray,
+    tau_S: np.ndarray,
+    drum: int | None = None,
 ) -> np.ndarray:
     """Motor drum torque that produces a given motion against the springs (Eq 19) [N·m]."""
-    return p.motor.I_m * np.asarray(q_m_ddot, dtype=float) + motor_friction(p, q_m_dot) + tau_S
+    I_m = motor_values(p, "I_m", drum)
+    return I_m * np.asarray(q_m_ddot, dtype=float) + motor_friction(p, q_m_dot, drum) + tau_S
 
 
 def spring_torques_from_motor(
-    p: Params, tau_m: np.ndarray, q_m_dot: np.ndarray, q_m_ddot: np.ndarray
+    p: Params,
+    tau_m: np.ndarray,
+    q_m_dot: np.ndarray,
+    q_m_ddot: np.ndarray,
+    drum: int | None = None,
 ) -> np.ndarray:
     """Spring torque on the drums estimated from the motor torque and motion (Eq 19) [N·m]."""
     return (
         np.asarray(tau_m, dtype=float)
-        - p.motor.I_m * np.asarray(q_m_ddot, dtype=float)
-        - motor_friction(p, q_m_dot)
+        - motor_values(p, "I_m", drum) * np.asarray(q_m_ddot, dtype=float)
+        - motor_friction(p, q_m_dot, drum)
     )
 
 
 def motor_acceleration(
-    p: Params, q_m_dot: np.ndarray, tau_m: np.ndarray, tau_S: np.ndarray
+    p: Params,
+    q_m_dot: np.ndarray,
+    tau_m: np.ndarray,
+    tau_S: np.ndarray,
+    drum: int | None = None,
 ) -> np.ndarray:
     """Drum acceleration from Eq 19 (forward motor dynamics) [rad/s²]."""
-    return (np.asarray(tau_m, dtype=float) - tau_S - motor_friction(p, q_m_dot)) / p.motor.I_m
+    net = np.asarray(tau_m, dtype=float) - tau_S - motor_friction(p, q_m_dot, drum)
+    return net / motor_values(p, "I_m", drum)

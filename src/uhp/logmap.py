@@ -101,9 +101,9 @@ class LogMap:
     counts_per_rev : float or None
         Encoder counts per drum revolution (for ``counts``).
     k_t_reported : float or None
-        Torque constant [N m/A] the drive reports torque with: a torque column whose unit the
-        map gives (N m, mN m) is rescaled by ``k_t / k_t_reported`` to the parameter set's
-        ``k_t`` (default: the nominal ``k_t``, so nothing changes with the nominal set).
+        Torque constant [N m/A] the drive reports torque with: a torque column in N m (the
+        default) or mN m is rescaled by ``k_t / k_t_reported`` to the parameter set's ``k_t`` of
+        that drum (default: the nominal ``k_t``, so nothing changes with the nominal set).
     source : str
         Where the map came from (for messages).
     """
@@ -285,33 +285,46 @@ class Converter:
         """Spec column ``spec`` in SI from its raw values (float64; NaN stays NaN).
 
         ``SI = unit(sign * scale * (raw - offset))``; counts are ``2 pi / counts_per_rev``
-        rad; motor current [A] is ``N_gear eta_gear k_t`` N m at the drum; a torque in N m is
-        rescaled by ``k_t / k_t_reported``; absolute times are seconds since the log's first.
+        rad; motor current [A] is ``N_gear eta_gear k_t`` N m at the drum; a torque in N m (the
+        default) or mN m is rescaled by drum ``j``'s ``k_t / k_t_reported`` (1 with the nominal
+        set); absolute times are seconds since the log's first.
         """
         m = self.logmap
         raw = np.asarray(raw)
         if spec == "t" and np.issubdtype(raw.dtype, np.datetime64):
             return _seconds(raw, self.t_origin or 0)
+        x = self._linear(spec, raw)
+        if SPEC_KINDS.get(spec) != "torque":
+            return self._converted(spec, x)
+        drum = int(spec[-1]) - 1  # tau_m1, tau_m2
+        if m.units.get(spec) == "A":  # motor current to drum torque
+            mo = self.p.motors[drum]
+            return x * (mo.N_gear * mo.eta_gear * mo.k_t)
+        reported = m.k_t_reported or nominal().motors[drum].k_t
+        factor = UNITS["torque"][m.units.get(spec, "N m")] * self.p.motors[drum].k_t / reported
+        return x if factor == 1.0 else x * factor
+
+    def _linear(self, spec: str, raw: np.ndarray) -> np.ndarray:
+        """``sign * scale * (raw - offset)`` (float64)."""
+        m = self.logmap
         x = np.asarray(raw, dtype=float)
         if spec in m.offset:
             x = x - m.offset[spec]
         if spec in m.scale or spec in m.sign:
             x = m.sign.get(spec, 1.0) * m.scale.get(spec, 1.0) * x
-        unit = m.units.get(spec)
+        return x
+
+    def _converted(self, spec: str, x: np.ndarray) -> np.ndarray:
+        """A column other than a torque from its map unit to SI."""
+        unit = self.logmap.units.get(spec)
         if unit is None:
             return x
         factor = UNITS[SPEC_KINDS[spec]][unit]
         if factor is not None:
-            if SPEC_KINDS[spec] == "torque":
-                reported = m.k_t_reported or nominal().motor.k_t
-                factor *= self.p.motor.k_t / reported
             return x if factor == 1.0 else x * factor
         if unit == "labview":
             return x - (self.t_origin or 0.0)
-        if unit == "counts":
-            return x * (2.0 * math.pi / m.counts_per_rev)  # type: ignore[operator]
-        mo = self.p.motor  # unit == "A": motor current to drum torque
-        return x * (mo.N_gear * mo.eta_gear * mo.k_t)
+        return x * (2.0 * math.pi / self.logmap.counts_per_rev)  # type: ignore[operator]  # counts
 
 
 # ---------------------------------------------------------------------------------------------

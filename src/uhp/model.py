@@ -38,6 +38,7 @@ __all__ = ["CABLE_AXIS", "Model", "body_centres", "model"]
 #: of the drum that winds it (0 = q_m1, 1 = q_m2); the out-of-plane axis is ``1 - CABLE_AXIS``.
 CABLE_AXIS = (0, 1, 0, 1)
 
+Float2 = tuple[float, float]
 Float4 = tuple[float, float, float, float]
 
 
@@ -48,8 +49,9 @@ class Model(NamedTuple):
     and the cable table ``cable_s_c`` [m], ``cable_r`` [m], ``cable_sigma`` [-], ``cable_s_m``
     (motor signs) [-], ``cable_L0`` (span at rest) [m], each (4,) in the order A, B, C, D.
 
-    Motors (Eq 19, at the drum): ``I_m`` [kg·m²], ``B_m`` [N·m·s/rad], ``F_c`` [N·m], ``c_f``
-    [s/rad], ``k_t`` [N·m/A], ``N_gear``, ``eta_gear`` [-].
+    Motors (Eq 19, at the drum), one value per drum ``(drum 1, drum 2)``: ``I_m`` [kg·m²],
+    ``B_m`` [N·m·s/rad], ``F_c`` [N·m], ``c_f`` [s/rad], ``k_t`` [N·m/A], ``N_gear``,
+    ``eta_gear`` [-].
 
     Pantograph (spec §3): ``l3, L_G, L_C, l8, l9, l10`` [m], ``c = L_C / l3`` [-], the
     workspace radius at ``P_Tr`` ``r_Tr_max`` [m], ``g`` [m/s²].
@@ -72,13 +74,13 @@ class Model(NamedTuple):
     cable_sigma: Float4
     cable_s_m: Float4
     cable_L0: Float4
-    I_m: float
-    B_m: float
-    F_c: float
-    c_f: float
-    k_t: float
-    N_gear: float
-    eta_gear: float
+    I_m: Float2
+    B_m: Float2
+    F_c: Float2
+    c_f: Float2
+    k_t: Float2
+    N_gear: Float2
+    eta_gear: Float2
     l3: float
     L_G: float
     L_C: float
@@ -116,7 +118,7 @@ def _f(values) -> tuple[float, ...]:
 @lru_cache(maxsize=64)
 def model(p: Params) -> Model:
     """The :class:`Model` of parameter set ``p`` (built once per set; ``p`` is immutable)."""
-    d, mo, pp = p.drive, p.motor, p.pantograph
+    d, pp = p.drive, p.pantograph
     s_E1, s_E2, s_E3, l84, lcm5 = (float(v) for v in body_centres(pp, pp.lcm))
     return Model(
         l1=float(d.l1),
@@ -131,13 +133,13 @@ def model(p: Params) -> Model:
         cable_sigma=(1.0, -1.0, -1.0, 1.0),
         cable_s_m=(1.0, 1.0, -1.0, -1.0),
         cable_L0=_f((d.l1, d.l1, d.l2, d.l2)),
-        I_m=float(mo.I_m),
-        B_m=float(mo.B_m),
-        F_c=float(mo.F_c),
-        c_f=float(mo.c_f),
-        k_t=float(mo.k_t),
-        N_gear=float(mo.N_gear),
-        eta_gear=float(mo.eta_gear),
+        I_m=_f(m.I_m for m in p.motors),
+        B_m=_f(m.B_m for m in p.motors),
+        F_c=_f(m.F_c for m in p.motors),
+        c_f=_f(m.c_f for m in p.motors),
+        k_t=_f(m.k_t for m in p.motors),
+        N_gear=_f(m.N_gear for m in p.motors),
+        eta_gear=_f(m.eta_gear for m in p.motors),
         l3=float(pp.l3),
         L_G=float(p.L_G),
         L_C=float(p.L_C),

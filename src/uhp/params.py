@@ -3,7 +3,12 @@
 The parameter set is the *model* in Pinocchio's sense: immutable data that every algorithm takes
 as its first argument.  It is loaded from a TOML file with the layout of spec §5
 (``[drive]``, ``[motor]``, ``[pantograph]``, plus an optional ``[workspace]`` table whose
-defaults are the paper's Section 5 figures).  :func:`load_params` validates everything and
+defaults are the paper's Section 5 figures).  Each drum has its own motor: ``[motor]`` holds
+the values the two share, and the optional sub-tables ``[motor.drum1]`` and ``[motor.drum2]``
+the values of one drum (drum 1 drives ``q_m1``, drum 2 ``q_m2``).  Two optional annex tables
+that :func:`load_params` passes over are written by ``uhp identify``: ``[provenance]`` (the
+procedure behind each identified value) and ``[covariance]`` (their standard errors and
+correlations); :func:`load_annex` reads them.  :func:`load_params` validates everything and
 refuses a bad file with a :class:`ParameterError` that names the parameter and the reason.
 
 All values are SI: m, rad, N, N/m, kg, kg·m², N·m, s.
@@ -11,6 +16,7 @@ All values are SI: m, rad, N, N/m, kg, kg·m², N·m, s.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import tomllib
 from collections.abc import Mapping
@@ -20,6 +26,8 @@ from pathlib import Path
 from typing import Any
 
 __all__ = [
+    "ANNEX_TABLES",
+    "DRUMS",
     "PARAM_UNITS",
     "PLAUSIBLE",
     "DriveParams",
@@ -31,11 +39,13 @@ __all__ = [
     "check_plausible",
     "derived_quantities",
     "dump_params",
+    "load_annex",
     "load_params",
     "nominal",
     "nominal_d1_zero",
     "params_from_dict",
     "params_to_dict",
+    "with_motors",
 ]
 
 
@@ -90,9 +100,13 @@ class DriveParams:
         object.__setattr__(self, "k_S", _frozen(self.k_S))
 
 
+#: The drums, in the order of ``q_m``: ``Params.motors[j]`` drives ``q_m{j+1}`` (spec §2).
+DRUMS: tuple[str, str] = ("drum1", "drum2")
+
+
 @dataclass(frozen=True)
 class MotorParams:
-    """Motor, gearhead and drum, referred to the drum (Eq 19, spec §2).
+    """One drum's motor, gearhead and drum, referred to the drum (Eq 19, spec §2).
 
     Attributes
     ----------
@@ -186,11 +200,13 @@ class Params:
 
     Build it with :func:`load_params`, :func:`params_from_dict`, :func:`nominal`, or
     :func:`dataclasses.replace` on an existing set; an invalid combination raises
-    :class:`ParameterError` at once, so no algorithm ever sees one.
+    :class:`ParameterError` at once, so no algorithm ever sees one.  ``motors`` holds one
+    :class:`MotorParams` per drum, in the order of :data:`DRUMS` (:func:`with_motors` changes
+    them).
     """
 
     drive: DriveParams
-    motor: MotorParams
+    motors: tuple[MotorParams, MotorParams]
     pantograph: PantographParams
     workspace: WorkspaceParams = WorkspaceParams()
 
@@ -292,7 +308,7 @@ def check_plausible(p: Params) -> None:
     ParameterError
         Naming the parameter, its value, the plausible SI range and the unit it probably is in.
     """
-    _plausible_sections({sec: getattr(p, sec) for sec in _SECTIONS})
+    _plausible_sections({sec: getattr(p, _ATTRIBUTE.get(sec, sec)) for sec in _SECTIONS})
 
 
 def _plausible_sections(sections: Mapping[str, Any], guessed_only: bool = False) -> None:
@@ -300,17 +316,19 @@ def _plausible_sections(sections: Mapping[str, Any], guessed_only: bool = False)
     probable unit is known (to explain a failure of :class:`Params`' own checks)."""
     for name, (lo, hi, units) in PLAUSIBLE.items():
         sec, key = name.split(".")
-        for v in _flatten(getattr(sections[sec], key)):
-            if lo <= v <= hi:
-                continue
-            unit = PARAM_UNITS[name]
-            guess = next((u for u, f in units if lo <= v * f <= hi), None)
-            if guessed_only and guess is None:
-                continue
-            hint = f"; probably in {guess}" if guess else ""
-            raise ParameterError(
-                name, f"{v!r} {unit} is implausible in SI (expected {lo:g} to {hi:g} {unit}){hint}"
-            )
+        for prefix, obj in _section_objects(sec, sections[sec]):
+            for v in _flatten(getattr(obj, key)):
+                if lo <= v <= hi:
+                    continue
+                unit = PARAM_UNITS[name]
+                guess = next((u for u, f in units if lo <= v * f <= hi), None)
+                if guessed_only and guess is None:
+                    continue
+                hint = f"; probably in {guess}" if guess else ""
+                raise ParameterError(
+                    f"{prefix}.{key}",
+                    f"{v!r} {unit} is implausible in SI (expected {lo:g} to {hi:g} {unit}){hint}",
+                )
 
 
 # ---------------------------------------------------------------------------------------------
@@ -322,15 +340,61 @@ def _check(cond: bool, name: str, reason: str) -> None:
         raise ParameterError(name, reason)
 
 
+def _motor_tables(motors: Any) -> list[tuple[str, MotorParams]]:
+    """``(dotted prefix, motor)`` of each distinct motor: ``("motor", m)`` when both drums
+    have the same one, else one ``("motor.drumJ", m)`` per drum (the names errors report)."""
+    if motors[0] == motors[1]:
+        return [("motor", motors[0])]
+    return [(f"motor.{drum}", m) for drum, m in zip(DRUMS, motors, strict=True)]
+
+
+def _section_objects(sec: str, obj: Any) -> list[tuple[str, Any]]:
+    """The dataclasses of one section with their dotted prefixes (two for the motors)."""
+    return _motor_tables(obj) if sec == "motor" else [(sec, obj)]
+
+
+def _check_motors(motors: Any) -> None:
+    ok = (
+        isinstance(motors, tuple)
+        and len(motors) == len(DRUMS)
+        and all(isinstance(m, MotorParams) for m in motors)
+    )
+    _check(ok, "motor", f"need one MotorParams per drum ({len(DRUMS)}), got {motors!r}")
+
+
+def _validate_motor(prefix: str, mo: MotorParams) -> None:
+    for name in ("J_rotor", "N_gear", "k_t", "I_m", "c_f"):
+        v = getattr(mo, name)
+        _check(v > 0, f"{prefix}.{name}", f"must be positive, got {v!r}")
+    _check(
+        0 < mo.eta_gear <= 1,
+        f"{prefix}.eta_gear",
+        f"efficiency must be in (0, 1], got {mo.eta_gear!r}",
+    )
+    for name in ("B_m", "F_c"):
+        v = getattr(mo, name)
+        _check(v >= 0, f"{prefix}.{name}", f"friction cannot be negative, got {v!r}")
+    rotor_at_drum = mo.N_gear**2 * mo.J_rotor
+    _check(
+        mo.I_m >= rotor_at_drum,
+        f"{prefix}.I_m",
+        f"drum inertia {mo.I_m!r} kg m^2 is below the rotor alone referred to the drum, "
+        f"N_gear^2 * J_rotor = {rotor_at_drum:.4g} kg m^2",
+    )
+
+
 def _validate(p: Params) -> None:
-    d, mo, pp, ws = p.drive, p.motor, p.pantograph, p.workspace
-    for sec, obj in (("drive", d), ("motor", mo), ("pantograph", pp), ("workspace", ws)):
-        for f in fields(obj):
-            v = getattr(obj, f.name)
-            flat = _flatten(v)
-            _check(
-                all(math.isfinite(x) for x in flat), f"{sec}.{f.name}", f"must be finite, got {v!r}"
-            )
+    _check_motors(p.motors)
+    d, pp, ws = p.drive, p.pantograph, p.workspace
+    for sec in _SECTIONS:
+        for prefix, obj in _section_objects(sec, getattr(p, _ATTRIBUTE.get(sec, sec))):
+            for f in fields(obj):
+                v = getattr(obj, f.name)
+                _check(
+                    all(math.isfinite(x) for x in _flatten(v)),
+                    f"{prefix}.{f.name}",
+                    f"must be finite, got {v!r}",
+                )
 
     for name in ("l1", "l2", "r_p1", "r_p2", "n_max"):
         v = getattr(d, name)
@@ -358,22 +422,8 @@ def _validate(p: Params) -> None:
             f"principal inertias of E{i + 1} {inertia!r} violate the triangle inequality "
             "(no rigid body has them)",
         )
-    for name in ("J_rotor", "N_gear", "k_t", "I_m", "c_f"):
-        v = getattr(mo, name)
-        _check(v > 0, f"motor.{name}", f"must be positive, got {v!r}")
-    _check(
-        0 < mo.eta_gear <= 1, "motor.eta_gear", f"efficiency must be in (0, 1], got {mo.eta_gear!r}"
-    )
-    for name in ("B_m", "F_c"):
-        v = getattr(mo, name)
-        _check(v >= 0, f"motor.{name}", f"friction cannot be negative, got {v!r}")
-    rotor_at_drum = mo.N_gear**2 * mo.J_rotor
-    _check(
-        mo.I_m >= rotor_at_drum,
-        "motor.I_m",
-        f"drum inertia {mo.I_m!r} kg m^2 is below the rotor alone referred to the drum, "
-        f"N_gear^2 * J_rotor = {rotor_at_drum:.4g} kg m^2",
-    )
+    for prefix, mo in _motor_tables(p.motors):
+        _validate_motor(prefix, mo)
     _check(ws.r_Cn > 0, "workspace.r_Cn", f"workspace radius must be positive, got {ws.r_Cn!r} m")
     _check(ws.K_Cn_max > 0, "workspace.K_Cn_max", f"must be positive, got {ws.K_Cn_max!r} N/m")
 
@@ -416,6 +466,21 @@ def _validate(p: Params) -> None:
         )
 
 
+def with_motors(p: Params, drum: int | None = None, **changes: float) -> Params:
+    """``p`` with ``changes`` to the motor of drum ``drum`` (0 or 1), or of both if None.
+
+    Raises
+    ------
+    ParameterError
+        If the changed set is invalid.
+    """
+    drums = range(len(DRUMS)) if drum is None else (drum,)
+    motors = tuple(
+        dataclasses.replace(m, **changes) if j in drums else m for j, m in enumerate(p.motors)
+    )
+    return dataclasses.replace(p, motors=motors)
+
+
 def _frozen(v: Any) -> Any:
     """Nested lists/arrays to nested tuples of float, so a parameter set stays immutable."""
     if isinstance(v, str | bytes) or not hasattr(v, "__iter__"):
@@ -441,6 +506,8 @@ _SECTIONS: dict[str, type] = {
     "pantograph": PantographParams,
     "workspace": WorkspaceParams,
 }
+#: The attribute of :class:`Params` that holds a section, where it differs from its name.
+_ATTRIBUTE = {"motor": "motors"}
 _SHAPES: dict[str, tuple[int, ...]] = {
     "drive.k_S": (4,),
     "pantograph.m": (5,),
@@ -448,6 +515,8 @@ _SHAPES: dict[str, tuple[int, ...]] = {
     "pantograph.I_E": (5, 3),
 }
 _OPTIONAL_SECTIONS = {"workspace"}
+#: Top-level tables a parameter file may carry beside the parameters (module docstring).
+ANNEX_TABLES = ("provenance", "covariance")
 
 
 def _as_number(name: str, v: Any) -> float:
@@ -464,11 +533,54 @@ def _as_array(name: str, v: Any, shape: tuple[int, ...]) -> tuple:
     return tuple(_as_array(f"{name}[{i}]", x, shape[1:]) for i, x in enumerate(v))
 
 
+def _build_section(sec: str, cls: type, table: Any, prefix: str | None = None) -> Any:
+    """One section's dataclass from its table; errors name ``prefix.key`` (``sec.key``)."""
+    prefix = prefix or sec
+    if not isinstance(table, Mapping):
+        raise ParameterError(prefix, "must be a table")
+    names = [f.name for f in fields(cls)]
+    for key in table:
+        if key not in names:
+            raise ParameterError(f"{prefix}.{key}", f"unknown key (expected one of {names})")
+    kwargs: dict[str, Any] = {}
+    for f in fields(cls):
+        full, name = f"{sec}.{f.name}", f"{prefix}.{f.name}"
+        if f.name not in table:
+            if sec in _OPTIONAL_SECTIONS:
+                continue  # dataclass default
+            raise ParameterError(name, "missing key")
+        v = table[f.name]
+        kwargs[f.name] = (
+            _as_array(name, v, _SHAPES[full]) if full in _SHAPES else _as_number(name, v)
+        )
+    return cls(**kwargs)
+
+
+def _build_motors(table: Any) -> tuple[MotorParams, MotorParams]:
+    """The two drums' motors from ``[motor]``: its values, overridden per drum by the
+    sub-tables ``[motor.drum1]``, ``[motor.drum2]``."""
+    if not isinstance(table, Mapping):
+        raise ParameterError("motor", "must be a table")
+    shared = {k: v for k, v in table.items() if not isinstance(v, Mapping)}
+    for key, v in table.items():
+        if isinstance(v, Mapping) and key not in DRUMS:
+            raise ParameterError(f"motor.{key}", f"unknown sub-table (expected one of {DRUMS})")
+    motors = []
+    for drum in DRUMS:
+        own = table.get(drum, {})
+        if not isinstance(own, Mapping):
+            raise ParameterError(f"motor.{drum}", "must be a table")
+        prefix = f"motor.{drum}" if own else "motor"
+        motors.append(_build_section("motor", MotorParams, {**shared, **own}, prefix))
+    return motors[0], motors[1]
+
+
 def params_from_dict(data: Mapping[str, Any]) -> Params:
     """Build and validate a :class:`Params` from a nested mapping with the TOML layout.
 
     Beyond the constraints of :class:`Params`, every value must be plausible in SI
-    (:data:`PLAUSIBLE`, :func:`check_plausible`), which catches a file in mm, g or N/mm.
+    (:data:`PLAUSIBLE`, :func:`check_plausible`), which catches a file in mm, g or N/mm.  The
+    annex tables (:data:`ANNEX_TABLES`) are passed over; :func:`load_annex` reads them.
 
     Raises
     ------
@@ -477,7 +589,7 @@ def params_from_dict(data: Mapping[str, Any]) -> Params:
         violated constraint, or an implausible value; the message names the parameter.
     """
     for sec in data:
-        if sec not in _SECTIONS:
+        if sec not in _SECTIONS and sec not in ANNEX_TABLES:
             raise ParameterError(sec, f"unknown section (expected one of {sorted(_SECTIONS)})")
     built: dict[str, Any] = {}
     for sec, cls in _SECTIONS.items():
@@ -486,32 +598,28 @@ def params_from_dict(data: Mapping[str, Any]) -> Params:
                 built[sec] = cls()
                 continue
             raise ParameterError(sec, "missing section")
-        table = data[sec]
-        if not isinstance(table, Mapping):
-            raise ParameterError(sec, "must be a table")
-        names = [f.name for f in fields(cls)]
-        for key in table:
-            if key not in names:
-                raise ParameterError(f"{sec}.{key}", f"unknown key (expected one of {names})")
-        kwargs: dict[str, Any] = {}
-        for f in fields(cls):
-            full = f"{sec}.{f.name}"
-            if f.name not in table:
-                if sec in _OPTIONAL_SECTIONS:
-                    continue  # dataclass default
-                raise ParameterError(full, "missing key")
-            v = table[f.name]
-            kwargs[f.name] = (
-                _as_array(full, v, _SHAPES[full]) if full in _SHAPES else _as_number(full, v)
-            )
-        built[sec] = cls(**kwargs)
+        built[sec] = (
+            _build_motors(data[sec]) if sec == "motor" else _build_section(sec, cls, data[sec])
+        )
     try:
-        p = Params(**built)
+        p = Params(**{_ATTRIBUTE.get(sec, sec): v for sec, v in built.items()})
     except ParameterError:
         _plausible_sections(built, guessed_only=True)  # a wrong unit explains it better
         raise
     check_plausible(p)
     return p
+
+
+def _motors_to_dict(motors: tuple[MotorParams, MotorParams]) -> dict[str, Any]:
+    """``[motor]``: the values both drums share, then a sub-table per drum for the rest."""
+    names = [f.name for f in fields(MotorParams)]
+    values = [{n: getattr(m, n) for n in names} for m in motors]
+    table: dict[str, Any] = {n: values[0][n] for n in names if values[0][n] == values[1][n]}
+    for drum, v in zip(DRUMS, values, strict=True):
+        own = {n: x for n, x in v.items() if n not in table}
+        if own:
+            table[drum] = own
+    return table
 
 
 def params_to_dict(p: Params) -> dict[str, dict[str, Any]]:
@@ -520,10 +628,27 @@ def params_to_dict(p: Params) -> dict[str, dict[str, Any]]:
     def conv(v: Any) -> Any:
         return [conv(x) for x in v] if isinstance(v, tuple) else v
 
-    return {
-        sec: {f.name: conv(getattr(getattr(p, sec), f.name)) for f in fields(getattr(p, sec))}
-        for sec in _SECTIONS
-    }
+    out: dict[str, dict[str, Any]] = {}
+    for sec in _SECTIONS:
+        obj = getattr(p, _ATTRIBUTE.get(sec, sec))
+        if sec == "motor":
+            out[sec] = _motors_to_dict(obj)
+        else:
+            out[sec] = {f.name: conv(getattr(obj, f.name)) for f in fields(obj)}
+    return out
+
+
+def _read_toml(path: Path) -> dict[str, Any]:
+    try:
+        text = path.read_bytes().decode("utf-8")
+    except OSError as exc:
+        raise ParameterError(str(path), f"cannot read file: {exc.strerror or exc}") from exc
+    except UnicodeDecodeError as exc:
+        raise ParameterError(str(path), f"not a UTF-8 text file (byte {exc.start})") from exc
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ParameterError(str(path), f"not valid TOML: {exc}") from exc
 
 
 def load_params(path: str | Path) -> Params:
@@ -534,34 +659,66 @@ def load_params(path: str | Path) -> Params:
     ParameterError
         The file cannot be read or parsed (``name`` is the path), or a parameter is invalid.
     """
-    path = Path(path)
-    try:
-        text = path.read_bytes().decode("utf-8")
-    except OSError as exc:
-        raise ParameterError(str(path), f"cannot read file: {exc.strerror or exc}") from exc
-    except UnicodeDecodeError as exc:
-        raise ParameterError(str(path), f"not a UTF-8 text file (byte {exc.start})") from exc
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ParameterError(str(path), f"not valid TOML: {exc}") from exc
-    return params_from_dict(data)
+    return params_from_dict(_read_toml(Path(path)))
 
 
 def _toml_value(v: Any) -> str:
-    if isinstance(v, list):
+    if isinstance(v, list | tuple):
         return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+    if isinstance(v, str):
+        return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
     return repr(float(v))
 
 
-def dump_params(p: Params) -> str:
-    """The parameter set as TOML text that :func:`load_params` reads back to an equal set."""
+def _toml_key(k: str) -> str:
+    return k if k.replace("_", "").isalnum() else _toml_value(k)
+
+
+def _toml_table(name: str, table: Mapping[str, Any]) -> list[str]:
+    """``[name]`` with its values, then its sub-tables as ``[name.sub]``."""
+    lines = [f"[{name}]"]
+    lines.extend(
+        f"{_toml_key(k)} = {_toml_value(v)}" for k, v in table.items() if not isinstance(v, Mapping)
+    )
+    lines.append("")
+    for k, v in table.items():
+        if isinstance(v, Mapping):
+            lines.extend(_toml_table(f"{name}.{_toml_key(k)}", v))
+    return lines
+
+
+def dump_params(p: Params, annex: Mapping[str, Mapping[str, Any]] | None = None) -> str:
+    """The parameter set as TOML text that :func:`load_params` reads back to an equal set.
+
+    ``annex`` adds the tables of :data:`ANNEX_TABLES` (strings, numbers, lists of numbers),
+    which :func:`load_annex` reads back.
+    """
     lines: list[str] = []
     for sec, table in params_to_dict(p).items():
-        lines.append(f"[{sec}]")
-        lines.extend(f"{k} = {_toml_value(v)}" for k, v in table.items())
-        lines.append("")
+        lines.extend(_toml_table(sec, table))
+    for name, table in (annex or {}).items():
+        if name not in ANNEX_TABLES:
+            raise ValueError(f"unknown annex table {name!r} (expected one of {ANNEX_TABLES})")
+        lines.extend(_toml_table(name, table))
     return "\n".join(lines)
+
+
+def load_annex(path: str | Path) -> dict[str, dict[str, Any]]:
+    """The annex tables of a parameter file (:data:`ANNEX_TABLES`), empty where absent.
+
+    Raises
+    ------
+    ParameterError
+        The file cannot be read or parsed, or an annex entry is not a table.
+    """
+    data = _read_toml(Path(path))
+    out: dict[str, dict[str, Any]] = {}
+    for name in ANNEX_TABLES:
+        table = data.get(name, {})
+        if not isinstance(table, Mapping):
+            raise ParameterError(name, "must be a table")
+        out[name] = dict(table)
+    return out
 
 
 def _load_packaged(name: str) -> Params:
@@ -596,8 +753,8 @@ def derived_quantities(p: Params) -> dict[str, tuple[float, str, str]]:
         "F_Cn_max": (p.F_Cn_max, "N", "contact force range K_Cn_max r_Cn"),
         "F_Tr_max": (p.F_Tr_max, "N", "transmission force range c F_Cn_max"),
         "tau_m_per_A": (
-            p.motor.N_gear * p.motor.eta_gear * p.motor.k_t,
+            p.motors[0].N_gear * p.motors[0].eta_gear * p.motors[0].k_t,
             "N m/A",
-            "drum torque per motor ampere N eta k_t",
+            "drum torque per motor ampere N eta k_t (drum 1)",
         ),
     }

@@ -156,21 +156,25 @@ class SpringSeries(NamedTuple):
 
 
 def spring_series(
-    p: Params, log: pd.DataFrame, k_true: np.ndarray, k_t_reported: float | None = None
+    p: Params,
+    log: pd.DataFrame,
+    k_true: np.ndarray,
+    k_t_reported: float | tuple[float, float] | None = None,
 ) -> SpringSeries:
     """Upper-spring forces from the motor torque against ``k n``, per sample (metric ``F_S``).
 
     Eq 19 and the torque map at ``P_Tr = P0`` (``n_C = -n_A``):
     ``F_SA = k_A tau_S1 / (r (k_A + k_C))``; ``k_true`` (4,) are the spring constants that
     make the truth [N/m].  The logged torque is what the drive reports with its torque constant
-    ``k_t_reported`` (default: ``p``'s); with ``p.motor.k_t`` the motor's own (identified)
-    constant, the drum torque is ``tau_m p.motor.k_t / k_t_reported``.
+    ``k_t_reported`` (default: ``p``'s; one value or one per drum); with drum ``j``'s own
+    (identified) constant ``p.motors[j].k_t``, its drum torque is ``tau_m k_t / k_t_reported``.
     """
     good = _good(log)
     t = log["t"].to_numpy()
     d = differentiate(t, log[["q_m1", "q_m2"]].to_numpy(), Differentiator(), valid=good)
     good = _good(log, EDGE)
-    scale = 1.0 if k_t_reported is None else p.motor.k_t / k_t_reported
+    k_t_rep = drive.motor_values(p, "k_t") if k_t_reported is None else k_t_reported
+    scale = drive.motor_values(p, "k_t") / np.asarray(k_t_rep)
     tau_S = drive.spring_torques_from_motor(
         p, scale * log[["tau_m1", "tau_m2"]].to_numpy(), d.x_dot, d.x_ddot
     )
@@ -258,7 +262,7 @@ def metrics(
     name: ExperimentName,
     log: pd.DataFrame,
     k_true: np.ndarray,
-    k_t_reported: float | None = None,
+    k_t_reported: float | tuple[float, float] | None = None,
 ) -> dict:
     """The paper's figures for one experiment, against the reference sensors and the truth.
 
@@ -300,7 +304,8 @@ class ExperimentResult:
     log: pd.DataFrame
     metrics: dict
     truth: Params | None = None
-    k_t_reported: float | None = None  #: torque constant the logged ``tau_m`` is reported with
+    #: torque constant(s) the logged ``tau_m`` is reported with [N·m/A]
+    k_t_reported: float | tuple[float, float] | None = None
 
 
 def run_experiment(

@@ -37,7 +37,7 @@ _f8, _i8, _b1 = numba.float64, numba.int64, numba.boolean
 _SPEC = [
     ("P", _f8[:]), ("C", _f8[:]), ("s", _f8[:]), ("o", _f8[:]), ("sp", _f8[:]),
     ("ref_P", _f8[:, :]), ("ref_V", _f8[:, :]), ("ref_t0", _f8), ("ref_dt", _f8),
-    ("g", _f8[:]), ("lim", _f8[:]), ("motor", _f8[:]), ("P_E", _f8[:]),
+    ("g", _f8[:]), ("lim", _f8[:]), ("motor", _f8[:, :]), ("P_E", _f8[:]),
     ("e_f", _f8[:]), ("i_f", _f8[:]), ("q_prev", _f8[:]), ("qd", _f8[:]), ("has_prev", _b1),
     ("mode", _i8), ("since", _f8), ("good_since", _f8), ("latched", _b1), ("last", _f8[:]),
     ("has_last", _b1), ("stuck", _i8[:]), ("stuck_q", _f8[:]), ("freeze", _f8[:]),
@@ -176,11 +176,11 @@ class _CompiledImpedance:
         sp = self.sp
         drum_setpoints(self.P, o[0], o[1], o[2], o[14], o[15], o[27], o[28],
                        F_cmd[0], F_cmd[1], F_cmd[2], sp)  # fmt: skip
-        mo = self.motor  # B_m, F_c, c_f
+        mo = self.motor  # per drum: B_m, F_c, c_f
         q = (q1, q2)
         tau = np.empty(2)
         for j in range(2):
-            fr = mo[0] * sp[2 + j] + (mo[1] * np.tanh(mo[2] * sp[2 + j]) if g[7] else 0.0)
+            fr = mo[j, 0] * sp[2 + j] + (mo[j, 1] * np.tanh(mo[j, 2] * sp[2 + j]) if g[7] else 0.0)
             tau[j] = sp[4 + j] + fr + g[5] * (sp[j] - q[j]) + g[6] * (sp[2 + j] - self.qd[j])
             self.held_q[j], self.held_tau[j] = sp[j], sp[4 + j]
         self.has_held = True
@@ -243,10 +243,10 @@ def compiled_impedance(
     lim = np.array([L.force_max, L.tau_peak, L.tau_rms, L.tau_rate, L.hold, L.ramp_out,
                     L.good_time, L.ramp_in, L.pot_range, L.encoder_jump, L.stuck_time,
                     L.stuck_drum_motion, dt])  # fmt: skip
-    mo = p.motor
+    mo = np.array([[m.B_m, m.F_c, m.c_f] for m in p.motors])
     return _CompiledImpedance(
         model_vector(p), OK.to_vector(est.config), np.ascontiguousarray(ref.P, dtype=float),
         np.ascontiguousarray(ref.V, dtype=float), float(ref.t0), float(ref.dt), g, lim,
-        np.array([mo.B_m, mo.F_c, mo.c_f]), np.array([0.0, 0.0, p.pantograph.l3]),
+        mo, np.array([0.0, 0.0, p.pantograph.l3]),
         max(round(L.rms_window / dt), 1),
     )  # fmt: skip

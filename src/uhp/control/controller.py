@@ -225,7 +225,7 @@ class InteractionController:
         if g.coulomb_feedforward:
             tau = sp[4:6] + drive.motor_friction(self.params, qd_des)
         else:
-            tau = sp[4:6] + self.params.motor.B_m * qd_des
+            tau = sp[4:6] + drive.motor_values(self.params, "B_m") * qd_des
         tau = tau + g.Kp * (q_des - np.array(q[:2])) + g.Kd * (qd_des - qd)
         self._held = (q_des, sp[4:6].copy())
         return F_des, F_cmd, capped, bool(sp[6]), q_des, tau

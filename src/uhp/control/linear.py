@@ -50,7 +50,7 @@ def _plant(p: Params, arm: tuple[float, float, float], dt: float):
     k_tors = (d.k_S[0] + d.k_S[2]) * r * r
     g_k = 1.0 / (c * r)
     K_F = k_tors * g_k
-    I_m, B_m = p.motor.I_m, p.motor.B_m
+    I_m, B_m = p.motors[0].I_m, p.motors[0].B_m  # drum 1 (cables A, C)
     A = np.array([
         [0.0, 1.0, 0.0, 0.0],
         [-(K_F * g_k + arm[1]) / m_tot, -arm[2] / m_tot, K_F / m_tot, 0.0],

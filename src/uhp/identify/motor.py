@@ -32,9 +32,8 @@ Identifiability
   ``F_c`` and ``k_t``, the spring sums are assumed at their values in the parameter set given
   (nominal): a spring-sum error ``e`` scales ``I_m``, ``B_m``, ``F_c`` by ``1 + e`` and ``k_t``
   by ``1/(1 + e)`` (spec §6: ``k_S`` ±2 % per spring, so ``|e| <= 2 %``); ``c_f`` is unaffected.
-  If both drums share one torque constant (as ``MotorParams`` has it), the *ratio* of their
-  spring sums is identifiable, and only the total of the four springs is assumed
-  (:func:`apply_motor`).
+  Each drum has its own torque constant (``Params.motors``), so each drum's spring sum is
+  assumed (:func:`apply_motor`).
 * The drum radius ``r_p1`` *is* identifiable, from the potentiometers alone: ``n_SA = r_p1 q_m1``
   at ``P0``.  The slope is good to a few 1e-4 (the potentiometer's bow; its noise alone would
   allow 1e-5), far below the radius' ±0.5 % tolerance, which so drops out of the torque gain.
@@ -91,12 +90,17 @@ import pandas as pd
 from scipy.optimize import minimize_scalar
 
 from ..differentiator import Differentiator, differentiate, runs, sample_period
-from ..drive import motor_friction, spring_elongations, spring_torques, tensions
-from ..params import ParameterError, Params
+from ..drive import (
+    motor_torque_required,
+    motor_values,
+    spring_elongations,
+    spring_torques,
+    tensions,
+)
+from ..params import MotorParams, ParameterError, Params
 
 __all__ = [
     "C_F_BOUNDS",
-    "DRUMS_DIFFER_SE",
     "IDENT_DIFFERENTIATOR",
     "INERTIA_MIN_SHARE",
     "LOCK_RESIDUAL_MAX",
@@ -170,9 +174,6 @@ C_F_BOUNDS = (1.0, 1.0e4)
 #: ``tanh(c_f q̇)`` leave unexplained, for ``I_m`` to be fitted.  The drive experiment's
 #: sinusoid has 2e-5 (4e-3 with the encoder's noise), the excitation scenario 0.8.
 INERTIA_MIN_SHARE = 0.02
-#: The drums "differ" (a note) when their products ``gI``, ``gB``, ``gF`` differ by more than this
-#: many standard errors.
-DRUMS_DIFFER_SE = 3.0
 
 TorqueTiming = Literal["hold", "sample"]
 InertiaMode = Literal["auto", "fit", "prior"]
@@ -262,8 +263,9 @@ class MotorIdentification:
     ----------
     motors : tuple of 2 MotorEstimate
         Drum 1 (cables A, C) and drum 2 (cables B, D), identified independently.
-    k_t_reported : float
-        Torque constant the drive reports with (the parameter set's ``k_t``) [N·m/A].
+    k_t_reported : (float, float)
+        Torque constant each drive reports with (the parameter set's ``k_t`` of each drum)
+        [N·m/A].
     spring_sums : tuple of 2 floats
         Spring sums assumed for the torque gains, ``k_A + k_C`` and ``k_B + k_D`` [N/m].
     differentiator : Differentiator
@@ -273,7 +275,7 @@ class MotorIdentification:
     """
 
     motors: tuple[MotorEstimate, MotorEstimate]
-    k_t_reported: float
+    k_t_reported: tuple[float, float]
     spring_sums: tuple[float, float]
     differentiator: Differentiator
     notes: tuple[str, ...]
@@ -338,7 +340,9 @@ def _prepare(
         )
     half = diff.samples(dt) // 2
     n_guard = half + round(SETTLE_TIME / dt)
-    a_max = 2.0 / (p.motor.c_f * TRANSITION_MIN_TIME)  # fastest reversal for a window [rad/s²]
+    a_max = 2.0 / (
+        min(m.c_f for m in p.motors) * TRANSITION_MIN_TIME
+    )  # fastest reversal for a window [rad/s²]
     channels = []
     for j, pot in enumerate(_POTS):
         q = log[f"q_m{j + 1}"].to_numpy(dtype=float)
@@ -680,7 +684,7 @@ def _fit_drum(
     lag: int,
 ) -> tuple[MotorEstimate, list[str]]:
     """Fit drum ``j`` (0 or 1) of :func:`identify_motor`: its estimate and its notes."""
-    mo = p.motor
+    mo = p.motors[j]
     notes: list[str] = []
     drum = f"Drum {j + 1}"
     if ch.clean.sum() < MIN_CLEAN_ROWS:
@@ -742,26 +746,16 @@ def _both_drums_notes(
         m1.gain_spring_sum_se / m1.gain_spring_sum, m2.gain_spring_sum_se / m2.gain_spring_sum
     )
     notes.append(
-        "With one torque constant for both drums (MotorParams), the ratio of the spring sums is "
-        f"identifiable: (k_A + k_C) / (k_B + k_D) = {m1.gain_spring_sum / m2.gain_spring_sum:.5f}"
-        f" ± {ratio_se:.1g} (parameter set {sums[0] / sums[1]:.5f}); apply_motor uses it."
+        "Each drum has its own torque constant, so only the products g·(spring sum) are "
+        "identifiable, not the ratio of the drums' spring sums: "
+        f"g1 (k_A + k_C) / g2 (k_B + k_D) = {m1.gain_spring_sum / m2.gain_spring_sum:.5f}"
+        f" ± {ratio_se:.1g} (parameter set, g = 1: {sums[0] / sums[1]:.5f})."
     )
     notes.append(
         "r_p1 from the potentiometer slopes (n_S = r_p1 q_m at P0): "
         f"{m1.r_p1 * 1e3:.5f} mm (drum 1), {m2.r_p1 * 1e3:.5f} mm (drum 2); parameter set "
         f"{p.drive.r_p1 * 1e3:.5f} mm."
     )
-    for i, name in enumerate(("I_m", "B_m", "F_c")):
-        if name == "I_m" and not (m1.inertia_fitted and m2.inertia_fitted):
-            continue
-        a, b = m1.products[i], m2.products[i]
-        se = math.hypot(m1.products_se[i], m2.products_se[i])
-        if abs(a - b) > DRUMS_DIFFER_SE * se:
-            notes.append(
-                f"The drums differ in g·{name} by {abs(a - b) / (0.5 * (a + b)):.2%} "
-                f"({abs(a - b) / se:.1f} standard errors); MotorParams holds one motor, so "
-                "apply_motor takes their mean."
-            )
     return notes
 
 
@@ -819,7 +813,6 @@ def identify_motor(
     if inertia not in ("auto", "fit", "prior"):
         raise ValueError(f"inertia must be 'auto', 'fit' or 'prior', got {inertia!r}")
     dt, channels = _prepare(log, p, diff, torque_timing)
-    mo = p.motor
     k = p.drive.k_S
     sums = (k[0] + k[2], k[1] + k[3])
     notes = [
@@ -844,7 +837,7 @@ def identify_motor(
     notes += _both_drums_notes(m1, m2, sums, p)
     return MotorIdentification(
         motors=(m1, m2),
-        k_t_reported=mo.k_t,
+        k_t_reported=(p.motors[0].k_t, p.motors[1].k_t),
         spring_sums=(float(sums[0]), float(sums[1])),
         differentiator=diff,
         notes=tuple(notes),
@@ -852,28 +845,22 @@ def identify_motor(
 
 
 def apply_motor(p: Params, ident: MotorIdentification, *, drive: bool = True) -> Params:
-    """The parameter set ``p`` with the identified motor values (and, by default, drive values).
+    """The parameter set ``p`` with each drum's identified motor (and, by default, ``r_p1``).
 
-    ``MotorParams`` holds one motor for both drums, hence one torque constant: the two drums'
-    products ``g (k_upper + k_lower)`` are split into one gain ``g`` with the *total* of the
-    four springs at its value in ``p`` (the assumption of :func:`identify_motor`, now over four
-    springs instead of two), and what differs between the drums goes into their spring sums.
-    Then
+    Each drum's fit gives the products of its torque gain ``g_j = k_t_reported_j / k_t_j``
+    with ``I_m, B_m, F_c`` and with its spring sum; the gain is split off with the drum's
+    spring sum at its value in ``p`` (the assumption of :func:`identify_motor`; the absolute
+    spring scale needs another procedure, docs/identification.md).  Then, per drum,
 
-    * ``k_t = k_t_reported / g``; ``I_m``, ``B_m``, ``F_c`` are the two drums' mean products
-      divided by ``g`` (a drum whose ``I_m`` was not identified does not count; with neither,
-      ``p``'s ``I_m`` stays); ``c_f`` is the drums' mean.  The mean is all one ``MotorParams``
-      can hold; :attr:`MotorIdentification.notes` says when the drums differ by more than
-      :data:`DRUMS_DIFFER_SE` standard errors.
+    * ``k_t = k_t_reported / g``; ``I_m``, ``B_m``, ``F_c`` are the products divided by ``g``
+      (``p``'s ``I_m`` where it was not identified); ``c_f`` is the fit's.
     * ``J_rotor`` is scaled with ``I_m``: only the total inertia at the drum is identifiable;
       this keeps the rotor's share and ``I_m >= N² J_rotor``.
-    * With ``drive=True``: ``r_p1`` becomes the drums' mean radius from the potentiometers, and
-      each drum's two springs are scaled by one factor so that their sum reproduces the drum's
-      ``g (k_upper + k_lower)`` (``p``'s upper/lower split is kept: it is not identifiable).
-      Eq 19 with the result then predicts the torque each drum's fit saw
-      (:func:`validate_motor`).  With ``drive=False`` the drive of ``p`` is kept and ``g``
-      refers to its springs and ``r_p1``.
+    * With ``drive=True``: ``r_p1`` becomes the drums' mean radius from the potentiometers
+      (one drum radius in the drive model), and ``g`` refers to it.  With ``drive=False`` the
+      drive of ``p`` is kept and ``g`` refers to its ``r_p1``.
 
+    Eq 19 with the result then predicts the torque each drum's fit saw (:func:`validate_motor`).
     Everything else is ``p``'s.
 
     Parameters
@@ -882,7 +869,7 @@ def apply_motor(p: Params, ident: MotorIdentification, *, drive: bool = True) ->
         The parameter set to update (normally the one identified with).
     ident : MotorIdentification
     drive : bool
-        Also set ``r_p1`` and the spring constants (see above).
+        Also set ``r_p1`` (see above).
 
     Returns
     -------
@@ -893,39 +880,43 @@ def apply_motor(p: Params, ident: MotorIdentification, *, drive: bool = True) ->
     IdentificationError
         The identified values do not make a valid parameter set (e.g. a negative friction).
     """
-    d, mo = p.drive, p.motor
+    d = p.drive
     k = np.asarray(d.k_S, dtype=float)
     sums = np.array([k[0] + k[2], k[1] + k[3]])
     r = float(np.mean([m.r_p1 for m in ident.motors])) if drive else d.r_p1
-    gK = np.array([m.products[3] for m in ident.motors])
-    g = float(np.sum(gK) / (r**2 * np.sum(sums)))
-    fitted = [m.products[0] for m in ident.motors if m.inertia_fitted]
-    I_m = float(np.mean(fitted) / g) if fitted else mo.I_m
     try:
-        motor = dataclasses.replace(
-            mo,
-            I_m=I_m,
-            J_rotor=mo.J_rotor * I_m / mo.I_m,
-            B_m=float(np.mean([m.products[1] for m in ident.motors]) / g),
-            F_c=float(np.mean([m.products[2] for m in ident.motors]) / g),
-            c_f=float(np.mean([m.c_f for m in ident.motors])),
-            k_t=ident.k_t_reported / g,
+        motors = tuple(
+            _identified_motor(mo, est, k_rep, est.products[3] / (r**2 * K))
+            for mo, est, k_rep, K in zip(
+                p.motors, ident.motors, ident.k_t_reported, sums, strict=True
+            )
         )
-        new_drive = d
-        if drive:
-            factor = gK / (g * r**2 * sums)  # per drum
-            k_S = tuple(float(x) for x in k * factor[[0, 1, 0, 1]])
-            new_drive = dataclasses.replace(d, r_p1=r, k_S=k_S)
-        return dataclasses.replace(p, motor=motor, drive=new_drive)
+        return dataclasses.replace(p, motors=motors, drive=dataclasses.replace(d, r_p1=r))
     except ParameterError as exc:
         raise IdentificationError(f"the identified values are not physical: {exc}") from exc
+
+
+def _identified_motor(
+    mo: MotorParams, est: MotorEstimate, k_t_reported: float, g: float
+) -> MotorParams:
+    """One drum's motor of :func:`apply_motor` from its estimate and its torque gain ``g``."""
+    I_m = est.products[0] / g if est.inertia_fitted else mo.I_m
+    return dataclasses.replace(
+        mo,
+        I_m=float(I_m),
+        J_rotor=mo.J_rotor * I_m / mo.I_m,
+        B_m=float(est.products[1] / g),
+        F_c=float(est.products[2] / g),
+        c_f=float(est.c_f),
+        k_t=float(k_t_reported / g),
+    )
 
 
 def validate_motor(
     log: pd.DataFrame,
     p_identified: Params,
     *,
-    k_t_reported: float | None = None,
+    k_t_reported: float | tuple[float, float] | None = None,
     differentiator: Differentiator | None = None,
     torque_timing: TorqueTiming = "hold",
 ) -> float:
@@ -963,17 +954,18 @@ def validate_motor(
     IdentificationError
         As for :func:`identify_motor`'s checks of the log.
     """
-    k_t_rep = p_identified.motor.k_t if k_t_reported is None else k_t_reported
+    k_t = motor_values(p_identified, "k_t")
+    k_t_rep = k_t if k_t_reported is None else np.broadcast_to(k_t_reported, (2,))
     diff = IDENT_DIFFERENTIATOR if differentiator is None else differentiator
     _, channels = _prepare(log, p_identified, diff, torque_timing)
-    g = k_t_rep / p_identified.motor.k_t
+    g = k_t_rep / k_t
     q_m = np.stack([ch.q for ch in channels], -1)
     T, _ = tensions(p_identified, spring_elongations(p_identified, np.zeros(3), q_m))
     tau_S = spring_torques(p_identified, T)
     err = []
     for j, ch in enumerate(channels):
         c = ch.clean
-        model = p_identified.motor.I_m * ch.qdd[c] + motor_friction(p_identified, ch.qd[c])
-        err.append(ch.y[c] - g * (model + tau_S[c, j]))
+        model = motor_torque_required(p_identified, ch.qd[c], ch.qdd[c], tau_S[c, j], drum=j)
+        err.append(ch.y[c] - g[j] * model)
     e = np.concatenate(err)
     return float(np.sqrt(np.mean(e**2)))

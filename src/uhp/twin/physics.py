@@ -103,9 +103,10 @@ def springs(P, q1, q2, m, out):
 
 
 @numba.njit(cache=True, inline="always")
-def drum_acceleration(tau, tau_S, w, m):
-    """Eq 19 at the drum: ``q̈_m = (tau_m - tau_S - B_m q̇_m - F_c tanh(c_f q̇_m)) / I_m``."""
-    return (tau - tau_S - m.B_m * w - m.F_c * np.tanh(m.c_f * w)) / m.I_m
+def drum_acceleration(tau, tau_S, w, m, j):
+    """Eq 19 at drum ``j`` (0, 1): ``q̈_m = (tau_m - tau_S - B_m q̇_m - F_c tanh(c_f q̇_m)) /
+    I_m``."""
+    return (tau - tau_S - m.B_m[j] * w - m.F_c[j] * np.tanh(m.c_f[j] * w)) / m.I_m[j]
 
 
 @numba.njit(cache=True, inline="always")
@@ -135,8 +136,8 @@ def rhs(x, tau1, tau2, u, m, tw, sp, out):
     Fx, Fy, Fz, tS1, tS2 = springs(P, q1, q2, m, sp)
     out[4] = w1
     out[5] = w2
-    out[6] = drum_acceleration(tau1, tS1, w1, m)
-    out[7] = drum_acceleration(tau2, tS2, w2, m)
+    out[6] = drum_acceleration(tau1, tS1, w1, m, 0)
+    out[7] = drum_acceleration(tau2, tS2, w2, m, 1)
     # the handle's position and velocity (Eqs 29, 39): Ṗ_Cn = -c J_Tr q̇
     cc = m.c
     jax, jaz, jfx, jfy, jfz = K._J_Tr_columns_i(sa, ca, s1, c1, m.l3)
@@ -201,8 +202,8 @@ def truth_row(t, x, F, sp, m, tw, out):
 def with_torque(k1, tau1, tau2, x, sp, m):
     """Turn a derivative that :func:`rhs` evaluated with zero drum torque (to sense before the
     controller acts) into the one with ``(tau1, tau2)``: only the drums' rows depend on it."""
-    k1[6] = drum_acceleration(tau1, sp[8], x[6], m)
-    k1[7] = drum_acceleration(tau2, sp[9], x[7], m)
+    k1[6] = drum_acceleration(tau1, sp[8], x[6], m, 0)
+    k1[7] = drum_acceleration(tau2, sp[9], x[7], m, 1)
 
 
 @numba.njit(cache=True)

@@ -34,7 +34,7 @@ from typing import Literal
 
 import numpy as np
 
-from ..drive import motor_friction
+from ..drive import motor_torque_required
 from ..params import Params
 from .simulator import DrivePD, StageSignals, User, stage_signals
 
@@ -552,7 +552,7 @@ def motor_excitation(p: Params, duration: float = 20.0, seed: int = 0) -> Scenar
     # the torque the motion needs (Eq 19, the model of p at P0); a check, so q̈ numerically
     k = p.drive.k_S
     K = p.drive.r_p1**2 * np.array([k[0] + k[2], k[1] + k[3]])
-    need = p.motor.I_m * np.gradient(qd, DT, axis=0) + motor_friction(p, qd) + K * q
+    need = motor_torque_required(p, qd, np.gradient(qd, DT, axis=0), K * q)
     peak = float(np.max(np.abs(need)))
     gain = min(1.0, MOTOR_EXCITATION_TAU_MAX / peak) if peak > 0.0 else 1.0
     r, rd = ramp(t, PREROLL)

@@ -410,12 +410,16 @@ def motor_torque(
         Reported drum torque [N·m].
     """
     tau = np.asarray(tau_m_true, dtype=float)
-    mo = robot.params.motor
-    N_eta = mo.N_gear * mo.eta_gear
     noise = rng.standard_normal(tau.shape)
     # N·eta·k_t_nom·(tau/(N·eta·k_t_true) + i_noise), arranged so that equal k_t give tau exactly.
-    scale = N_eta * robot.k_t_nominal * config.current_noise_std
+    scale = _current_noise_torque(robot, config)
     return torque_reading(tau, robot.k_t_gain, scale, noise)
+
+
+def _current_noise_torque(robot: TruthRobot, config: SensorConfig) -> np.ndarray:
+    """Each drum's reported-torque noise ``N·eta·k_t_nominal·σ_i`` (2,) [N·m]."""
+    N_eta = np.array([m.N_gear * m.eta_gear for m in robot.params.motors])
+    return N_eta * np.asarray(robot.k_t_nominal) * config.current_noise_std
 
 
 def first_order_lag(u: np.ndarray, dt: float, tau: float) -> np.ndarray:
@@ -663,8 +667,8 @@ class LoopSensors(NamedTuple):
     enc_quantise: bool
     pot: tuple[float, float, float, float, bool]  #: :func:`_pot_constants`
     bow: tuple[float, float]  #: potentiometer bows of n_SA, n_SB [m]
-    tau_gain: float  #: k_t_nominal / k_t_true [-]
-    tau_scale: float  #: N eta k_t_nominal sigma_i [N m]
+    tau_gain: tuple[float, float]  #: k_t_nominal / k_t_true per drum [-]
+    tau_scale: tuple[float, float]  #: N eta k_t_nominal sigma_i per drum [N m]
     lag: tuple[float, float, float]  #: :func:`lag_coefficients`
     incl_bias: tuple[float, float]  #: [rad]
     incl_std: float  #: [rad]
@@ -709,18 +713,16 @@ def loop_sensors(
         return np.concatenate([before, logged[i].standard_normal((n_log, *shape))])
 
     if robot is None:
-        gain, scale = 1.0, 0.0
+        gain, scale = np.ones(2), np.zeros(2)
     else:
-        mo = robot.params.motor
-        gain = robot.k_t_gain
-        scale = mo.N_gear * mo.eta_gear * robot.k_t_nominal * config.current_noise_std
+        gain, scale = robot.k_t_gain, _current_noise_torque(robot, config)
     return LoopSensors(
         enc_step=config.encoder_step,
         enc_quantise=config.encoder_quantise,
         pot=_pot_constants(config),
         bow=(float(errors.pot_bow[0]), float(errors.pot_bow[1])),
-        tau_gain=float(gain),
-        tau_scale=float(scale),
+        tau_gain=(float(gain[0]), float(gain[1])),
+        tau_scale=(float(scale[0]), float(scale[1])),
         lag=lag_coefficients(dt, config.incl_time_constant),
         incl_bias=(float(errors.incl_bias[0]), float(errors.incl_bias[1])),
         incl_std=config.incl_noise_std,
@@ -739,7 +741,8 @@ def ideal_loop_sensors(n_rows: int) -> LoopSensors:
     z1, z2, z3 = np.zeros(n_rows), np.zeros((n_rows, 2)), np.zeros((n_rows, 3))
     return LoopSensors(
         enc_step=1.0, enc_quantise=False, pot=(1.0, 0.0, 1.0, 1.0, False), bow=(0.0, 0.0),
-        tau_gain=1.0, tau_scale=0.0, lag=(0.0, 1.0, 0.0), incl_bias=(0.0, 0.0), incl_std=0.0,
+        tau_gain=(1.0, 1.0), tau_scale=(0.0, 0.0), lag=(0.0, 1.0, 0.0), incl_bias=(0.0, 0.0),
+        incl_std=0.0,
         force_gain=(1.0, 1.0, 1.0), force_std=0.0, noise_nA=z1, noise_nB=z1.copy(),
         noise_tau=z2, noise_incl=z2.copy(), noise_F=z3,
     )  # fmt: skip
@@ -778,6 +781,6 @@ def sense_row(k, q1, q2, nA, nB, alpha, phi1, F, tau_prev, lag, S, out):
 def measure_torque(k, tau1, tau2, S):
     """The drive's report of the torque ``(tau1, tau2)`` held over period ``k`` [N·m]."""
     return (
-        torque_reading_c(tau1, S.tau_gain, S.tau_scale, S.noise_tau[k, 0]),
-        torque_reading_c(tau2, S.tau_gain, S.tau_scale, S.noise_tau[k, 1]),
+        torque_reading_c(tau1, S.tau_gain[0], S.tau_scale[0], S.noise_tau[k, 0]),
+        torque_reading_c(tau2, S.tau_gain[1], S.tau_scale[1], S.noise_tau[k, 1]),
     )

@@ -555,7 +555,7 @@ def state_energy(
     J = pg.J_Tr(p, q[..., 0], q[..., 1])
     V_Cn = -p.c * np.einsum("...ij,...j->...i", J, qd)
     kin = dy.kinetic_energy(p, q, qd) + 0.5 * user_mass * np.sum(V_Cn**2, -1)
-    kin = kin + 0.5 * p.motor.I_m * np.sum(wm**2, -1)
+    kin = kin + 0.5 * np.sum(drive.motor_values(p, "I_m") * wm**2, -1)
     n = drive.spring_elongations(p, P, qm)
     T0, k = p.drive.T0, np.asarray(p.drive.k_S)
     U_s = np.sum(np.where(T0 + k * n > 0.0, T0 * n + 0.5 * k * n * n, -(T0**2) / (2 * k)), -1)

@@ -25,8 +25,10 @@ Two tolerances need care to keep the robot physical (and the :class:`~uhp.params
 * **Slider extension** ``d1 >= 0``: the drawn ``d1`` is reflected at zero (``|d1 + e|``), which
   keeps it in its band and continuous; only the ``d1 = 0`` variant ever reflects.
 
-The Params of one motor serve both motors, so both drums share their drawn friction, inertia and
-``k_t`` (a limitation of :class:`~uhp.params.MotorParams`, not of the spec).
+Each drum has its own motor (:attr:`~uhp.params.Params.motors`), drawn by its own draws: drum 1
+by the groups ``drum_inertia``, ``friction``, ``k_t`` and drum 2 by ``drum_inertia_2``,
+``friction_2``, ``k_t_2``, appended at the end of :data:`DRAW_ORDER` so that every seed kept
+every draw it had before the drums were told apart (drum 2 used to share drum 1's).
 """
 
 from __future__ import annotations
@@ -36,7 +38,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..params import DriveParams, PantographParams, Params
+from ..params import DriveParams, MotorParams, PantographParams, Params
 
 __all__ = [
     "CM_OFFSET_TOL",
@@ -94,7 +96,13 @@ DRAW_ORDER: tuple[tuple[str, int], ...] = (
     ("drum_inertia", 2),  # N² J_rotor, N²·J_gear + J_drum
     ("friction", 2),  # B_m, F_c
     ("k_t", 1),
+    # drum 2's motor (the groups above are drum 1's); appended, so older draws keep their place
+    ("drum_inertia_2", 2),
+    ("friction_2", 2),
+    ("k_t_2", 1),
 )
+#: The motor groups of each drum, in the order of :data:`~uhp.params.DRUMS`.
+_MOTOR_GROUPS = (("drum_inertia", "friction", "k_t"), ("drum_inertia_2", "friction_2", "k_t_2"))
 #: Number of uniform draws per robot.
 N_DRAWS = sum(n for _, n in DRAW_ORDER)
 
@@ -113,6 +121,9 @@ DEVIATION_NAMES: tuple[str, ...] = (
     "I_m_rotor", "I_m_rest",
     "B_m", "F_c",
     "k_t",
+    "I_m_rotor_2", "I_m_rest_2",
+    "B_m_2", "F_c_2",
+    "k_t_2",
 )  # fmt: skip
 #: The :class:`Tolerances` field that scales each group of :data:`DRAW_ORDER`.
 GROUP_TOLERANCE: dict[str, str] = {
@@ -126,6 +137,9 @@ GROUP_TOLERANCE: dict[str, str] = {
     "drum_inertia": "inertia",
     "friction": "friction",
     "k_t": "k_t",
+    "drum_inertia_2": "inertia",
+    "friction_2": "friction",
+    "k_t_2": "k_t",
 }
 
 
@@ -188,15 +202,17 @@ class TruthRobot:
     Attributes
     ----------
     params : Params
-        The true parameter set (validated); ``params.motor.k_t == k_t_true``.
+        The true parameter set (validated); drum ``j``'s ``params.motors[j].k_t`` is
+        ``k_t_true[j]``.
     joint_damping : float
         Unmodelled viscous damping on ``alpha`` and on ``phi1`` [N·m·s/rad]: the simulator adds
         the generalised torque ``-joint_damping · q̇`` to the Pantograph dynamics.
-    k_t_true : float
-        True motor torque constant [N·m/A]; the current is ``i = tau_m / (N·eta·k_t_true)``.
-    k_t_nominal : float
-        Torque constant the drive reports with, ``tau_m = N·eta·k_t_nominal·i`` [N·m/A]; the
-        ratio ``k_t_nominal / k_t_true`` is the "k_t gain error" of the torque signal.
+    k_t_true : (float, float)
+        True motor torque constant of each drum [N·m/A]; the current is ``i = tau_m /
+        (N·eta·k_t_true)``.
+    k_t_nominal : (float, float)
+        Torque constant the drive reports with, ``tau_m = N·eta·k_t_nominal·i`` [N·m/A], per
+        drum; the ratio ``k_t_nominal / k_t_true`` is the "k_t gain error" of the torque signal.
     nominal : Params
         The nominal parameter set the robot was drawn from (what the estimators know).
     seed : int or None
@@ -205,29 +221,28 @@ class TruthRobot:
 
     params: Params
     joint_damping: float
-    k_t_true: float
-    k_t_nominal: float
+    k_t_true: tuple[float, float]
+    k_t_nominal: tuple[float, float]
     nominal: Params
     seed: int | None = None
 
     def __post_init__(self) -> None:
-        if self.params.motor.k_t != self.k_t_true:
-            raise ValueError(
-                f"params.motor.k_t = {self.params.motor.k_t} differs from k_t_true = "
-                f"{self.k_t_true}"
-            )
-        if self.nominal.motor.k_t != self.k_t_nominal:
-            raise ValueError(
-                f"nominal.motor.k_t = {self.nominal.motor.k_t} differs from k_t_nominal = "
-                f"{self.k_t_nominal}"
-            )
+        for name, p in (("k_t_true", self.params), ("k_t_nominal", self.nominal)):
+            given = tuple(float(v) for v in getattr(self, name))
+            if given != tuple(m.k_t for m in p.motors):
+                raise ValueError(
+                    f"{name} = {given} differs from the motors' k_t "
+                    f"{tuple(m.k_t for m in p.motors)}"
+                )
+            object.__setattr__(self, name, given)
         if not (np.isfinite(self.joint_damping) and self.joint_damping >= 0.0):
             raise ValueError(f"joint_damping must be >= 0, got {self.joint_damping!r}")
 
     @property
-    def k_t_gain(self) -> float:
-        """Gain of the reported torque, ``k_t_nominal / k_t_true`` [-] (1 without error)."""
-        return self.k_t_nominal / self.k_t_true
+    def k_t_gain(self) -> np.ndarray:
+        """Gain of each drum's reported torque, ``k_t_nominal / k_t_true`` (2,) [-] (1 without
+        error)."""
+        return np.asarray(self.k_t_nominal) / np.asarray(self.k_t_true)
 
 
 def _split(u: np.ndarray) -> dict[str, np.ndarray]:
@@ -278,6 +293,27 @@ def drawn_deviations(seed: int, tolerances: Tolerances = SPEC_TOLERANCES) -> dic
     return {name: float(v) for name, v in zip(DEVIATION_NAMES, dev, strict=True)}
 
 
+def _rel(nominal: float, dev: float) -> float:
+    return float(nominal * (1.0 + dev))
+
+
+def _drawn_motor(
+    mo: MotorParams, inertia: np.ndarray, friction: np.ndarray, k_t: np.ndarray
+) -> MotorParams:
+    """One drum's motor with its drawn deviations: the drum inertia's two parts (rotor ``N²
+    J_rotor``, and gearhead with drum), ``B_m``, ``F_c`` and ``k_t`` (fractions)."""
+    rotor = mo.N_gear**2 * mo.J_rotor
+    rest = mo.I_m - rotor  # gearhead and drum, >= 0 by validation
+    return dataclasses.replace(
+        mo,
+        J_rotor=float(mo.J_rotor * (1.0 + inertia[0])),
+        I_m=float(mo.I_m + rotor * inertia[0] + rest * inertia[1]),
+        B_m=_rel(mo.B_m, friction[0]),
+        F_c=_rel(mo.F_c, friction[1]),
+        k_t=_rel(mo.k_t, k_t[0]),
+    )
+
+
 def _inertias(I_E: tuple[tuple[float, float, float], ...], factors: np.ndarray) -> tuple:
     """Principal inertias with each principal second moment scaled by its factor, (5, 3)."""
     I = np.asarray(I_E, dtype=float)
@@ -321,7 +357,7 @@ def truth_params(
         If the drawn set is invalid (only possible with tolerances far beyond spec §6).
     """
     if seed is None:
-        k_t_nom = p.motor.k_t
+        k_t_nom = tuple(m.k_t for m in p.motors)
         return TruthRobot(
             params=p, joint_damping=0.0, k_t_true=k_t_nom, k_t_nominal=k_t_nom, nominal=p
         )
@@ -358,10 +394,9 @@ def truth_from_draws(
     u = np.asarray(draws, dtype=float)
     if u.shape != (N_DRAWS,):
         raise ValueError(f"need {N_DRAWS} draws, got shape {u.shape}")
-    k_t_nom = p.motor.k_t
     tol = tolerances
     e = _split(u * _band(tol))  # the drawn deviations (drawn_deviations), by group
-    d, mo, pp = p.drive, p.motor, p.pantograph
+    d, pp = p.drive, p.pantograph
 
     lengths = {
         name: getattr(d if name in _DRIVE_LENGTHS else pp, name) + dev
@@ -369,47 +404,34 @@ def truth_from_draws(
     }
     lengths["d1"] = abs(lengths["d1"])  # a slider extension cannot be negative
 
-    def rel(nominal: float, dev: float) -> float:
-        return float(nominal * (1.0 + dev))
-
     drive = DriveParams(
         l1=float(lengths["l1"]),
         l2=float(lengths["l2"]),
         r_p1=float(d.r_p1 + e["pulley_radii"][0]),
         r_p2=float(d.r_p2 + e["pulley_radii"][1]),
-        k_S=tuple(rel(k, dev) for k, dev in zip(d.k_S, e["k_S"], strict=True)),
+        k_S=tuple(_rel(k, dev) for k, dev in zip(d.k_S, e["k_S"], strict=True)),
         n_max=d.n_max,
-        T0=rel(d.T0, e["T0"][0]),
+        T0=_rel(d.T0, e["T0"][0]),
     )
-
-    rotor = mo.N_gear**2 * mo.J_rotor
-    rest = mo.I_m - rotor  # gearhead and drum, >= 0 by validation
-    f_rotor = 1.0 + e["drum_inertia"][0]
-    f_rest = 1.0 + e["drum_inertia"][1]
-    k_t_true = rel(k_t_nom, e["k_t"][0])
-    motor = dataclasses.replace(
-        mo,
-        J_rotor=float(mo.J_rotor * f_rotor),
-        I_m=float(mo.I_m + rotor * (f_rotor - 1.0) + rest * (f_rest - 1.0)),
-        B_m=rel(mo.B_m, e["friction"][0]),
-        F_c=rel(mo.F_c, e["friction"][1]),
-        k_t=k_t_true,
+    motors = tuple(
+        _drawn_motor(mo, *(e[g] for g in groups))
+        for mo, groups in zip(p.motors, _MOTOR_GROUPS, strict=True)
     )
 
     pantograph = PantographParams(
         **{name: float(lengths[name]) for name in LENGTH_NAMES if name not in _DRIVE_LENGTHS},
         g=pp.g,
-        m=tuple(rel(m, dev) for m, dev in zip(pp.m, e["masses"], strict=True)),
+        m=tuple(_rel(m, dev) for m, dev in zip(pp.m, e["masses"], strict=True)),
         lcm=tuple(float(c + dev) for c, dev in zip(pp.lcm, e["cm_offsets"], strict=True)),
         I_E=_inertias(pp.I_E, 1.0 + e["second_moments"].reshape(5, 3)),
     )
 
-    true_p = Params(drive=drive, motor=motor, pantograph=pantograph, workspace=p.workspace)
+    true_p = Params(drive=drive, motors=motors, pantograph=pantograph, workspace=p.workspace)
     return TruthRobot(
         params=true_p,
         joint_damping=float(tol.joint_damping),
-        k_t_true=k_t_true,
-        k_t_nominal=k_t_nom,
+        k_t_true=tuple(m.k_t for m in motors),
+        k_t_nominal=tuple(m.k_t for m in p.motors),
         nominal=p,
         seed=None if seed is None else int(seed),
     )
