@@ -188,7 +188,7 @@ def test_apply_motor_gives_a_valid_parameter_set(spec_logs):
         sum_ratio = (kn[j] + kn[j + 2]) / (k[j] + k[j + 2])  # assumed over true
         assert mo.k_t == pytest.approx(tm.k_t * sum_ratio, rel=2e-3), j
         for name in ("I_m", "B_m", "F_c"):  # as k_t: true products over the assumed sum
-            assert getattr(mo, name) == pytest.approx(getattr(tm, name) / sum_ratio, rel=0.01)
+            assert getattr(mo, name) == pytest.approx(getattr(tm, name) * sum_ratio, rel=0.01)
         assert mo.c_f == est.c_f
     assert p.motors[0] != p.motors[1]
     assert p.drive.r_p1 == pytest.approx(robot.params.drive.r_p1, rel=R_P1_RTOL)
