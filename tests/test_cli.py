@@ -57,7 +57,7 @@ def test_params_show_nominal(capsys):
     p = nominal()
     for sec in ("drive", "motor", "pantograph", "workspace"):
         assert f"[{sec}]" in out
-        for f in fields(getattr(p, sec)):
+        for f in fields(p.motors[0] if sec == "motor" else getattr(p, sec)):
             unit = PARAMETER_UNITS[f"{sec}.{f.name}"]
             assert re.search(rf"^\s+{f.name}\s+= .*\[{re.escape(unit)}\]$", out, re.M), f.name
     assert "[?]" not in out

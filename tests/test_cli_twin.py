@@ -2,12 +2,15 @@
 
 from __future__ import annotations
 
+import dataclasses
+
+import numpy as np
 import pandas as pd
 import pytest
 
 from uhp.cli import main
 from uhp.io import REQUIRED_COLUMNS, estimate_log
-from uhp.params import nominal
+from uhp.params import dump_params, load_params, nominal
 
 
 def test_simulate_writes_a_sensor_log_that_estimates(tmp_path, capsys):
@@ -46,3 +49,40 @@ def test_validate_writes_everything(tmp_path, capsys):
     assert set(table["experiment"]) == {"kinematics", "drive", "pantograph", "whole"}
     assert len(list((out / "figures").glob("*.png"))) >= 5
     assert len(list((out / "figures").glob("*.svg"))) >= 5
+    # the protocol by default: identified beside nominal, the truth drawn around the nominal set
+    assert text.startswith("truth robot: the built-in nominal set (spec §5)")
+    assert "identified: paper results beaten" in text and "nominal: paper results beaten" in text
+    for col in ("uhp_reference", "uhp_truth", "beats_paper", "nominal_reference",
+                "nominal_truth", "nominal_beats_paper"):  # fmt: skip
+        assert table[col].notna().any(), col
+    assert not np.array_equal(table["uhp_truth"], table["nominal_truth"])
+    identified = load_params(out / "identified.toml")
+    assert identified != nominal() and identified.drive.T0 != nominal().drive.T0
+
+
+@pytest.mark.slow
+def test_validate_without_identification_judges_the_given_set(tmp_path, capsys):
+    """--no-identify estimates with --params alone, on a truth robot drawn around the nominal
+    set (not around --params): a set with a wrong pretension shows its error."""
+    bad = tmp_path / "bad.toml"
+    p = nominal()
+    bad.write_text(
+        dump_params(dataclasses.replace(p, drive=dataclasses.replace(p.drive, T0=150.0)))
+    )
+    runs = {}
+    for name, params in (("nominal", []), ("bad", ["--params", str(bad)])):
+        out = tmp_path / name
+        argv = ["validate", "--no-identify", "--out", str(out), "--duration", "6", *params]
+        assert main(argv) == 0
+        text = capsys.readouterr().out
+        assert "estimators:" in text and "(no identification)" in text
+        assert "the built-in nominal set (spec §5) with the spec's tolerances" in text
+        runs[name] = pd.read_csv(out / "table.csv")
+        assert "nominal_truth" not in runs[name] and not (out / "identified.toml").exists()
+    f_tr = (runs["nominal"]["quantity"] == "F_Tr error, mean") & (
+        runs["nominal"]["experiment"] == "pantograph"
+    )
+    assert (
+        runs["bad"].loc[f_tr, "uhp_truth"].item()
+        > 3 * runs["nominal"].loc[f_tr, "uhp_truth"].item()
+    )

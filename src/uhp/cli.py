@@ -76,9 +76,11 @@ def _fmt_value(v: object) -> str:
 
 def _print_params(p: Params, source: str) -> None:
     print(f"parameters: {source}")
-    for sec in _SECTIONS:
-        obj = getattr(p, sec)
-        print(f"[{sec}]")
+    tables = [(sec, sec, getattr(p, sec)) for sec in _SECTIONS if sec != "motor"]
+    names = ("motor",) if p.motors[0] == p.motors[1] else ("motor.drum1", "motor.drum2")
+    tables[1:1] = [(name, "motor", m) for name, m in zip(names, p.motors, strict=False)]
+    for name, sec, obj in tables:
+        print(f"[{name}]")
         for f in fields(obj):
             unit = PARAMETER_UNITS.get(f"{sec}.{f.name}", "?")
             print(f"  {f.name:<9} = {_fmt_value(getattr(obj, f.name)):<24} [{unit}]")
@@ -372,18 +374,26 @@ examples:
 
 
 _EPILOG_VALIDATE = """\
-Runs the paper's four validation experiments (kinematics, drive, pantograph, whole; spec §7)
-on the digital twin: a truth robot that differs from the parameter set by the spec's seeded
-tolerances, logged through the spec §6 sensors, estimated with the parameter set.  Prints one
-row per paper result (the paper's figure, uhp against the simulated reference sensor as the
-paper measured, uhp against the truth, and whether the paper is beaten) and writes, in DIR:
-table.md, table.csv, logs/<experiment>.parquet, figures/*.png and *.svg, report.html.
+Runs the paper's protocol on the digital twin (spec §7, paper §5).  A truth robot is drawn
+around --truth-params (default: the built-in nominal set) with the spec's seeded tolerances
+(--truth-seed), and logged through the spec §6 sensors.  First the identification logs a lab
+records (the motors with the Pantograph locked, a sweep of the workspace, the Pantograph moved
+through its force sensor) are simulated on it and identified (uhp identify), starting from
+--params (default: the nominal set); then the four validation experiments (kinematics, drive,
+pantograph, whole) are estimated with the identified set and with --params, side by side.
+--no-identify skips the identification and estimates with --params alone; the truth robot is
+still drawn around --truth-params, never around --params (so an identified file given with
+--params is judged against the robot it was identified on only with the same --truth-params
+and --truth-seed).  Prints one row per paper result (the paper's figure, uhp against the
+simulated reference sensor as the paper measured, uhp against the truth, and whether the paper
+is beaten) and writes, in DIR: table.md, table.csv, identified.toml, logs/<experiment>.parquet,
+figures/*.png and *.svg, report.html.
 
 examples:
   uhp validate
   uhp validate --truth-seed 3 --out runs/seed3
-  uhp validate --params my_robot.toml --truth-seed none
-  uhp validate --params identified.toml --truth-params nominal --truth-seed 0
+  uhp validate --no-identify --truth-seed none
+  uhp validate --params identified.toml --no-identify --truth-seed 0
 """
 
 _EPILOG_SIMULATE = """\
@@ -425,47 +435,88 @@ def _cmd_validate(args: argparse.Namespace) -> int:
     import time
 
     from . import validation
+    from .identify import IdentificationError
+    from .params import dump_params
+    from .protocol import run_protocol
     from .report import write_report
 
     p, p_source = _load(args.params)
-    if args.truth_params is None:
-        base, base_source = p, p_source
-    elif str(args.truth_params) == "nominal":
-        base, base_source = nominal(), "built-in nominal (spec §5)"
+    if args.truth_params is None or str(args.truth_params) == "nominal":
+        base, base_source = nominal(), "the built-in nominal set (spec §5)"
     else:
         base, base_source = _load(args.truth_params)
-    t0 = time.perf_counter()
-    results = validation.run_all(
-        p, args.truth_seed, truth_base=base, duration=args.duration, progress=_progress
+    seed = "none (no tolerances)" if args.truth_seed is None else args.truth_seed
+    print(
+        f"truth robot: {base_source} with the spec's tolerances, truth seed {seed}\n"
+        + (
+            f"estimators: identified on the twin's protocol logs, starting from {p_source}; "
+            f"beside them: {p_source}"
+            if args.identify
+            else f"estimators: {p_source} (no identification)"
+        ),
+        flush=True,
     )
+    t0 = time.perf_counter()
+    try:
+        res = run_protocol(
+            p, args.truth_seed, truth_base=base, identify=args.identify,
+            duration=args.duration, progress=_progress,
+        )  # fmt: skip
+    except IdentificationError as exc:
+        raise _BadInput(f"the protocol's identification failed: {exc}") from exc
     meta = {
-        "parameters (estimators)": p_source,
         "truth robot": f"{base_source} with the seeded tolerances",
-        "truth seed": "none (nominal robot)" if args.truth_seed is None else args.truth_seed,
+        "truth seed": seed,
+        "parameters (estimators)": "identified on the protocol's logs"
+        if args.identify
+        else p_source,
+        "prior / nominal column": p_source if args.identify else "–",
         "command": " ".join(["uhp", *sys.argv[1:]]) if sys.argv else "uhp validate",
         "uhp version": __version__,
-        "simulation and estimation time": f"{time.perf_counter() - t0:.1f} s",
+        "simulation, identification and estimation time": f"{time.perf_counter() - t0:.1f} s",
     }
+    p_main = p if res.identification is None else res.identification.params
+    nominal_results = None if res.identified is None else res.nominal
     try:
-        table, paths = validation.write_validation(results, args.out)
-        paths.update(write_report(results, table, p, args.out, meta=meta))  # results: the truth
+        table, paths = validation.write_validation(res.main, args.out, nominal_results)
+        paths.update(write_report(res.main, table, p_main, args.out, meta=meta))
+        if res.identification is not None:
+            paths["identified"] = args.out / "identified.toml"
+            paths["identified"].write_text(dump_params(p_main), encoding="utf-8")
     except OSError as exc:
         raise _BadInput(f"{args.out}: cannot write: {exc.strerror or exc}") from exc
-    print(validation.table_markdown(table))
-    in_paper = ~table["quantity"].str.contains("not in the paper")
-    paper = table.loc[in_paper, "beats_paper"].dropna()
-    extra = table.loc[~in_paper, "beats_paper"].dropna()
-    print(
-        f"\npaper results beaten: {int(paper.sum())} of {len(paper)}; "
-        f"further targets met: {int(extra.sum())} of {len(extra)}"
-    )
-    print(f"parameters: {p_source}; truth robot: {base_source}, seed {meta['truth seed']}")
-    print(
-        f"wrote: {paths['table_md']}, {paths['table_csv']}, {args.out}/logs/, "
-        f"{args.out}/figures/, {paths.get('html', args.out / 'report.html')}"
-    )
+    _print_validation(table, args, paths)
     print(f"time: {time.perf_counter() - t0:.1f} s")
     return 0
+
+
+def _print_validation(table, args: argparse.Namespace, paths: dict) -> None:
+    """The table and its verdicts (identified and nominal), and the files written."""
+    from . import validation
+
+    print(validation.table_markdown(table))
+    in_paper = ~table["quantity"].str.contains("not in the paper")
+    columns = [("beats_paper", "identified" if args.identify else "uhp")]
+    if "nominal_beats_paper" in table.columns:
+        columns.append(("nominal_beats_paper", "nominal"))
+    print()
+    for col, label in columns:
+        paper = table.loc[in_paper, col].dropna()
+        extra = table.loc[~in_paper, col].dropna()
+        print(
+            f"{label}: paper results beaten: {int(paper.sum())} of {len(paper)}; "
+            f"further targets met: {int(extra.sum())} of {len(extra)}"
+        )
+    written = [
+        paths["table_md"],
+        paths["table_csv"],
+        *([paths["identified"]] if "identified" in paths else []),
+    ]
+    print(
+        "wrote: "
+        + ", ".join(str(w) for w in written)
+        + f", {args.out}/logs/, {args.out}/figures/, {paths.get('html', args.out / 'report.html')}"
+    )
 
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
@@ -754,7 +805,11 @@ def _add_validate(verbs: argparse._SubParsersAction) -> None:
         epilog=_EPILOG_VALIDATE,
         formatter_class=_Formatter,
     )
-    val.add_argument("--params", type=Path, metavar="FILE", help="parameter file (TOML)")
+    val.add_argument(
+        "--params", type=Path, metavar="FILE",
+        help="prior parameter set: the identification's start and the nominal column "
+        "(default: the built-in nominal set)",
+    )  # fmt: skip
     val.add_argument(
         "--truth-seed",
         type=_truth_seed,
@@ -768,9 +823,15 @@ def _add_validate(verbs: argparse._SubParsersAction) -> None:
     )  # fmt: skip
     val.add_argument(
         "--truth-params", type=Path, metavar="FILE",
-        help="parameter set the truth robot is drawn around ('nominal' for the built-in set; "
-        "default: the --params set). Use it to judge identified parameters.",
+        help="parameter set the truth robot is drawn around (default, or 'nominal': the "
+        "built-in nominal set); never the --params set unless given here",
     )  # fmt: skip
+    val.add_argument(
+        "--no-identify",
+        dest="identify",
+        action="store_false",
+        help="skip the protocol's identification: estimate with --params alone",
+    )
     val.add_argument(
         "--duration", type=_duration, default=20.0, metavar="S",
         help="seconds logged per experiment (default 20, the paper's four 5 s periods)",

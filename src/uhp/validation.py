@@ -46,10 +46,13 @@ __all__ = [
     "ForceSeries",
     "PositionSeries",
     "SpringSeries",
+    "estimate_experiment",
+    "experiment_log",
     "force_series",
     "metrics",
     "position_series",
     "run_all",
+    "run_all_sets",
     "run_experiment",
     "spring_series",
     "table_markdown",
@@ -308,6 +311,34 @@ class ExperimentResult:
     k_t_reported: float | tuple[float, float] | None = None
 
 
+def experiment_log(
+    name: ExperimentName,
+    truth_robot: TruthRobot,
+    sensor_config: SensorConfig,
+    *,
+    seed: int = 0,
+    duration: float = DURATION,
+) -> pd.DataFrame:
+    """The twin's log of experiment ``name`` on ``truth_robot`` (sensors and ``true_*``).
+
+    ``seed`` seeds the tremor and the sensor noise (:func:`uhp.twin.logs.simulate_log`);
+    ``duration`` is the logged duration [s].
+    """
+    return simulate_log(name, truth_robot, sensor_config, seed=seed, duration=duration)
+
+
+def estimate_experiment(
+    name: ExperimentName, p: Params, log: pd.DataFrame, truth_robot: TruthRobot
+) -> ExperimentResult:
+    """Estimate experiment ``name``'s log (:func:`experiment_log`) with ``p`` and score it."""
+    true_cols = [c for c in log.columns if c.startswith("true_")]
+    est, _ = estimate_log(p, log.drop(columns=true_cols))
+    full = pd.concat([est, log[true_cols]], axis=1)
+    k_true = np.asarray(truth_robot.params.drive.k_S)
+    m = metrics(p, name, full, k_true, truth_robot.k_t_nominal)
+    return ExperimentResult(name, full, m, truth_robot.params, truth_robot.k_t_nominal)
+
+
 def run_experiment(
     name: ExperimentName,
     p: Params,
@@ -317,7 +348,7 @@ def run_experiment(
     seed: int = 0,
     duration: float = DURATION,
 ) -> ExperimentResult:
-    """Run experiment ``name`` on ``truth_robot`` and estimate with the nominal ``p``.
+    """Run experiment ``name`` on ``truth_robot`` and estimate with ``p``.
 
     Parameters
     ----------
@@ -338,57 +369,78 @@ def run_experiment(
     ExperimentResult
         The log with the estimates and the ``true_*`` columns, and :func:`metrics`.
     """
-    log = simulate_log(name, truth_robot, sensor_config, seed=seed, duration=duration)
-    true_cols = [c for c in log.columns if c.startswith("true_")]
-    est, _ = estimate_log(p, log.drop(columns=true_cols))
-    full = pd.concat([est, log[true_cols]], axis=1)
-    k_true = np.asarray(truth_robot.params.drive.k_S)
-    m = metrics(p, name, full, k_true, truth_robot.k_t_nominal)
-    return ExperimentResult(name, full, m, truth_robot.params, truth_robot.k_t_nominal)
+    log = experiment_log(name, truth_robot, sensor_config, seed=seed, duration=duration)
+    return estimate_experiment(name, p, log, truth_robot)
 
 
 # ---------------------------------------------------------------------------------------------
 # tables and files
 
 
-def validation_table(results: Mapping[str, ExperimentResult]) -> pd.DataFrame:
+def validation_table(
+    results: Mapping[str, ExperimentResult],
+    nominal: Mapping[str, ExperimentResult] | None = None,
+) -> pd.DataFrame:
     """One row per paper result (and the contact-force rows): the paper's figure, uhp's
     against the reference sensor (the paper's protocol) and against the truth, and pass/fail.
 
     Columns: ``experiment``, ``quantity``, ``unit``, ``paper``, ``uhp_reference``,
     ``uhp_truth``, ``beats_paper`` (``uhp_reference < paper``; None where there is no target),
-    values in display units (mm for positions, N for forces).
+    values in display units (mm for positions, N for forces).  With ``nominal`` (the same
+    experiments estimated with the nominal set, beside identified ``results``), also
+    ``nominal_reference``, ``nominal_truth`` and ``nominal_beats_paper``.
     """
     rows = []
     for key, (what, target, unit) in {**PAPER, **EXTRA}.items():
         name, metric = key.split(".", 1)
         if name not in results:
             continue
-        m = results[name].metrics[metric]
         scale, shown = (1e3, "mm") if unit == "m" else (1.0, unit)
         paper = target * scale
-        ref, tru = m["reference"] * scale, m["truth"] * scale
-        ok = bool(ref < paper) if np.isfinite(paper) else None
-        rows.append(
-            {"experiment": name, "quantity": what, "unit": shown, "paper": paper,
-             "uhp_reference": ref, "uhp_truth": tru, "beats_paper": ok}
-        )  # fmt: skip
+        row = {"experiment": name, "quantity": what, "unit": shown, "paper": paper}
+        for prefix, res in (("uhp", results), ("nominal", nominal)):
+            if res is None:
+                continue
+            m = res[name].metrics[metric]
+            ref, tru = m["reference"] * scale, m["truth"] * scale
+            ok = bool(ref < paper) if np.isfinite(paper) else None
+            beats = "beats_paper" if prefix == "uhp" else "nominal_beats_paper"
+            row |= {f"{prefix}_reference": ref, f"{prefix}_truth": tru, beats: ok}
+        rows.append(row)
     return pd.DataFrame(rows)
 
 
+def _verdict(ok: object) -> str:
+    return "–" if ok is None else ("yes" if ok else "**no**")
+
+
 def table_markdown(table: pd.DataFrame) -> str:
-    """The validation table as Markdown (figures to three significant digits)."""
-    head = (
-        "| experiment | quantity | paper | uhp vs reference sensor | uhp vs truth | beats paper |"
-    )
-    lines = [head, "|---|---|---|---|---|---|"]
-    for r in table.itertuples():
-        paper = "–" if not np.isfinite(r.paper) else f"{r.paper:.3g} {r.unit}"
-        verdict = "–" if r.beats_paper is None else ("yes" if r.beats_paper else "**no**")
-        lines.append(
-            f"| {r.experiment} | {r.quantity} | {paper} | {r.uhp_reference:.3g} {r.unit} "
-            f"| {r.uhp_truth:.3g} {r.unit} | {verdict} |"
+    """The validation table as Markdown (figures to three significant digits); with the
+    nominal columns of :func:`validation_table`, both sets side by side."""
+    both = "nominal_reference" in table.columns
+    if both:
+        head = (
+            "| experiment | quantity | paper | identified: vs reference / vs truth | beats paper "
+            "| nominal: vs reference / vs truth | beats paper |"
         )
+    else:
+        head = (
+            "| experiment | quantity | paper | uhp vs reference sensor | uhp vs truth "
+            "| beats paper |"
+        )
+    lines = [head, "|---|---|---|---|---|" + ("---|---|" if both else "---|")]
+    for r in table.itertuples():
+        u = r.unit
+        paper = "–" if not np.isfinite(r.paper) else f"{r.paper:.3g} {u}"
+        if both:
+            cells = (
+                f"{r.uhp_reference:.3g} / {r.uhp_truth:.3g} {u} | {_verdict(r.beats_paper)} | "
+                f"{r.nominal_reference:.3g} / {r.nominal_truth:.3g} {u} | "
+                f"{_verdict(r.nominal_beats_paper)}"
+            )
+        else:
+            cells = f"{r.uhp_reference:.3g} {u} | {r.uhp_truth:.3g} {u} | {_verdict(r.beats_paper)}"
+        lines.append(f"| {r.experiment} | {r.quantity} | {paper} | {cells} |")
     return "\n".join(lines)
 
 
@@ -409,9 +461,10 @@ def run_all(
     spec §6; ``truth_seed`` None: no tolerances), or ``robot`` if given (then ``truth_seed``
     only seeds the tremor and the sensors).  To judge identified parameters, estimate with
     them and keep the truth robot of the set they were identified from:
-    ``run_all(p_identified, seed, truth_base=p_nominal)``.  ``sensor_config`` defaults to the
-    spec §6 sensors; ``progress(i, n, name)`` is called before each experiment and once at
-    the end (``i == n``).  Also ``uhp.run_validation``.
+    ``run_all(p_identified, seed, truth_base=p_nominal)`` (:func:`run_all_sets` estimates
+    several sets on the same logs; :mod:`uhp.protocol` runs the paper's protocol).
+    ``sensor_config`` defaults to the spec §6 sensors; ``progress(i, n, name)`` is called
+    before each experiment and once at the end (``i == n``).  Also ``uhp.run_validation``.
 
     Returns
     -------
@@ -420,20 +473,44 @@ def run_all(
     """
     if robot is None:
         robot = truth_params(p if truth_base is None else truth_base, truth_seed, tolerances)
+    sets = run_all_sets(
+        {"p": p}, robot, truth_seed, sensor_config=sensor_config, duration=duration,
+        progress=progress,
+    )  # fmt: skip
+    return sets["p"]
+
+
+def run_all_sets(
+    sets: Mapping[str, Params],
+    robot: TruthRobot,
+    truth_seed: int | None = 0,
+    *,
+    sensor_config: SensorConfig | None = None,
+    duration: float = DURATION,
+    progress: Callable[[int, int, str], object] | None = None,
+) -> dict[str, dict[str, ExperimentResult]]:
+    """The four experiments on ``robot``, each log simulated once and estimated with every
+    parameter set of ``sets`` (e.g. identified and nominal): ``{set name: {experiment:
+    result}}``.  ``truth_seed`` seeds the tremor and the sensors; the rest as :func:`run_all`.
+    """
     cfg = SPEC_SENSORS if sensor_config is None else sensor_config
     seed = 0 if truth_seed is None else int(truth_seed)
-    out: dict[str, ExperimentResult] = {}
+    out: dict[str, dict[str, ExperimentResult]] = {key: {} for key in sets}
     for i, name in enumerate(EXPERIMENTS):
         if progress is not None:
             progress(i, len(EXPERIMENTS), name)
-        out[name] = run_experiment(name, p, robot, cfg, seed=seed, duration=duration)
+        log = experiment_log(name, robot, cfg, seed=seed, duration=duration)
+        for key, p in sets.items():
+            out[key][name] = estimate_experiment(name, p, log, robot)
     if progress is not None:
         progress(len(EXPERIMENTS), len(EXPERIMENTS), "done")
     return out
 
 
 def write_validation(
-    results: Mapping[str, ExperimentResult], out_dir: str | Path
+    results: Mapping[str, ExperimentResult],
+    out_dir: str | Path,
+    nominal: Mapping[str, ExperimentResult] | None = None,
 ) -> tuple[pd.DataFrame, dict[str, object]]:
     """Write the validation table (Markdown, CSV) and the logs (Parquet) to ``out_dir``.
 
@@ -446,17 +523,20 @@ def write_validation(
         From :func:`run_all` or :func:`run_experiment`.
     out_dir : str or Path
         Created if needed; existing files of the same names are replaced.
+    nominal : mapping of str to ExperimentResult, optional
+        The same logs estimated with the nominal set (the table's nominal columns; the logs
+        written are those of ``results``).
 
     Returns
     -------
     table : DataFrame
-        :func:`validation_table` of ``results``.
+        :func:`validation_table` of ``results`` (and ``nominal``).
     paths : dict
         ``table_md``, ``table_csv`` (Path) and ``logs`` (dict of experiment name to Path).
     """
     out = Path(out_dir)
     (out / "logs").mkdir(parents=True, exist_ok=True)
-    table = validation_table(results)
+    table = validation_table(results, nominal)
     md = out / "table.md"
     md.write_text(table_markdown(table) + "\n", encoding="utf-8")
     csv = out / "table.csv"
