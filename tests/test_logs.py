@@ -16,7 +16,7 @@ from uhp import io as uhp_io
 from uhp import stream
 from uhp.cli import main
 from uhp.logmap import MapError, load_map, map_from_dict
-from uhp.params import nominal
+from uhp.params import nominal, with_motors
 
 CPR = 52000.0  # encoder counts per drum revolution
 OFFSET = 1234.0  # the encoder count at the homing position
@@ -364,3 +364,28 @@ def test_identify_reads_through_the_map(lab, capsys):
     cap = capsys.readouterr()
     assert f"{d / 'lab.tdms'}: not used" in cap.out
     assert cap.err.startswith("uhp: error: cannot identify") and len(cap.err.splitlines()) == 1
+
+
+def test_torques_are_rescaled_to_each_drums_torque_constant(tmp_path):
+    """A torque in N m is what the drive reports with ``k_t_reported`` (default: the nominal
+    ``k_t``); the drum torque is ``tau_m k_t / k_t_reported`` with each drum's own ``k_t``:
+    nothing changes with the nominal set, drum 2 alone with drum 2's constant changed."""
+    t = np.arange(200) * 1e-3
+    raw = pd.DataFrame(
+        {"t": t, "q_m1": 0.0, "q_m2": 0.0, "n_SA": 0.0, "n_SB": 0.0,
+         "tau_m1": np.sin(t), "tau_m2": np.cos(t)}
+    )  # fmt: skip
+    path = tmp_path / "torque.csv"
+    raw.to_csv(path, index=False)
+    k_nom = nominal().motors[0].k_t
+    same = uhp_io.read_log(path, None, nominal())
+    assert np.array_equal(same["tau_m1"], raw["tau_m1"])
+    assert np.array_equal(same["tau_m2"], raw["tau_m2"])
+    p = with_motors(nominal(), 1, k_t=1.1 * k_nom)
+    got = uhp_io.read_log(path, None, p)
+    assert np.array_equal(got["tau_m1"], raw["tau_m1"])
+    np.testing.assert_allclose(got["tau_m2"], 1.1 * raw["tau_m2"], rtol=1e-15)
+    (tmp_path / "map.toml").write_text(f"[motor]\nk_t_reported = {0.5 * k_nom!r}\n")
+    mapped = uhp_io.read_log(path, load_map(tmp_path / "map.toml"), p)
+    np.testing.assert_allclose(mapped["tau_m1"], 2.0 * raw["tau_m1"], rtol=1e-15)
+    np.testing.assert_allclose(mapped["tau_m2"], 2.2 * raw["tau_m2"], rtol=1e-15)

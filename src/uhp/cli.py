@@ -435,7 +435,7 @@ def _cmd_validate(args: argparse.Namespace) -> int:
     import time
 
     from . import validation
-    from .identify import IdentificationError
+    from .identify import IdentificationError, annex
     from .params import dump_params
     from .protocol import run_protocol
     from .report import write_report
@@ -482,7 +482,8 @@ def _cmd_validate(args: argparse.Namespace) -> int:
         paths.update(write_report(res.main, table, p_main, args.out, meta=meta))
         if res.identification is not None:
             paths["identified"] = args.out / "identified.toml"
-            paths["identified"].write_text(dump_params(p_main), encoding="utf-8")
+            text = dump_params(p_main, annex(res.identification))
+            paths["identified"].write_text(text, encoding="utf-8")
     except OSError as exc:
         raise _BadInput(f"{args.out}: cannot write: {exc.strerror or exc}") from exc
     _print_validation(table, args, paths)
@@ -580,7 +581,7 @@ examples:
 
 
 def _cmd_identify(args: argparse.Namespace) -> int:
-    from .identify import IdentificationError, identify_logs, is_locked
+    from .identify import IdentificationError, annex, identify_logs, is_locked
     from .logmap import check_plausible
     from .params import dump_params
 
@@ -649,7 +650,7 @@ def _cmd_identify(args: argparse.Namespace) -> int:
             f"  {kind}: {v['identified']:.4g} {unit} with the identified set, "
             f"{v['before']:.4g} before, on {v['log']}"
         )
-    args.output.write_text(dump_params(res.params), encoding="utf-8")
+    args.output.write_text(dump_params(res.params, annex(res)), encoding="utf-8")
     print(f"\nwrote {args.output} (a complete, valid parameter set)")
     return 0
 

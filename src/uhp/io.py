@@ -40,7 +40,7 @@ from .estimate import (
     estimate_kinematics,
 )
 from .flags import Flag, check_gap_tolerance, flag_counts
-from .logmap import GAP_TOLERANCE, Converter, LogMap, MapError, default_converter
+from .logmap import GAP_TOLERANCE, SPEC_KINDS, Converter, LogMap, MapError, default_converter
 from .model import model
 from .online import COLUMNS, OnlineEstimator
 from .params import Params
@@ -167,8 +167,9 @@ def _check_required(df: pd.DataFrame, source: str) -> None:
 def apply_map(raw: pd.DataFrame, conv: Converter, source: str = "log") -> pd.DataFrame:
     """A raw log's columns under their spec §8 names, in SI (see :mod:`uhp.logmap`).
 
-    Mapped columns are renamed to their spec name and converted; other columns pass through
-    untouched and in their place.  The required columns are made float64 as by
+    Mapped columns are renamed to their spec name and converted; the drum torques are
+    rescaled to the parameter set's torque constants (:meth:`uhp.logmap.Converter.si`); other
+    columns pass through untouched and in their place.  The required columns are made float64 as by
     :func:`coerce_required` (the counts of non-numeric cells are left in
     ``attrs["coerced"]``, by the log's column name).
 
@@ -196,7 +197,10 @@ def apply_map(raw: pd.DataFrame, conv: Converter, source: str = "log") -> pd.Dat
             continue
         col = raw[m.name(spec)]
         is_time = pd.api.types.is_datetime64_any_dtype(col.dtype)
-        if not (is_time or any(spec in d for d in (m.units, m.scale, m.offset, m.sign))):
+        rescaled = SPEC_KINDS.get(spec) == "torque"  # by k_t / k_t_reported (logmap)
+        if not (
+            is_time or rescaled or any(spec in d for d in (m.units, m.scale, m.offset, m.sign))
+        ):
             continue
         values = time_values(col) if is_time else _float_column(df[spec])[0]
         df[spec] = conv.si(spec, values)

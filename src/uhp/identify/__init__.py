@@ -35,6 +35,7 @@ __all__ = [
     "IdentifyResult",
     "MotorIdentification",
     "PantographIdentification",
+    "annex",
     "identify_logs",
     "is_locked",
 ]
@@ -174,3 +175,56 @@ def identify_logs(
         }
         res.params = p_new
     return res
+
+
+# ---------------------------------------------------------------------------------------------
+# what the identified file records: the procedure behind each value, and its uncertainty
+
+_MOTOR_PROCEDURE = "motor excitation, Pantograph locked (Eq 19 grey-box fit, spring sum assumed)"
+_SWEEP_PROCEDURE = "workspace sweep and Pantograph excitation (Pantograph fit)"
+
+
+def _entries(res: IdentifyResult) -> list[tuple[str, str, float]]:
+    """``(dotted name, procedure, standard error)`` of every identified parameter."""
+    out: list[tuple[str, str, float]] = []
+    if res.motor is not None:
+        for j, est in enumerate(res.motor.motors):
+            for name in ("I_m", "B_m", "F_c", "c_f", "k_t"):
+                se = float(getattr(est, f"{name}_se"))
+                if name == "I_m" and not est.inertia_fitted:
+                    continue
+                out.append((f"motor.drum{j + 1}.{name}", _MOTOR_PROCEDURE, se))
+        r_se = float(np.hypot(*(m.r_p1_se for m in res.motor.motors)) / 2.0)
+        out.append(("drive.r_p1", "potentiometer slopes of the motor excitation", r_se))
+    pi = res.pantograph
+    if pi is not None:
+        if np.isfinite(pi.pretension):
+            out.append(("drive.T0", _SWEEP_PROCEDURE, float(pi.pretension_se)))
+        if np.all(np.isfinite(pi.spring_split)):
+            for i in range(4):  # the split of each drum's sum: +δ upper, -δ lower
+                out.append((f"drive.k_S[{i}]", _SWEEP_PROCEDURE, float(pi.spring_split_se[i % 2])))
+        for name in ("pantograph.m", "pantograph.lcm", "pantograph.I_E"):
+            out.append((name, "Pantograph excitation (base parameters, physically consistent "
+                        "fit with the bodies' CAD prior)", float("nan")))  # fmt: skip
+    return out
+
+
+def annex(res: IdentifyResult) -> dict[str, dict]:
+    """The annex tables of the identified parameter file (:func:`uhp.params.dump_params`).
+
+    ``provenance``: the procedure behind each identified parameter (the others are the prior
+    set's).  ``covariance``: ``names``, ``std`` (the fits' standard errors) and ``corr`` of the
+    identified scalar parameters; the fits are taken as independent of one another and their
+    correlations within a fit are not kept (identity), so it is a diagonal covariance.  The
+    Pantograph's bodies are identified as base parameters, not one by one: they have a
+    provenance but no entry in the covariance.
+    """
+    entries = _entries(res)
+    provenance = {name: proc for name, proc, _ in entries}
+    scalar = [(name, se) for name, _, se in entries if np.isfinite(se)]
+    names = [n for n, _ in scalar]
+    corr = np.eye(len(names)).tolist()
+    return {
+        "provenance": provenance,
+        "covariance": {"names": names, "std": [se for _, se in scalar], "corr": corr},
+    }
