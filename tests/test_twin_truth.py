@@ -229,3 +229,19 @@ def test_one_deviation_alone():
     assert only.params.drive == NOMINAL.drive and only.params.pantograph == NOMINAL.pantograph
     with pytest.raises(ValueError, match="draws"):
         truth_from_draws(NOMINAL, np.zeros(N_DRAWS - 1))
+
+
+def test_no_log_draws_its_sensors_from_the_truth_robots_stream():
+    """The truth robot draws ``default_rng(seed)``; a log's sensors must not: the kinematics
+    experiment's used ``default_rng([seed, 0])``, which is the same stream (a trailing zero
+    word leaves a SeedSequence unchanged), so its potentiometer bows were the robot's first
+    length draws."""
+    from uhp.twin.logs import experiment_sensor_errors
+    from uhp.twin.scenarios import EXPERIMENTS
+    from uhp.twin.sensors import SPEC_SENSORS
+
+    for seed in (0, 1, 7):
+        u = truth_draws(seed)[:2]
+        for name in EXPERIMENTS:
+            bows = experiment_sensor_errors(name, seed, SPEC_SENSORS).pot_bow
+            assert not np.allclose(bows / SPEC_SENSORS.pot_bow_max, u), (name, seed)

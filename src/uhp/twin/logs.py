@@ -161,7 +161,9 @@ def _sensor_rng(name: ExperimentName | Scenario, seed: int) -> np.random.Generat
         stream = len(EXPERIMENTS) + sum(map(ord, name.name))  # its own noise stream
     else:
         stream = EXPERIMENTS.index(name)
-    return np.random.default_rng([seed, stream])
+    # [seed, 0] would be default_rng(seed) itself, the truth robot's draws (a trailing zero
+    # word does not change a SeedSequence): stream numbers start at 1.
+    return np.random.default_rng([seed, stream + 1])
 
 
 def experiment_sensor_errors(
