@@ -38,7 +38,7 @@ __all__ = [
 ]
 
 #: Version of the library's interface (the functions, the structs' layout, the outputs' order).
-ABI_VERSION = 1
+ABI_VERSION = 2
 #: How the library is compiled here (and must be on a target: ISO C99 contracts no
 #: multiply-add, which keeps the Python kernels' bits; docs/deploy.md).
 CFLAGS = ("-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-pedantic", "-ffp-contract=off")
