@@ -106,12 +106,17 @@ class Differentiator:
         w = self.samples(dt)
         return w if self.causal else max(self.polyorder + 1, w // 2 + 1)
 
-    def coefficients(self, deriv: int, dt: float, n: int | None = None) -> np.ndarray:
+    def coefficients(
+        self, deriv: int, dt: float, n: int | None = None, pos: int | None = None
+    ) -> np.ndarray:
         """FIR coefficients (dot-product order: oldest sample first) for ``deriv``; ``n``
-        overrides the window length."""
+        overrides the window length, ``pos`` the sample of the window the fit is evaluated at
+        (default the newest when causal, else the centre; the offline fit's first and last
+        ``n // 2`` rows of a run use the other positions of the run's first or last window)."""
         n = self.samples(dt) if n is None else n
         order = min(self.polyorder, n - 1)
-        pos = n - 1 if self.causal else n // 2
+        if pos is None:
+            pos = n - 1 if self.causal else n // 2
         return savgol_coeffs(n, order, deriv=deriv, delta=dt, pos=pos, use="dot")
 
     def noise_gain(self, deriv: int, dt: float) -> float:
