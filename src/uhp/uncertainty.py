@@ -40,16 +40,18 @@ from pathlib import Path
 from typing import Any, NamedTuple
 
 import numpy as np
+import pandas as pd
 from scipy.signal import oaconvolve
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import connected_components
 
+from . import drive
 from . import dynamics as dy
 from .differentiator import GAP_TOLERANCE, Differentiator, log_period, runs
 from .estimate import estimate_contact_force, estimate_kinematics
 from .params import ParameterError, Params, params_from_dict, params_to_dict
 from .twin.sensors import SPEC_SENSORS, SensorConfig, potentiometer_reading
-from .twin.truth import N_DRAWS, SPEC_TOLERANCES, Tolerances, truth_from_draws
+from .twin.truth import JOINT_DAMPING, N_DRAWS, SPEC_TOLERANCES, Tolerances, truth_from_draws
 
 __all__ = [
     "ESTIMATED",
@@ -589,6 +591,22 @@ def _parameter_variance(p, t, q_m, n_SA, n_SB, cov: ParameterCovariance, s: _Set
     return out
 
 
+def _model_variance(p: Params, est, f) -> np.ndarray:
+    """``(N, 9)`` variances of the two known model errors of the estimator (module
+    docstring): the span form of ``F_Tr`` against the energy gradient, and the Pantograph's
+    unmodelled joint damping."""
+    out = np.zeros((len(est.alpha), 9))
+    P_Tr, T = np.asarray(est.P_Tr), np.asarray(est.T)
+    dF = np.asarray(est.F_Tr) - drive.transmission_force_gradient(p, P_Tr, T)
+    out[:, 3:6] = dF**2
+    if f is not None:
+        zero = np.zeros_like(dF)
+        span = dy.tangential_contact_force(p, f.q, dF, np.zeros_like(f.q))
+        damp = dy.tangential_contact_force(p, f.q, zero, -JOINT_DAMPING * f.q_dot)
+        out[:, 6:] = span**2 + damp**2
+    return out
+
+
 class UncertaintyParts(NamedTuple):
     """The variances of :data:`ESTIMATED`, ``(N, 9)`` each [m², N²], by source.
 
@@ -597,16 +615,18 @@ class UncertaintyParts(NamedTuple):
     sensor : white reading noise (encoder and ADC quantisation, potentiometer noise)
     bow : the potentiometers' static nonlinearity
     parameters : the parameter covariance
+    model : the estimator's known model errors (the span form, the joint damping)
     """
 
     sensor: np.ndarray
     bow: np.ndarray
     parameters: np.ndarray
+    model: np.ndarray
 
     @property
     def std(self) -> np.ndarray:
         """The standard uncertainty ``(N, 9)`` [m, N]: the root of the sum of the parts."""
-        return np.sqrt(self.sensor + self.bow + self.parameters)
+        return np.sqrt(self.sensor + self.bow + self.parameters + self.model)
 
 
 def uncertainty_parts(
@@ -666,4 +686,38 @@ def uncertainty_parts(
         sensor=_sensor_variance(p, t, q_m, n_SA, n_SB, est, f, noise, s) + nan,
         bow=_bow_variance(p, t, q_m, n_SA, n_SB, noise, s) + nan,
         parameters=_parameter_variance(p, t, q_m, n_SA, n_SB, cov, s, (est, f)) + nan,
+        model=_model_variance(p, est, f) + nan,
     )
+
+
+def estimate_uncertainty(
+    p: Params,
+    df: pd.DataFrame,
+    *,
+    covariance: ParameterCovariance | None = None,
+    sensors: SensorConfig = SPEC_SENSORS,
+    force: str | None = "inverse-dynamics",
+    causal: bool = False,
+    dt: float | None = None,
+    gap_tolerance: float = GAP_TOLERANCE,
+) -> pd.DataFrame:
+    """The :data:`UNCERTAINTY_COLUMNS` of every row of a log (spec §8 inputs), with its index.
+
+    :func:`uncertainty_parts` on the log's ``t``, ``q_m1``, ``q_m2``, ``n_SA``, ``n_SB``
+    (numeric, as :func:`uhp.io.estimate_frame` reads them; see there for the options).
+
+    Returns
+    -------
+    DataFrame
+        ``P_Cn_x_std`` ... ``F_Cn_est_z_std`` [m, N], one row per row of ``df``, NaN where the
+        estimate is NaN.
+    """
+    cols = [pd.to_numeric(df[c], errors="coerce").to_numpy(float) for c in _INPUTS]
+    parts = uncertainty_parts(
+        p, cols[0], np.column_stack(cols[1:3]), cols[3], cols[4], covariance=covariance,
+        sensors=sensors, force=force, causal=causal, dt=dt, gap_tolerance=gap_tolerance,
+    )  # fmt: skip
+    return pd.DataFrame(parts.std, columns=list(UNCERTAINTY_COLUMNS), index=df.index)
+
+
+_INPUTS = ("t", "q_m1", "q_m2", "n_SA", "n_SB")
