@@ -180,6 +180,7 @@ def _cmd_estimate(args: argparse.Namespace) -> int:
         )
     args.force = args.force or ("momentum" if args.online else "inverse-dynamics")
     p, p_source = _load(args.params)
+    unc = _uncertainty(args, p)
     logmap = _load_map(args.map)
     force = None if args.force == "none" else args.force
 
@@ -193,7 +194,7 @@ def _cmd_estimate(args: argparse.Namespace) -> int:
         return stream.estimate_file(
             p, path, args.output, logmap=logmap, force=force, causal=args.causal,
             gain=gain, velocity=args.velocity, gap_tolerance=args.gap_tolerance,
-            online=args.online, progress=progress,
+            online=args.online, uncertainty=unc, progress=progress,
         )  # fmt: skip
 
     try:
@@ -208,6 +209,39 @@ def _cmd_estimate(args: argparse.Namespace) -> int:
         raise _BadInput(f"{args.output}: cannot write: {exc.strerror or exc}") from exc
     _print_estimate(args, res, source, p_source, logmap)
     return 0
+
+
+def _uncertainty(args: argparse.Namespace, p: Params):
+    """``uhp estimate --uncertainty``: the parameters' covariance (False without the option);
+    ``args.uncertainty_source`` says where it came from."""
+    if not args.uncertainty:
+        return False
+    if args.online or args.force == "momentum" or args.velocity == "tracking":
+        raise _BadInput(
+            "--uncertainty is propagated through the batch inverse-dynamics estimator with a "
+            "Savitzky-Golay differentiator: leave out --online, --force momentum and "
+            "--velocity tracking"
+        )
+    from . import uncertainty as unc
+
+    tol = unc.tolerance_covariance(p)
+    args.uncertainty_source = "spec §6 tolerances around the parameter set"
+    if args.params is None:
+        return tol
+    try:
+        cov = unc.read_covariance(args.params)
+        if cov is not None:
+            unc.parameter_values(p, cov.names)  # every name is a parameter
+    except ParameterError as exc:
+        msg = str(exc) if str(args.params) in str(exc) else f"{args.params}: [covariance] {exc}"
+        raise _BadInput(msg) from exc
+    if cov is None:
+        return tol
+    args.uncertainty_source = (
+        f"the [covariance] of {args.params} ({len(cov.names)} parameters), spec §6 "
+        "tolerances for the others"
+    )
+    return cov.merged(tol)
 
 
 def _print_estimate(
@@ -241,6 +275,11 @@ def _print_estimate(
         print(
             f"contact force: {args.force} ({how}); F_Cn_est_x/y/z is the tangential part, the "
             "component along the bar is unobservable from the drive"
+        )
+    if args.uncertainty:
+        print(
+            "uncertainty: one standard uncertainty of P_Cn, F_Tr, F_Cn_est in *_std columns "
+            f"(spec §6 sensors; parameters: {args.uncertainty_source})"
         )
     print(f"output: {args.output}")
 
@@ -676,6 +715,14 @@ def _add_estimate(verbs: argparse._SubParsersAction) -> None:
         default=None,
         metavar="K",
         help="momentum-observer gain [1/s] (default: uhp.estimate.MOMENTUM_GAIN, 300)",
+    )
+    est.add_argument(
+        "--uncertainty",
+        action="store_true",
+        help="add a standard uncertainty column beside each component of P_Cn, F_Tr and "
+        "F_Cn_est (P_Cn_x_std ... F_Cn_est_z_std), from the spec §6 sensor noise and the "
+        "parameters' covariance (the [covariance] table of --params, else the spec §6 "
+        "tolerances); batch inverse dynamics only (docs/estimators.md §10)",
     )
     est.add_argument(
         "--map", type=Path, metavar="MAP.toml",

@@ -23,7 +23,7 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from importlib import resources
 from pathlib import Path
-from typing import Literal
+from typing import TYPE_CHECKING, Literal
 
 import numpy as np
 import pandas as pd
@@ -45,6 +45,9 @@ from .model import model
 from .online import COLUMNS, OnlineEstimator
 from .params import Params
 from .readers import LogFormatError, log_format, one_line, read_table, table_info, write_mat
+
+if TYPE_CHECKING:
+    from .uncertainty import ParameterCovariance
 
 __all__ = [
     "ESTIMATE_COLUMNS",
@@ -373,6 +376,7 @@ def estimate_log(
     dt: float | None = None,
     gap_tolerance: float = GAP_TOLERANCE,
     rates: bool = False,
+    uncertainty: bool | ParameterCovariance = False,
 ) -> tuple[pd.DataFrame, dict[Flag, int]]:
     """Run the estimators over a log and append the estimates (spec §8).
 
@@ -396,7 +400,7 @@ def estimate_log(
     """
     frame = estimate_frame(
         p, df, force=force, causal=causal, gain=gain, velocity=velocity, dt=dt,
-        gap_tolerance=gap_tolerance, rates=rates,
+        gap_tolerance=gap_tolerance, rates=rates, uncertainty=uncertainty,
     )  # fmt: skip
     return _appended(df, frame), flag_counts(frame["flag"].to_numpy())
 
@@ -412,6 +416,7 @@ def estimate_frame(
     dt: float | None = None,
     gap_tolerance: float = GAP_TOLERANCE,
     rates: bool = False,
+    uncertainty: bool | ParameterCovariance = False,
 ) -> pd.DataFrame:
     """The estimates of every row of a log (spec §8), as columns :data:`ESTIMATE_COLUMNS`.
 
@@ -450,6 +455,12 @@ def estimate_frame(
     rates : bool
         Also give :data:`RATE_COLUMNS` (the force estimator's ``alpha_dot``, ``phi1_dot``
         and the handle's velocity ``P_Cn_dot``) before ``flag``, as the online estimator does.
+    uncertainty : bool or ParameterCovariance
+        Also give the standard uncertainties :data:`uhp.uncertainty.UNCERTAINTY_COLUMNS`
+        (``P_Cn_x_std`` ... ``F_Cn_est_z_std``) after ``flag``: with the parameters' covariance
+        given, or (``True``) the spec §6 tolerances around ``p``, and the spec §6 sensors
+        (:mod:`uhp.uncertainty`; the inverse-dynamics force with a Savitzky-Golay
+        differentiator only).
 
     Returns
     -------
@@ -464,6 +475,7 @@ def estimate_frame(
     """
     check_gap_tolerance(gap_tolerance)
     _check_required(df, "log")
+    _check_uncertainty(uncertainty, force, causal, velocity)
     if dt is not None and not (np.isfinite(dt) and dt > 0):
         raise LogFormatError(f"log: the sample period must be positive and finite, got {dt!r} s")
     q_m1, q_m2, n_SA, n_SB = (_float_column(df[c])[0] for c in ("q_m1", "q_m2", "n_SA", "n_SB"))
@@ -488,7 +500,26 @@ def estimate_frame(
             raise LogFormatError(f"log: cannot estimate the contact force: {exc}") from exc
     frame = estimates_to_frame(est, index=df.index, force=f_est if force else None)
     frame["flag"] |= _time_flags(t, period, gap_tolerance)
-    return _with_rates(p, frame, est, f_est) if rates else frame
+    frame = _with_rates(p, frame, est, f_est) if rates else frame
+    if uncertainty is False:
+        return frame
+    from . import uncertainty as unc
+
+    parts = unc.uncertainty_parts(
+        p, t, np.stack([q_m1, q_m2], axis=-1), n_SA, n_SB,
+        covariance=None if uncertainty is True else uncertainty, force=force, causal=causal,
+        dt=period if np.isfinite(period) else None, gap_tolerance=gap_tolerance,
+    )  # fmt: skip
+    std = pd.DataFrame(parts.std, columns=list(unc.UNCERTAINTY_COLUMNS), index=df.index)
+    return pd.concat([frame, std], axis=1)
+
+
+def _check_uncertainty(uncertainty: object, force: str | None, causal: bool, velocity: str):
+    if uncertainty is not False and (force == "momentum" or (causal and velocity == "tracking")):
+        raise LogFormatError(
+            "log: the uncertainty is propagated through the inverse-dynamics force with a "
+            "Savitzky-Golay differentiator, not the momentum observer or the tracking filter"
+        )
 
 
 def _appended(df: pd.DataFrame, frame: pd.DataFrame) -> pd.DataFrame:

@@ -545,7 +545,12 @@ def load_params(path: str | Path) -> Params:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ParameterError(str(path), f"not valid TOML: {exc}") from exc
-    return params_from_dict(data)
+    # an identified file's records of how it was made (uhp.uncertainty reads the covariance)
+    return params_from_dict({k: v for k, v in data.items() if k not in _RECORD_TABLES})
+
+
+#: Top-level tables of an identified parameter file that are not parameters.
+_RECORD_TABLES = ("provenance", "covariance")
 
 
 def _toml_value(v: Any) -> str:

@@ -35,6 +35,7 @@ from .flags import Flag, flag_counts
 from .logmap import Converter, LogMap, check_plausible
 from .params import Params
 from .readers import LogFormatError, iter_tables, log_format, row_count, table_info
+from .uncertainty import UNCERTAINTY_COLUMNS, ParameterCovariance, tolerance_covariance
 
 __all__ = ["CHUNK_ROWS", "PARQUET_OPTIONS", "EstimateRun", "estimate_file", "overlap_rows"]
 
@@ -84,6 +85,7 @@ class _Options:
     velocity: Literal["savgol", "tracking"]
     gap_tolerance: float
     online: bool = False
+    uncertainty: bool | ParameterCovariance = False
 
     def estimate(self, si: pd.DataFrame) -> pd.DataFrame:
         if self.online:
@@ -94,6 +96,7 @@ class _Options:
         return uhp_io.estimate_frame(
             self.p, si, force=self.force, causal=self.causal, gain=self.gain,
             velocity=self.velocity, gap_tolerance=self.gap_tolerance,
+            uncertainty=self.uncertainty,
         )  # fmt: skip
 
 
@@ -166,7 +169,7 @@ def _base(raw: pd.DataFrame, si: pd.DataFrame, conv: Converter) -> pd.DataFrame:
 
 def _replaced(df: pd.DataFrame) -> list[str]:
     # (the rates are the online estimator's outputs: names reserved like the estimates')
-    out = (*uhp_io.ESTIMATE_COLUMNS, *uhp_io.RATE_COLUMNS)
+    out = (*uhp_io.ESTIMATE_COLUMNS, *uhp_io.RATE_COLUMNS, *UNCERTAINTY_COLUMNS)
     return [c for c in df.columns if c in out]
 
 
@@ -290,6 +293,7 @@ def estimate_file(
     velocity: Literal["savgol", "tracking"] = "savgol",
     gap_tolerance: float = uhp_io.GAP_TOLERANCE,
     online: bool = False,
+    uncertainty: bool | ParameterCovariance = False,
     chunk_rows: int = CHUNK_ROWS,
     progress: Callable[[int, int], None] | None = None,
 ) -> EstimateRun:
@@ -301,7 +305,9 @@ def estimate_file(
     :func:`uhp.io.estimate_log_online`, the log row by row through the online estimator).
     Processed in chunks of
     ``chunk_rows`` when it can be (see the module docstring), else in memory (``notes`` says
-    why).
+    why).  ``uncertainty``: also the standard uncertainties after the estimates (see
+    :func:`uhp.io.estimate_frame`; each row's depends only on its differentiator window, so the
+    chunks' equal the whole log's too).
 
     Raises
     ------
@@ -309,7 +315,11 @@ def estimate_file(
         Unreadable log, missing columns, implausible units, a sample period that changes.
     """
     path, out = Path(path), Path(out)
-    opts = _Options(p, force, causal, gain, velocity, gap_tolerance, online)
+    if online and uncertainty is not False:
+        raise LogFormatError(f"{path}: the online estimator gives no uncertainty (batch only)")
+    if uncertainty is True:  # the tolerances around p, computed once for every chunk
+        uncertainty = tolerance_covariance(p)
+    opts = _Options(p, force, causal, gain, velocity, gap_tolerance, online, uncertainty)
     conv = Converter(logmap or LogMap(), p)
     info = table_info(path, tdms_group=conv.logmap.tdms_group, time_name=conv.logmap.name("t"))
     if info.waveform_time:

@@ -40,7 +40,6 @@ from pathlib import Path
 from typing import Any, NamedTuple
 
 import numpy as np
-import pandas as pd
 from scipy.signal import oaconvolve
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import connected_components
@@ -61,7 +60,6 @@ __all__ = [
     "UncertaintyParts",
     "covariance_from_table",
     "covariance_toml",
-    "estimate_uncertainty",
     "parameter_names",
     "parameter_values",
     "read_covariance",
@@ -689,35 +687,3 @@ def uncertainty_parts(
         model=_model_variance(p, est, f) + nan,
     )
 
-
-def estimate_uncertainty(
-    p: Params,
-    df: pd.DataFrame,
-    *,
-    covariance: ParameterCovariance | None = None,
-    sensors: SensorConfig = SPEC_SENSORS,
-    force: str | None = "inverse-dynamics",
-    causal: bool = False,
-    dt: float | None = None,
-    gap_tolerance: float = GAP_TOLERANCE,
-) -> pd.DataFrame:
-    """The :data:`UNCERTAINTY_COLUMNS` of every row of a log (spec §8 inputs), with its index.
-
-    :func:`uncertainty_parts` on the log's ``t``, ``q_m1``, ``q_m2``, ``n_SA``, ``n_SB``
-    (numeric, as :func:`uhp.io.estimate_frame` reads them; see there for the options).
-
-    Returns
-    -------
-    DataFrame
-        ``P_Cn_x_std`` ... ``F_Cn_est_z_std`` [m, N], one row per row of ``df``, NaN where the
-        estimate is NaN.
-    """
-    cols = [pd.to_numeric(df[c], errors="coerce").to_numpy(float) for c in _INPUTS]
-    parts = uncertainty_parts(
-        p, cols[0], np.column_stack(cols[1:3]), cols[3], cols[4], covariance=covariance,
-        sensors=sensors, force=force, causal=causal, dt=dt, gap_tolerance=gap_tolerance,
-    )  # fmt: skip
-    return pd.DataFrame(parts.std, columns=list(UNCERTAINTY_COLUMNS), index=df.index)
-
-
-_INPUTS = ("t", "q_m1", "q_m2", "n_SA", "n_SB")
