@@ -204,6 +204,8 @@ class ParameterCovariance:
         the eigenvalues (those below ``1e-12`` of the largest dropped), block by block of
         correlated parameters."""
         n = len(self.names)
+        if n == 0:
+            return np.zeros((0, 0))
         out = []
         # One block of correlated parameters at a time: a direction then moves only the
         # parameters of its block (uncorrelated ones alone), whatever eigh does with equal
@@ -686,4 +688,3 @@ def uncertainty_parts(
         parameters=_parameter_variance(p, t, q_m, n_SA, n_SB, cov, s, (est, f)) + nan,
         model=_model_variance(p, est, f) + nan,
     )
-
