@@ -370,3 +370,24 @@ def test_differentiator_positions_are_the_fits_own(ideal_log):
         # scipy fits the ends by polyfit on 0..100 (a Vandermonde matrix of condition ~1e11):
         # its rounding reaches ~1e-6 of the value there; the next position is off by O(1)
         np.testing.assert_allclose(got, [d.x[k], d.x_dot[k], d.x_ddot[k]], rtol=1e-5, atol=1e-7)
+
+
+def test_causal_sensor_part_matches_a_monte_carlo(ideal_log):
+    """The causal (past-only) fit: the same check on 100 draws, the first window unestimated."""
+    config = SensorConfig(encoder_quantise=False, pot_nonlinearity=0.0)
+    log = ideal_log.iloc[:1500]
+    t, q_m, _, _ = _readings(log)
+    nA, nB = (log[f"true_n_S{c}"].to_numpy() for c in "AB")
+    rng = np.random.default_rng(11)
+    runs = []
+    for _ in range(100):
+        a, b = potentiometer(nA, rng, config, bow=0.0), potentiometer(nB, rng, config, bow=0.0)
+        df = pd.DataFrame({"t": t, "q_m1": q_m[:, 0], "q_m2": q_m[:, 1], "n_SA": a, "n_SB": b})
+        runs.append(uhp_io.estimate_frame(NOMINAL, df, causal=True)["F_Cn_est_x"].to_numpy())
+    parts = U.uncertainty_parts(
+        NOMINAL, t, q_m, nA, nB, covariance=NO_PARAMETERS, sensors=config, causal=True
+    )
+    w = Differentiator(causal=True).samples(1e-3)
+    assert np.all(np.isnan(parts.sensor[: w - 1, 6])) and np.all(parts.sensor[w - 1 :, 6] > 0)
+    ratio = np.mean(parts.sensor[w - 1 :, 6]) / np.mean(np.var(runs, axis=0, ddof=1)[w - 1 :])
+    assert abs(ratio - 1.0) < 0.10, ratio  # 100 draws over ~1300 rows: a few % (1σ)
