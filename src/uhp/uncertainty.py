@@ -30,6 +30,7 @@ encoders and potentiometers alone), and neither do the motor parameters.
 
 from __future__ import annotations
 
+import json
 import math
 import re
 import tomllib
@@ -306,7 +307,7 @@ def covariance_toml(cov: ParameterCovariance) -> str:
     rows = ",\n  ".join("[" + ", ".join(repr(float(x)) for x in r) + "]" for r in cov.corr)
     return (
         "[covariance]\n"
-        f"names = [{', '.join(repr(n).replace(chr(39), chr(34)) for n in cov.names)}]\n"
+        f"names = [{', '.join(json.dumps(n) for n in cov.names)}]\n"
         f"std = [{', '.join(repr(float(s)) for s in cov.std)}]\n"
         f"corr = [\n  {rows},\n]\n"
     )
