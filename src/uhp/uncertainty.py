@@ -2,7 +2,7 @@
 
 Every component of ``P_Cn``, ``F_Tr`` and ``F_Cn_est`` gets a standard uncertainty
 (:data:`UNCERTAINTY_COLUMNS`: ``P_Cn_x_std`` ... ``F_Cn_est_z_std``), the square root of the
-sum of three independent parts (docs/estimators.md, section 10):
+sum of four independent parts (docs/estimators.md, section 10):
 
 * **Sensor noise** (spec §6, :class:`SensorNoise` from :class:`uhp.twin.sensors.SensorConfig`):
   encoder quantisation (uniform, ``step/√12``), potentiometer white noise and ADC
@@ -23,6 +23,8 @@ sum of three independent parts (docs/estimators.md, section 10):
   ``σ = half-width/√3``).  The covariance is factored into independent directions
   (:meth:`ParameterCovariance.directions`); the whole estimator runs once with the parameters
   moved by ``±`` each direction, and the central difference is that direction's contribution.
+* **The estimator's known model errors**: the span form of ``F_Tr`` (spec §2) against the
+  energy gradient the drive exerts, and the unmodelled joint damping of spec §6.
 
 The motor current does not enter these columns (``uhp estimate`` estimates them from the
 encoders and potentiometers alone), and neither do the motor parameters.
@@ -61,9 +63,11 @@ __all__ = [
     "UncertaintyParts",
     "covariance_from_table",
     "covariance_toml",
+    "force_jacobian",
     "parameter_names",
     "parameter_values",
     "read_covariance",
+    "reading_jacobian",
     "tolerance_covariance",
     "uncertainty_parts",
     "with_parameters",
@@ -259,7 +263,9 @@ def tolerance_covariance(
     return ParameterCovariance.from_cov([names[i] for i in keep], cov[np.ix_(keep, keep)])
 
 
-def covariance_from_table(table: Mapping[str, Any], source: str = "[covariance]"):
+def covariance_from_table(
+    table: Mapping[str, Any], source: str = "[covariance]"
+) -> ParameterCovariance:
     """A :class:`ParameterCovariance` from a ``[covariance]`` table (``names``, ``std``,
     ``corr``), as :func:`covariance_toml` writes it.
 
@@ -374,7 +380,7 @@ class _Setup(NamedTuple):
     tol: float  #: relative tolerance of a time step
 
 
-def _setup(t: np.ndarray, force: str | None, causal: bool, dt: float | None, tol: float):
+def _setup(t: np.ndarray, force: str | None, causal: bool, dt: float | None, tol: float) -> _Setup:
     if force not in (None, "inverse-dynamics"):
         raise ValueError(
             f"uncertainty: only the inverse-dynamics force estimator is propagated, not {force!r}"
