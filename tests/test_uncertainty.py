@@ -348,6 +348,13 @@ def test_cli_uncertainty_errors(capsys, tmp_path):
     )
     assert code == 1
     assert_error_line(err, str(path), "drive.l99")
+    cov = U.ParameterCovariance(("drive.r_p1",), np.array([0.02]), np.eye(1))  # 2 cm on 1 cm
+    path.write_text(dump_params(NOMINAL) + "\n" + U.covariance_toml(cov))
+    code, _, err = run_cli(
+        capsys, "estimate", "--example", "-o", out, "--uncertainty", "--params", str(path)
+    )
+    assert code == 1
+    assert_error_line(err, str(path), "one standard deviation of drive.r_p1")
 
 
 def test_sensor_noise_from_the_spec():

@@ -231,7 +231,7 @@ def _uncertainty(args: argparse.Namespace, p: Params):
     try:
         cov = unc.read_covariance(args.params)
         if cov is not None:
-            unc.parameter_values(p, cov.names)  # every name is a parameter
+            unc.check_covariance(p, cov)
     except ParameterError as exc:
         msg = str(exc) if str(args.params) in str(exc) else f"{args.params}: [covariance] {exc}"
         raise _BadInput(msg) from exc

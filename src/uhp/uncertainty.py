@@ -61,6 +61,7 @@ __all__ = [
     "ParameterCovariance",
     "SensorNoise",
     "UncertaintyParts",
+    "check_covariance",
     "covariance_from_table",
     "covariance_toml",
     "force_jacobian",
@@ -236,6 +237,28 @@ class ParameterCovariance:
         corr[n:, n:] = other.corr[np.ix_(extra, extra)]
         names = (*self.names, *(other.names[i] for i in extra))
         return ParameterCovariance(names, np.r_[self.std, other.std[extra]], corr)
+
+
+def check_covariance(p: Params, cov: ParameterCovariance) -> None:
+    """Refuse a covariance that the propagation cannot use with ``p``.
+
+    Raises
+    ------
+    ParameterError
+        A name is not a parameter of ``p``, or moving the parameters by one standard deviation
+        along a direction of :meth:`ParameterCovariance.directions` makes an invalid set (the
+        message names the parameters of that direction).
+    """
+    base = parameter_values(p, cov.names)
+    for d in cov.directions():
+        for sign in (1.0, -1.0):
+            try:
+                with_parameters(p, cov.names, base + sign * d)
+            except ParameterError as exc:
+                moved = ", ".join(n for n, x in zip(cov.names, d, strict=True) if x != 0)
+                raise ParameterError(
+                    "[covariance]", f"one standard deviation of {moved} gives {exc}"
+                ) from None
 
 
 def tolerance_covariance(
