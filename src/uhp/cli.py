@@ -233,7 +233,7 @@ def _uncertainty(args: argparse.Namespace, p: Params):
         if cov is not None:
             unc.check_covariance(p, cov)
     except ParameterError as exc:
-        msg = str(exc) if str(args.params) in str(exc) else f"{args.params}: [covariance] {exc}"
+        msg = str(exc) if str(args.params) in str(exc) else f"{args.params}: {exc}"
         raise _BadInput(msg) from exc
     if cov is None:
         return tol

@@ -249,7 +249,10 @@ def check_covariance(p: Params, cov: ParameterCovariance) -> None:
         along a direction of :meth:`ParameterCovariance.directions` makes an invalid set (the
         message names the parameters of that direction).
     """
-    base = parameter_values(p, cov.names)
+    try:
+        base = parameter_values(p, cov.names)
+    except ParameterError as exc:
+        raise ParameterError("[covariance]", str(exc)) from None
     for d in cov.directions():
         for sign in (1.0, -1.0):
             try:
