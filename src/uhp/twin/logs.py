@@ -184,6 +184,7 @@ def simulate_log(
     seed: int = 0,
     duration: float = DURATION,
     noise_seed: int | None = None,
+    sensor_errors: SensorErrors | None = None,
 ) -> pd.DataFrame:
     """The sensor log of a run on ``truth_robot``, with the true signals in ``true_*`` columns.
 
@@ -207,6 +208,11 @@ def simulate_log(
         Logged duration of an experiment [s].
     noise_seed : int, optional
         Seed of the sensor noise instead of ``seed``.
+    sensor_errors : SensorErrors, optional
+        The sensors' fixed errors (bows, biases, gains); default: drawn for this run
+        (:func:`experiment_sensor_errors`).  Give the same errors to every log of one robot
+        to simulate one physical set of sensors, e.g. calibrated by one log and used in
+        another (:mod:`uhp.identify.scales`).
 
     Returns
     -------
@@ -223,7 +229,8 @@ def simulate_log(
     keep = _logged(sc.t)
     rng = _sensor_rng(name, seed if noise_seed is None else noise_seed)
     S = loop_sensors(
-        sensor_config, rng, len(sc.t), int(np.count_nonzero(~keep)), truth_robot, dt=dt
+        sensor_config, rng, len(sc.t), int(np.count_nonzero(~keep)), truth_robot, dt=dt,
+        errors=sensor_errors,
     )
     res = run_scenario(truth_robot.params, sc, truth_robot.joint_damping, sensors=S)
     sensed = pd.DataFrame(res.readings[keep], columns=list(LOG_COLUMNS))

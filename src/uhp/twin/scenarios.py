@@ -64,10 +64,17 @@ __all__ = [
     "WORKSPACE_SWEEP_FAST",
     "WORKSPACE_SWEEP_FREQUENCIES",
     "WORKSPACE_SWEEP_RADIUS",
+    "KNOWN_WEIGHTS",
+    "KNOWN_WEIGHT_HOLD_MIN",
+    "KNOWN_WEIGHT_MASS_ERROR",
+    "KNOWN_WEIGHT_SETTLE",
+    "KNOWN_WEIGHT_TRANSITION",
     "ExperimentName",
     "Scenario",
     "motor_excitation",
     "pantograph_excitation",
+    "known_weight_forces",
+    "known_weights",
     "ramp",
     "reference_path",
     "scenario",
@@ -75,6 +82,7 @@ __all__ = [
     "sines",
     "sum_of_sines",
     "sum_of_sines_at",
+    "tension_rest",
     "tremor",
     "tremor_at",
     "tremor_parameters",
@@ -689,3 +697,150 @@ def workspace_excitation(
     P_ref = np.tile(_rest(p), (n, 1))
     zeros = np.zeros((n, 3))
     return Scenario("workspace-excitation", t, q_ref, q_dot_ref, P_ref, zeros, zeros.copy())
+
+
+# ---------------------------------------------------------------------------------------------
+# absolute-scale procedures (uhp.identify.scales)
+
+#: The holds of :func:`known_weights`, in order: ``(direction, mass [kg])`` of the weight on the
+#: handle, ``direction`` a world axis and sign (``"+x"``: a weight hung over a pulley pulls the
+#: handle towards ``+x``; ``"-z"``: hung straight down), mass 0 for an unloaded hold.  Three
+#: weights (1, 2 and 4 kg) along each horizontal direction, two straight down; unloaded holds
+#: between directions.  4 kg pulls ≈ 39 N at the handle, ≈ 126 N at ``P_Tr``: ≈ 14 mm of the
+#: springs' 30 mm stroke, 1.3 N·m of holding torque.
+KNOWN_WEIGHTS = (
+    ("+x", 0.0), ("+x", 1.0), ("+x", 2.0), ("+x", 4.0), ("-x", 0.0), ("-x", 1.0),
+    ("-x", 2.0), ("-x", 4.0), ("+y", 0.0), ("+y", 1.0), ("+y", 2.0), ("+y", 4.0),
+    ("-y", 0.0), ("-y", 1.0), ("-y", 2.0), ("-y", 4.0), ("-z", 0.0), ("-z", 1.0),
+    ("-z", 2.0), ("-z", 0.0),
+)  # fmt: skip
+#: [-] Half-width of the uniform error of a weight's known force (one draw per weight): its
+#: mass (OIML class M3, ≤ 0.05 %) and the pulley's friction after tapping (≤ 0.05 %).
+KNOWN_WEIGHT_MASS_ERROR = 1.0e-3
+KNOWN_WEIGHT_TRANSITION = 2.0  #: [s] a weight is hung or taken off over this time
+#: [s] then left to settle before its hold is recorded (the twin's Pantograph, damped by its
+#: joints' 0.02 N·m·s/rad alone, rings on the springs for seconds)
+KNOWN_WEIGHT_SETTLE = 2.0
+KNOWN_WEIGHT_HOLD_MIN = 5.0  #: [s] shortest hold (transition, settling and 1 s recorded)
+_AXES = {"x": 0, "y": 1, "z": 2}
+
+
+def known_weight_forces(
+    t: np.ndarray, duration: float, seed: int = 0, g: float = 9.81
+) -> tuple[np.ndarray, np.ndarray]:
+    """The true force of :data:`KNOWN_WEIGHTS` on the handle and the force a lab records.
+
+    The holds share ``duration`` equally from ``t = 0``; each begins with a smoothstep
+    transition (:data:`KNOWN_WEIGHT_TRANSITION`) from the previous hold's force.
+
+    Parameters
+    ----------
+    t : (N,) ndarray
+        Times [s] (the pre-roll, ``t < 0``, is unloaded).
+    duration : float
+        Logged duration [s]; at least ``len(KNOWN_WEIGHTS) * KNOWN_WEIGHT_HOLD_MIN``.
+    seed : int
+        Draws each weight's error (uniform within :data:`KNOWN_WEIGHT_MASS_ERROR`).
+    g : float
+        Local gravity [m/s²].
+
+    Returns
+    -------
+    F_true : (N, 3) ndarray
+        Force of the weights on the handle [N] (the twin's ``F_ext``).
+    F_known : (N, 3) ndarray
+        The labelled masses times ``g`` along their direction [N], NaN while a weight is hung
+        or taken off and settles (the first :data:`KNOWN_WEIGHT_TRANSITION` +
+        :data:`KNOWN_WEIGHT_SETTLE` of each hold) and in the pre-roll.
+
+    Raises
+    ------
+    ValueError
+        ``duration`` too short for the holds.
+    """
+    n_h = len(KNOWN_WEIGHTS)
+    if not duration >= n_h * KNOWN_WEIGHT_HOLD_MIN:
+        raise ValueError(
+            f"the {n_h} holds of the known weights need at least "
+            f"{n_h * KNOWN_WEIGHT_HOLD_MIN:g} s, got {duration!r} s"
+        )
+    masses = sorted({m for _, m in KNOWN_WEIGHTS if m > 0})
+    err = KNOWN_WEIGHT_MASS_ERROR * np.random.default_rng([seed, 14]).uniform(-1, 1, len(masses))
+    label = np.zeros((n_h, 3))
+    true = np.zeros((n_h, 3))
+    for h, (direction, mass) in enumerate(KNOWN_WEIGHTS):
+        if mass > 0:
+            axis, sign = _AXES[direction[1]], 1.0 if direction[0] == "+" else -1.0
+            label[h, axis] = sign * mass * g
+            true[h, axis] = label[h, axis] * (1.0 + err[masses.index(mass)])
+    hold = duration / n_h
+    k = np.clip(np.floor(t / hold).astype(int), 0, n_h - 1)
+    s = np.clip((t - k * hold) / KNOWN_WEIGHT_TRANSITION, 0.0, 1.0)
+    r = (s * s * (3 - 2 * s))[:, None]
+    prev = np.where((k > 0)[:, None], true[np.maximum(k - 1, 0)], 0.0)
+    F_true = np.where((t >= 0)[:, None], prev + r * (true[k] - prev), 0.0)
+    settled = (t - k * hold) >= KNOWN_WEIGHT_TRANSITION + KNOWN_WEIGHT_SETTLE
+    F_known = np.where((settled & (t >= 0))[:, None], label[k], np.nan)
+    return F_true, F_known
+
+
+def known_weights(p: Params, duration: float = 160.0, seed: int = 0, *, dt: float = DT) -> Scenario:
+    """Known weights on the handle, the drums held at 0 (spec: issue 14, item 3).
+
+    The drives hold the drums at ``q_m = 0`` (their position loop) and nobody touches the
+    handle but the weights of :data:`KNOWN_WEIGHTS`, hung over a pulley so that they pull
+    horizontally (or straight down); :func:`known_weight_forces` gives the force.  At rest the
+    handle's force sensor reads the weight (its gain), and the springs balance it (their
+    absolute scale).  The weights' own inertia is left out: only the rests are used.
+
+    Parameters
+    ----------
+    p : Params
+        Sets the rest position of the handle.
+    duration : float
+        Logged duration [s], shared by the holds.
+    seed : int
+        Draws the weights' errors.
+    dt : float
+        Control period [s].
+
+    Returns
+    -------
+    Scenario
+        Named ``"known-weights"``.
+    """
+    t, _, _ = _time_grid(duration, dt)
+    F_ext, _ = known_weight_forces(t, duration, seed, p.pantograph.g)
+    n = t.size
+    zeros = np.zeros((n, 2))
+    P_ref = np.tile(_rest(p), (n, 1))
+    return Scenario("known-weights", t, zeros, zeros.copy(), P_ref, np.zeros((n, 3)), F_ext)
+
+
+def tension_rest(p: Params, duration: float = 5.0, seed: int = 0, *, dt: float = DT) -> Scenario:
+    """The robot at rest, the drums held at 0, nobody at the handle: the log of a tension
+    meter's reading on cable A (:func:`uhp.twin.procedures.procedure_log` adds it).
+
+    Parameters
+    ----------
+    p : Params
+        Sets the rest position of the handle.
+    duration : float
+        Logged duration [s].
+    seed : int
+        Unused (the run is deterministic; the meter's error is the log's).
+    dt : float
+        Control period [s].
+
+    Returns
+    -------
+    Scenario
+        Named ``"tension-meter"``.
+    """
+    del seed
+    t, _, _ = _time_grid(duration, dt)
+    n = t.size
+    zeros = np.zeros((n, 3))
+    q = np.zeros((n, 2))
+    P_ref = np.tile(_rest(p), (n, 1))
+    return Scenario("tension-meter", t, q, q.copy(), P_ref, zeros, zeros.copy())
