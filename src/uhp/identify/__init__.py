@@ -4,7 +4,9 @@
   gain and the drum radius, from logs with the Pantograph locked at ``P0``.
 * :mod:`uhp.identify.pantograph`: the Pantograph's base inertial parameters (regressor form),
   from logs with the handle's force sensor, and a physically consistent parameter set.
-* :func:`identify_logs`: both, from a list of logs sorted by kind, each validated on a log (or
+* :mod:`uhp.identify.scales`: the absolute scales (force-sensor gains, each drum's spring sum,
+  ``T0``) from known-weights and tension-meter logs, which the two fits above cannot separate.
+* :func:`identify_logs`: all of them, from a list of logs sorted by kind, each validated on a log (or
   the part of one) not used for fitting; this is what ``uhp identify`` runs.
 """
 
@@ -29,12 +31,21 @@ from .pantograph import (
     identify_pantograph,
     validate_pantograph,
 )
+from .scales import (
+    ScaleIdentification,
+    apply_scales,
+    correct_force,
+    identify_scales,
+    is_tension_log,
+    is_weight_log,
+)
 
 __all__ = [
     "IdentificationError",
     "IdentifyResult",
     "MotorIdentification",
     "PantographIdentification",
+    "ScaleIdentification",
     "identify_logs",
     "is_locked",
 ]
@@ -68,6 +79,7 @@ class IdentifyResult:
     params: Params
     motor: MotorIdentification | None = None
     pantograph: PantographIdentification | None = None
+    scales: ScaleIdentification | None = None
     validation: dict[str, dict[str, float]] = field(default_factory=dict)
     notes: list[str] = field(default_factory=list)
 
@@ -96,6 +108,78 @@ def _split_many(
     return [fit], val
 
 
+def _sort(
+    logs: list[tuple[str, pd.DataFrame]], p: Params
+) -> tuple[list, list, list, list]:
+    """The logs by kind: locked, with the force sensor, known weights, tension meter."""
+    weights = [(n, g) for n, g in logs if is_weight_log(g)]
+    tension = [(n, g) for n, g in logs if is_tension_log(g) and not is_weight_log(g)]
+    rest = [(n, g) for n, g in logs if not (is_weight_log(g) or is_tension_log(g))]
+    locked = [(n, g) for n, g in rest if is_locked(g, p)]
+    forced = [
+        (n, g)
+        for n, g in rest
+        if not is_locked(g, p) and {"F_Cn_x", "F_Cn_y", "F_Cn_z"} <= set(g.columns)
+    ]
+    return locked, forced, weights, tension
+
+
+def _motor_stage(res: IdentifyResult, locked: list, p: Params) -> None:
+    """Fit the motors on the first locked log, validate on the second; set ``res.params``
+    (whose spring sums and ``T0`` are already the absolute scales', when measured)."""
+    if not locked:
+        raise IdentificationError(
+            "motor identification needs a log with the Pantograph locked at P0 "
+            "(e.g. `uhp simulate excite-motor`); none of the logs is"
+        )
+    (fn, fit), (vn, val) = _split(locked)
+    if res.motor is None:
+        res.motor = identify_motor(fit, p)
+    p_new = apply_motor(res.params, res.motor)
+    # The logged torques are reported with p's k_t (identify_motor's assumption); the
+    # identified set predicts them through its own k_t, the prior set with gain 1.
+    k_t_rep = res.motor.k_t_reported
+    res.validation["motor"] = {
+        "log": vn,
+        "identified": validate_motor(val, p_new, k_t_reported=k_t_rep),
+        "before": validate_motor(val, p, k_t_reported=k_t_rep),
+        "fit": fn,
+    }
+    res.params = p_new
+
+
+def _pantograph_stage(res: IdentifyResult, forced: list) -> None:
+    """Fit the Pantograph on every log with the force sensor but the last, validate on it."""
+    if not forced:
+        raise IdentificationError(
+            "Pantograph identification needs a log with the handle's force sensor "
+            "(F_Cn_x/y/z) and a free Pantograph (e.g. `uhp simulate excite-pantograph`)"
+        )
+    sc = res.scales
+    gains = sc is not None and bool(np.all(np.isfinite(sc.force_gain[:2])))
+    if gains:  # the force sensor calibrated by the known weights
+        forced = [(n, correct_force(g, sc)) for n, g in forced]
+    fits, (vn, val) = _split_many(forced)
+    fn = ", ".join(n for n, _ in fits)
+    # T0 is not identifiable from locked logs, and on the Pantograph only a sweep of the
+    # whole workspace separates it from gravity: fit both, with the bodies' (CAD) prior on
+    # gravity, so that logs without such a sweep still give a valid set (notes say which);
+    # a tension meter's T0 (already in res.params) joins them with its standard error.
+    measured = sc is not None and sc.T0_measured
+    res.pantograph = identify_pantograph(
+        [g for _, g in fits], res.params, force_gain=not gains, springs=True,
+        pretension="gravity-prior", pretension_se=sc.T0_se if measured else None,
+    )  # fmt: skip
+    p_new = apply_pantograph(res.params, res.pantograph)
+    res.validation["pantograph"] = {
+        "log": vn,
+        "identified": validate_pantograph(val, p_new),
+        "before": validate_pantograph(val, res.params),
+        "fit": fn,
+    }
+    res.params = p_new
+
+
 def identify_logs(
     logs: list[tuple[str, pd.DataFrame]],
     p: Params,
@@ -103,16 +187,26 @@ def identify_logs(
 ) -> IdentifyResult:
     """Identify from ``logs`` (``(name, DataFrame)``) and return the identified parameter set.
 
-    Locked-Pantograph logs (:func:`is_locked`) serve the motor identification, logs with the
-    force sensor and a free Pantograph the Pantograph's; the drive and motors come first, since
-    the Pantograph's fit uses the drive's force.  The Pantograph's fit also identifies the
-    pretension ``T0`` and each drum's split of its spring sum; ``T0`` is separated from gravity
-    only by a log that sweeps the workspace (``uhp simulate excite-workspace``), and the
-    gravity terms carry the prior of the parameter set's bodies (``pretension="gravity-prior"``
-    of :func:`~uhp.identify.pantograph.identify_pantograph`; its notes say how much the logs
-    added).  The motor fit uses the first locked log and is validated on the second; the
-    Pantograph fit uses every log with the force sensor but the last, which validates it.  A
-    kind with one log is fitted on its first 70 % and validated on the rest.
+    The logs are sorted by kind, by what a lab can record with them:
+
+    * known-weights logs (columns ``F_known_x/y/z``, :func:`uhp.identify.scales.is_weight_log`)
+      and tension-meter logs (column ``T_meter_A``) fix the absolute scales first
+      (:func:`uhp.identify.scales.identify_scales`): each drum's spring sum and ``T0`` go into
+      the set, the force sensor's gains correct the force of every Pantograph log;
+    * locked-Pantograph logs (:func:`is_locked`) serve the motor identification; its
+      ``g × spring sum`` products then give ``k_t`` with the measured spring sums (else with
+      the set's, whose ±2 % bound its error);
+    * logs with the force sensor and a free Pantograph serve the Pantograph's, which also
+      identifies each drum's split of its spring sum and, unless a tension meter measured it,
+      the pretension ``T0``; ``T0`` is separated from gravity only by a log that sweeps the
+      workspace (``uhp simulate excite-workspace``), and the gravity terms then carry the
+      prior of the parameter set's bodies (``pretension="gravity-prior"`` of
+      :func:`~uhp.identify.pantograph.identify_pantograph`; its notes say how much the logs
+      added).
+
+    The motor fit uses the first locked log and is validated on the second; the Pantograph fit
+    uses every log with the force sensor but the last, which validates it.  A kind with one log
+    is fitted on its first 70 % and validated on the rest.
 
     Parameters
     ----------
@@ -125,52 +219,17 @@ def identify_logs(
     """
     if what not in ("motor", "pantograph", "all"):
         raise ValueError(f"what must be motor, pantograph or all, got {what!r}")
-    locked = [(n, g) for n, g in logs if is_locked(g, p)]
-    forced = [
-        (n, g)
-        for n, g in logs
-        if not is_locked(g, p) and {"F_Cn_x", "F_Cn_y", "F_Cn_z"} <= set(g.columns)
-    ]
+    locked, forced, weights, tension = _sort(logs, p)
     res = IdentifyResult(params=p)
+    if weights or tension:
+        p_geom = p
+        if locked and what != "pantograph":  # the motor fit's drum radius for the statics
+            res.motor = identify_motor(_split(locked)[0][1], p)
+            p_geom = apply_motor(p, res.motor)
+        res.scales = identify_scales([g for _, g in weights], [g for _, g in tension], p_geom)
+        res.params = apply_scales(p, res.scales)
     if what in ("motor", "all"):
-        if not locked:
-            raise IdentificationError(
-                "motor identification needs a log with the Pantograph locked at P0 "
-                "(e.g. `uhp simulate excite-motor`); none of the logs is"
-            )
-        (fn, fit), (vn, val) = _split(locked)
-        res.motor = identify_motor(fit, p)
-        p_new = apply_motor(p, res.motor)
-        # The logged torques are reported with p's k_t (identify_motor's assumption); the
-        # identified set predicts them through its own k_t, the prior set with gain 1.
-        k_t_rep = res.motor.k_t_reported
-        res.validation["motor"] = {
-            "log": vn,
-            "identified": validate_motor(val, p_new, k_t_reported=k_t_rep),
-            "before": validate_motor(val, p, k_t_reported=k_t_rep),
-            "fit": fn,
-        }
-        res.params = p_new
+        _motor_stage(res, locked, p)
     if what in ("pantograph", "all"):
-        if not forced:
-            raise IdentificationError(
-                "Pantograph identification needs a log with the handle's force sensor "
-                "(F_Cn_x/y/z) and a free Pantograph (e.g. `uhp simulate excite-pantograph`)"
-            )
-        fits, (vn, val) = _split_many(forced)
-        fn = ", ".join(n for n, _ in fits)
-        # T0 is not identifiable from locked logs, and on the Pantograph only a sweep of the
-        # whole workspace separates it from gravity: fit both, with the bodies' (CAD) prior on
-        # gravity, so that logs without such a sweep still give a valid set (notes say which).
-        res.pantograph = identify_pantograph(
-            [g for _, g in fits], res.params, pretension="gravity-prior", springs=True
-        )
-        p_new = apply_pantograph(res.params, res.pantograph)
-        res.validation["pantograph"] = {
-            "log": vn,
-            "identified": validate_pantograph(val, p_new),
-            "before": validate_pantograph(val, res.params),
-            "fit": fn,
-        }
-        res.params = p_new
+        _pantograph_stage(res, forced)
     return res
