@@ -21,7 +21,7 @@ from uhp.identify import identify_logs
 from uhp.identify import pantograph as ip
 from uhp.identify.motor import validate_motor
 from uhp.identify.pantograph import validate_pantograph
-from uhp.identify.scales import correct_force
+from uhp.identify.scales import correct_force, torque_constant_se
 from uhp.params import nominal
 from uhp.twin.logs import simulate_log
 from uhp.twin.procedures import procedure_log
@@ -95,7 +95,9 @@ def seed_row(p, seed: int) -> dict:
             100 * (sc.force_gain[a] - err.force_gain[a]), 100 * sc.force_gain_se[a],
             100 * (1.0 - err.force_gain[a]),
         )  # fmt: skip
-    k_se = 100 * np.hypot(*(sc.spring_sums_se / sums(t))) / 2
+    gK = [m.products[3] for m in res.motor.motors]
+    gK_se = [m.products_se[3] for m in res.motor.motors]
+    k_se = 100 * torque_constant_se(sc, np.hypot(*gK_se) / sum(gK), g.motor.k_t) / t.motor.k_t
     row["k_t"] = (rel(g.motor.k_t, t.motor.k_t), k_se, rel(p.motor.k_t, t.motor.k_t))
     vm, vp = res.validation["motor"], res.validation["pantograph"]
     mval, pval = logs[1][1], logs[4][1]

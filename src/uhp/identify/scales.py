@@ -41,6 +41,7 @@ __all__ = [
     "FORCE_COLUMNS",
     "KNOWN_FORCE_COLUMNS",
     "MIN_HOLD_ROWS",
+    "MIN_SINGULAR_RATIO",
     "TENSION_COLUMN",
     "Holds",
     "ScaleIdentification",
@@ -51,7 +52,9 @@ __all__ = [
     "is_tension_log",
     "is_weight_log",
     "pretension",
+    "lever_se",
     "spring_scales",
+    "torque_constant_se",
     "weight_holds",
 ]
 
@@ -70,6 +73,13 @@ TENSION_METER_ACCURACY = 0.5
 GRAVITY_PRIOR_REL = 0.029
 #: [-] Relative standard uncertainty of a prior ``T0`` (spec §6: ±10 %, uniform).
 T0_PRIOR_REL = 0.10 / math.sqrt(3.0)
+#: [m] Standard uncertainty of a Pantograph length (spec §6: ±0.5 mm, uniform): the lever
+#: ``c = L_C / l3`` from the handle to ``P_Tr`` scales the known force as the drive sees it.
+LENGTH_SE = 0.5e-3 / math.sqrt(3.0)
+#: The static fit's smallest scaled singular value must be at least this share of its
+#: largest (a full set of holds gives ≈ 0.6; pulls along one axis leave the other drum's
+#: spring sum to second-order terms, ≈ 0.01).
+MIN_SINGULAR_RATIO = 0.05
 _SPRING_TOL = 0.02  # spec §6: k_S ±2 %: the scale of the static fit's spring columns
 _DRUM_COLUMNS = ("q_m1", "q_m2", "n_SA", "n_SB")
 
@@ -206,7 +216,7 @@ def spring_scales(holds: Holds, p: Params, T0_se: float) -> SpringFit:
     potentiometers and encoders, the drive's gradient-form force, ``p``'s geometry, ``T0`` and
     bodies).  The covariance is the fit's (residual scatter) plus the propagated uncertainty of
     ``T0`` (``T0_se``), of the prior's gravity (:data:`GRAVITY_PRIOR_REL`) and of the known
-    forces (:data:`KNOWN_FORCE_ERROR`).  The Jacobian's columns are scaled by the spec's
+    forces (:data:`KNOWN_FORCE_ERROR`) with the lever's (:func:`lever_se`).  The Jacobian's columns are scaled by the spec's
     tolerances (2 % on ``s``, the bow's 60 µm) for its singular values.
 
     Raises
@@ -224,7 +234,7 @@ def spring_scales(holds: Holds, p: Params, T0_se: float) -> SpringFit:
     sol = least_squares(fun, np.zeros(4), method="lm", x_scale=1.0)
     J = sol.jac
     sv = np.linalg.svd(J, compute_uv=False)
-    if not (np.all(np.isfinite(sol.fun)) and sv[-1] > 1e-9 * sv[0]):
+    if not (np.all(np.isfinite(sol.fun)) and sv[-1] > MIN_SINGULAR_RATIO * sv[0]):
         raise IdentificationError(
             "the known-weights holds do not determine both drums' spring sums and the "
             f"potentiometer bows (singular values {np.array2string(sv, precision=3)} N m): "
@@ -242,7 +252,7 @@ def spring_scales(holds: Holds, p: Params, T0_se: float) -> SpringFit:
         args = {"T0": T0, **kw}
         dr = (_balance(p, holds, 1.0 + x[:2], x[2:], **args) - base) / h
         sens.append(-Jp @ dr)
-    sd = (T0_se, GRAVITY_PRIOR_REL, KNOWN_FORCE_ERROR / math.sqrt(3.0))
+    sd = (T0_se, GRAVITY_PRIOR_REL, math.hypot(KNOWN_FORCE_ERROR / math.sqrt(3.0), lever_se(p)))
     for dz, s in zip(sens, sd, strict=True):
         cov_z = cov_z + s * s * np.outer(dz, dz)
     cov = np.zeros((5, 5))
@@ -251,6 +261,23 @@ def spring_scales(holds: Holds, p: Params, T0_se: float) -> SpringFit:
     cov[4, 4] = T0_se**2
     rms = float(np.sqrt(np.mean(base**2)))
     return SpringFit(1.0 + x[:2], x[2:], cov, sv, rms)
+
+
+def lever_se(p: Params) -> float:
+    """Relative standard uncertainty of the lever ``c = (l4 + d1 + l7) / l3`` [-] from the
+    lengths' tolerance (:data:`LENGTH_SE` each): ``F_known`` enters the balance as ``c F``."""
+    return math.hypot(LENGTH_SE / p.pantograph.l3, math.sqrt(3.0) * LENGTH_SE / p.L_C)
+
+
+def torque_constant_se(ident: ScaleIdentification, products_rel_se: float, k_t: float) -> float:
+    """Standard error of ``k_t = k_t_reported r² Σ sums / Σ g sums`` [N·m/A] with the spring
+    sums of ``ident`` (their covariance) and the motor fit's products' relative standard
+    error ``products_rel_se`` (of ``Σ g (k_upper + k_lower)``) [-]."""
+    i, j = ident.names.index("drive.spring_sum_1"), ident.names.index("drive.spring_sum_2")
+    cov = ident.corr * np.outer(ident.std, ident.std)
+    var = cov[i, i] + cov[j, j] + 2.0 * cov[i, j]
+    total = ident.values[i] + ident.values[j]
+    return k_t * math.hypot(math.sqrt(var) / total, products_rel_se)
 
 
 def pretension(
@@ -427,7 +454,8 @@ def identify_scales(
                 T0 = pretension(tension, p, bow[0], bow_se[0])
         notes.append(
             "spring sums from the static balance of the known weights; their standard errors "
-            "include T0's, the prior gravity's (±2.9 %) and the weights' (±0.1 %) uncertainty"
+            "include T0's, the prior gravity's (±2.9 %), the weights' (±0.1 %) and the lever "
+            "c's (lengths ±0.5 mm) uncertainty"
         )
     if not tension:
         notes.append("T0 not measured (no tension-meter log): the prior's, ±10 %")
