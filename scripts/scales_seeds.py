@@ -24,9 +24,9 @@ from uhp.identify.pantograph import validate_pantograph
 from uhp.identify.scales import correct_force, torque_constant_se
 from uhp.params import nominal
 from uhp.twin.logs import simulate_log
-from uhp.twin.procedures import procedure_log
+from uhp.twin.procedures import procedure_log, robot_sensor_errors
 from uhp.twin.scenarios import motor_excitation, pantograph_excitation, workspace_excitation
-from uhp.twin.sensors import SPEC_SENSORS, draw_sensor_errors
+from uhp.twin.sensors import SPEC_SENSORS
 from uhp.twin.truth import truth_params
 
 WEIGHTS_DURATION = 160.0  #: [s] known-weights log
@@ -35,7 +35,7 @@ TENSION_DURATION = 5.0  #: [s] tension-meter log
 
 def sensor_errors(seed: int):
     """The fixed errors of the robot's one set of sensors (its own stream)."""
-    return draw_sensor_errors(np.random.default_rng([seed, 1414]), SPEC_SENSORS)
+    return robot_sensor_errors(seed, SPEC_SENSORS)
 
 
 def logs_for(p, seed: int, scales: bool = True):
@@ -82,7 +82,7 @@ def seed_row(p, seed: int) -> dict:
     nom = dict(zip(names, ip.base_parameters(p), strict=True))
     sums = lambda q: np.array([q.drive.k_S[0] + q.drive.k_S[2], q.drive.k_S[1] + q.drive.k_S[3]])  # noqa: E731
     row = {"seed": seed, "fit_s": t_fit}
-    row["T0"] = (g.drive.T0 - t.drive.T0, res.pantograph.pretension_se, p.drive.T0 - t.drive.T0)
+    row["T0"] = (g.drive.T0 - t.drive.T0, sc.T0_se, p.drive.T0 - t.drive.T0)
     for n in ("S[0]", "S[2]", "M_alpha[0]", "M_phi[0]"):
         row[n] = (rel(est[n], tru[n]), 100 * se[n] / abs(tru[n]), rel(nom[n], tru[n]))
     for j in range(2):

@@ -13,14 +13,14 @@ from uhp.identify import pantograph as ip
 from uhp.identify import scales as S
 from uhp.params import nominal
 from uhp.twin.logs import simulate_log
-from uhp.twin.procedures import procedure_log
+from uhp.twin.procedures import procedure_log, robot_sensor_errors
 from uhp.twin.scenarios import (
     KNOWN_WEIGHTS,
     motor_excitation,
     pantograph_excitation,
     workspace_excitation,
 )
-from uhp.twin.sensors import SPEC_SENSORS, SensorConfig, draw_sensor_errors
+from uhp.twin.sensors import SPEC_SENSORS, SensorConfig
 from uhp.twin.truth import truth_params
 
 P = nominal()
@@ -136,7 +136,7 @@ SEEDS = range(8)
 
 def _seed_logs(seed):
     robot = truth_params(P, seed)
-    err = draw_sensor_errors(np.random.default_rng([seed, 1414]), SPEC_SENSORS)  # one sensor set
+    err = robot_sensor_errors(seed, SPEC_SENSORS)  # one sensor set
     out = []
     for kind, sc, noises in (
         ("motor", motor_excitation(robot.params, duration=20.0, seed=seed), (1, 2)),
@@ -183,8 +183,7 @@ def test_scales_discriminate_on_seeds_0_to_7(seeds):
     for seed, (robot, err, res, _) in seeds.items():
         t, g, sc = robot.params, res.params, res.scales
         ts = _sums(t)
-        checks = {"T0": (g.drive.T0 - t.drive.T0, P.drive.T0 - t.drive.T0,
-                         res.pantograph.pretension_se)}  # fmt: skip
+        checks = {"T0": (g.drive.T0 - t.drive.T0, P.drive.T0 - t.drive.T0, sc.T0_se)}
         for j in range(2):
             checks[f"sum{j + 1}"] = (
                 _sums(g)[j] / ts[j] - 1, _sums(P)[j] / ts[j] - 1, sc.spring_sums_se[j] / ts[j]

@@ -472,6 +472,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     from . import io as uhp_io
     from .twin import scenarios
     from .twin.logs import simulate_log
+    from .twin.procedures import PROCEDURES, procedure_log, robot_sensor_errors
     from .twin.sensors import SPEC_SENSORS
     from .twin.truth import truth_params
 
@@ -492,13 +493,15 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         "excite-workspace": scenarios.workspace_excitation,
     }
     scenario = args.scenario
+    err = robot_sensor_errors(seed, SPEC_SENSORS) if args.robot_sensors else None
+    kw = {"seed": seed, "duration": args.duration, "noise_seed": args.noise_seed}
     try:
-        if scenario in excitations:
-            scenario = excitations[scenario](robot.params, duration=args.duration, seed=seed)
-        log = simulate_log(
-            scenario, robot, SPEC_SENSORS, seed=seed, duration=args.duration,
-            noise_seed=args.noise_seed,
-        )  # fmt: skip
+        if scenario in PROCEDURES:
+            log = procedure_log(scenario, robot, SPEC_SENSORS, sensor_errors=err, **kw)
+        else:
+            if scenario in excitations:
+                scenario = excitations[scenario](robot.params, duration=args.duration, seed=seed)
+            log = simulate_log(scenario, robot, SPEC_SENSORS, sensor_errors=err, **kw)
     except ValueError as exc:  # e.g. a duration too short for an excitation's sweep
         raise _BadInput(f"{args.scenario}: --duration {args.duration:g} s: {exc}") from exc
     try:
@@ -517,7 +520,10 @@ Identifies parameters from logs (CSV or Parquet, spec §8 columns): the motors' 
 (`uhp simulate excite-motor` on the twin), and the Pantograph's base inertial parameters, the
 pretension T0 and the spring split from logs with the handle's force sensor and a free
 Pantograph (`uhp simulate excite-workspace` separates T0 from gravity, `uhp simulate
-excite-pantograph` adds the user's force).  The motor fit is validated on the second locked
+excite-pantograph` adds the user's force).  Logs with F_known_x/y/z (known weights, drums
+held: `uhp simulate known-weights`) and with T_meter_A (a tension meter at rest: `uhp simulate
+tension-meter`) fix the absolute scales: the spring sums, T0, the force sensor's gains (which
+then correct the Pantograph logs) and with them k_t (docs/identification.md).  The motor fit is validated on the second locked
 log, the Pantograph fit (all its other logs) on the last of its logs; a kind with one log on
 the last 30 % of it.  Writes a complete, valid parameter file: identified values replace those
 of --params.
@@ -530,6 +536,7 @@ examples:
 
 def _cmd_identify(args: argparse.Namespace) -> int:
     from .identify import IdentificationError, identify_logs, is_locked
+    from .identify.scales import is_tension_log, is_weight_log
     from .logmap import check_plausible
     from .params import dump_params
 
@@ -542,6 +549,8 @@ def _cmd_identify(args: argparse.Namespace) -> int:
     logs = [(str(path), uhp_io.read_log(path, logmap, p)) for path in args.logs]
     for name, log in logs:
         check_plausible(log, p, logmap or LogMap(), name)
+        if is_weight_log(log) or is_tension_log(log):
+            continue
         if not is_locked(log, p) and not {"F_Cn_x", "F_Cn_y", "F_Cn_z"} <= set(log.columns):
             print(
                 f"note: {name}: not used: neither taken with the Pantograph locked at P0 (motor "
@@ -552,6 +561,12 @@ def _cmd_identify(args: argparse.Namespace) -> int:
     except IdentificationError as exc:
         raise _BadInput(f"cannot identify: {exc}") from exc
     print(f"starting parameters: {p_source}")
+    if res.scales is not None:
+        print("\nabsolute scales (known weights, tension meter): estimate ± standard error")
+        for name, v, se in zip(res.scales.names, res.scales.values, res.scales.std, strict=True):
+            print(f"  {name:<22} = {v:.6g} ± {se:.2g}")
+        for note in res.scales.notes:
+            print(f"  note: {note}")
     if res.motor is not None:
         print("\nmotors (Eq 19), per drum: estimate ± standard error")
         t = res.motor.table()
@@ -904,11 +919,15 @@ def _add_simulate(verbs: argparse._SubParsersAction) -> None:
             "excite-motor",
             "excite-pantograph",
             "excite-workspace",
+            "known-weights",
+            "tension-meter",
         ),
         metavar="SCENARIO",
-        help="kinematics, drive, pantograph, whole (spec §7), or the identification "
+        help="kinematics, drive, pantograph, whole (spec §7), the identification "
         "excitations excite-motor (Pantograph locked), excite-pantograph (the user moves the "
-        "handle) and excite-workspace (the drums sweep the workspace, nobody at the handle)",
+        "handle) and excite-workspace (the drums sweep the workspace, nobody at the handle), "
+        "or the absolute-scale procedures known-weights (weights pull the handle, drums held; "
+        "adds F_known_x/y/z) and tension-meter (at rest; adds T_meter_A)",
     )
     sim.add_argument(
         "--duration", type=float, required=True, metavar="S",
@@ -921,6 +940,11 @@ def _add_simulate(verbs: argparse._SubParsersAction) -> None:
         help="seed of the truth robot (and of the noise, unless --noise-seed)",
     )  # fmt: skip
     sim.add_argument("--noise-seed", type=int, metavar="N", help="seed of the sensor noise")
+    sim.add_argument(
+        "--robot-sensors", action="store_true",
+        help="the truth robot's one set of sensor errors (the same in every log of the seed, "
+        "so that a calibration log carries over), instead of a set drawn for this log",
+    )  # fmt: skip
     sim.set_defaults(func=_cmd_simulate)
 
 

@@ -163,12 +163,13 @@ def _pantograph_stage(res: IdentifyResult, forced: list) -> None:
     fn = ", ".join(n for n, _ in fits)
     # T0 is not identifiable from locked logs, and on the Pantograph only a sweep of the
     # whole workspace separates it from gravity: fit both, with the bodies' (CAD) prior on
-    # gravity, so that logs without such a sweep still give a valid set (notes say which);
-    # a tension meter's T0 (already in res.params) joins them with its standard error.
+    # gravity, so that logs without such a sweep still give a valid set (notes say which).
+    # A tension meter's T0 (already in res.params) is kept: its error (±0.5 N) is unbiased,
+    # the sweep's carries the geometry's bias (docs/identification.md, "Absolute scales").
     measured = sc is not None and sc.T0_measured
     res.pantograph = identify_pantograph(
         [g for _, g in fits], res.params, force_gain=not gains, springs=True,
-        pretension="gravity-prior", pretension_se=sc.T0_se if measured else None,
+        pretension="fixed" if measured else "gravity-prior",
     )  # fmt: skip
     p_new = apply_pantograph(res.params, res.pantograph)
     res.validation["pantograph"] = {

@@ -961,22 +961,6 @@ def _prior_rows(
     return Wp @ E, Wp @ mean
 
 
-def _pretension_row(
-    groups: list[tuple[str, int]],
-    n_cols: int,
-    se: float,
-    prior: tuple[np.ndarray, np.ndarray] | None,
-) -> tuple[np.ndarray, np.ndarray]:
-    """``prior`` (or none) plus the whitened row ``ΔT0 / se = 0`` of a measured ``T0``."""
-    names = [g for g, _ in groups]
-    k = sum(n for _, n in groups[: names.index("pretension")])
-    R = np.zeros((1, n_cols))
-    R[0, k] = 1.0 / se
-    if prior is None:
-        return R, np.zeros(1)
-    return np.vstack([prior[0], R]), np.concatenate([prior[1], [0.0]])
-
-
 def _fit_notes(
     names: tuple[str, ...], se: np.ndarray, poor: list[str], damping: bool, force_gain: bool
 ) -> list[str]:
@@ -1055,7 +1039,6 @@ def identify_pantograph(
     pretension: str = "fixed",
     springs: bool = False,
     cutoff: float = FILTER_CUTOFF,
-    pretension_se: float | None = None,
 ) -> PantographIdentification:
     """Identify the Pantograph's base inertial parameters from logs with the force sensor.
 
@@ -1096,10 +1079,6 @@ def identify_pantograph(
         sums are the motor identification's, :func:`uhp.identify.motor.apply_motor`).
     cutoff : float
         Cutoff of the zero-phase low-pass applied to ``q`` and ``Q`` [Hz].
-    pretension_se : float, optional
-        With ``pretension="fit"`` or ``"gravity-prior"``: a measurement of ``T0`` (``p``'s
-        value, e.g. a tension meter's, :mod:`uhp.identify.scales`) with this standard error
-        [N], combined with the logs by one regularisation row.
 
     Returns
     -------
@@ -1130,8 +1109,6 @@ def identify_pantograph(
     if use_prior:
         index, mean, pcov = gravity_prior(p)
         prior = _prior_rows(index, mean, pcov, A.shape[-1])
-    if fit_t0 and pretension_se is not None:
-        prior = _pretension_row(groups, A.shape[-1], pretension_se, prior)
     fit = _solve(A, rows.Q, weighted, n_eff=2.0 * cutoff * rows.duration, prior=prior, group=group)
     theta, cov = fit.theta[:nb], fit.cov[:nb, :nb]
     se = np.sqrt(np.diag(cov))

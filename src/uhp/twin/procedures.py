@@ -21,11 +21,12 @@ import pandas as pd
 
 from . import scenarios
 from .logs import simulate_log
-from .sensors import SensorConfig, SensorErrors
+from .sensors import SensorConfig, SensorErrors, draw_sensor_errors
 from .truth import TruthRobot
 
 __all__ = [
     "PROCEDURES",
+    "robot_sensor_errors",
     "TENSION_METER_ACCURACY",
     "TENSION_METER_NOISE",
     "procedure_log",
@@ -39,6 +40,13 @@ PROCEDURES = ("known-weights", "tension-meter")
 TENSION_METER_ACCURACY = 0.5
 #: [N] Standard deviation of its reading noise per sample (a digital meter logged at 1 kHz).
 TENSION_METER_NOISE = 0.2
+
+
+def robot_sensor_errors(seed: int, config: SensorConfig) -> SensorErrors:
+    """The fixed errors of truth robot ``seed``'s one physical set of sensors (bows, biases,
+    force gains), from a stream of their own: give them to every log of the robot
+    (``simulate_log(..., sensor_errors=)``) so that a calibration carries over."""
+    return draw_sensor_errors(np.random.default_rng([seed, 1414]), config)
 
 
 def procedure_scenario(
