@@ -31,6 +31,7 @@ from uhp.twin.truth import truth_params
 
 WEIGHTS_DURATION = 160.0  #: [s] known-weights log
 TENSION_DURATION = 5.0  #: [s] tension-meter log
+UNHOOKED_DURATION = 40.0  #: [s] cables-unhooked log
 
 
 def sensor_errors(seed: int):
@@ -54,7 +55,11 @@ def logs_for(p, seed: int, scales: bool = True):
             )
             out.append((f"{kind}{n}", log))
     if scales:
-        for name, dur, n in (("known-weights", WEIGHTS_DURATION, 3), ("tension-meter", TENSION_DURATION, 4)):
+        for name, dur, n in (
+            ("known-weights", WEIGHTS_DURATION, 3),
+            ("tension-meter", TENSION_DURATION, 4),
+            ("cables-unhooked", UNHOOKED_DURATION, 5),
+        ):
             log = procedure_log(
                 name, robot, SPEC_SENSORS, duration=dur, seed=seed, noise_seed=10 * seed + n,
                 sensor_errors=err,
@@ -82,7 +87,9 @@ def seed_row(p, seed: int) -> dict:
     nom = dict(zip(names, ip.base_parameters(p), strict=True))
     sums = lambda q: np.array([q.drive.k_S[0] + q.drive.k_S[2], q.drive.k_S[1] + q.drive.k_S[3]])  # noqa: E731
     row = {"seed": seed, "fit_s": t_fit}
-    row["T0"] = (g.drive.T0 - t.drive.T0, sc.T0_se, p.drive.T0 - t.drive.T0)
+    T0_se = res.pantograph.pretension_se
+    row["T0"] = (g.drive.T0 - t.drive.T0, T0_se if np.isfinite(T0_se) else sc.T0_se,
+                 p.drive.T0 - t.drive.T0)  # fmt: skip
     for n in ("S[0]", "S[2]", "M_alpha[0]", "M_phi[0]"):
         row[n] = (rel(est[n], tru[n]), 100 * se[n] / abs(tru[n]), rel(nom[n], tru[n]))
     for j in range(2):

@@ -6,6 +6,8 @@
   from logs with the handle's force sensor, and a physically consistent parameter set.
 * :mod:`uhp.identify.scales`: the absolute scales (force-sensor gains, each drum's spring sum,
   ``T0``) from known-weights and tension-meter logs, which the two fits above cannot separate.
+* :mod:`uhp.identify.unhooked`: the Pantograph's gravity and inertia from logs with the
+  drive's cables unhooked (no pretension), the pose from the inclinometer.
 * :func:`identify_logs`: all of them, from a list of logs sorted by kind, each validated on a log (or
   the part of one) not used for fitting; this is what ``uhp identify`` runs.
 """
@@ -31,6 +33,7 @@ from .pantograph import (
     identify_pantograph,
     validate_pantograph,
 )
+from .unhooked import UnhookedIdentification, identify_unhooked, is_unhooked_log
 from .scales import (
     ScaleIdentification,
     apply_scales,
@@ -46,6 +49,7 @@ __all__ = [
     "MotorIdentification",
     "PantographIdentification",
     "ScaleIdentification",
+    "UnhookedIdentification",
     "identify_logs",
     "is_locked",
 ]
@@ -80,6 +84,7 @@ class IdentifyResult:
     motor: MotorIdentification | None = None
     pantograph: PantographIdentification | None = None
     scales: ScaleIdentification | None = None
+    unhooked: UnhookedIdentification | None = None
     validation: dict[str, dict[str, float]] = field(default_factory=dict)
     notes: list[str] = field(default_factory=list)
 
@@ -108,20 +113,24 @@ def _split_many(
     return [fit], val
 
 
-def _sort(
-    logs: list[tuple[str, pd.DataFrame]], p: Params
-) -> tuple[list, list, list, list]:
-    """The logs by kind: locked, with the force sensor, known weights, tension meter."""
+def _procedure(log: pd.DataFrame) -> bool:
+    return is_weight_log(log) or is_tension_log(log) or is_unhooked_log(log)
+
+
+def _sort(logs: list[tuple[str, pd.DataFrame]], p: Params) -> tuple[list, ...]:
+    """The logs by kind: locked, with the force sensor, known weights, tension meter, cables
+    unhooked."""
     weights = [(n, g) for n, g in logs if is_weight_log(g)]
     tension = [(n, g) for n, g in logs if is_tension_log(g) and not is_weight_log(g)]
-    rest = [(n, g) for n, g in logs if not (is_weight_log(g) or is_tension_log(g))]
+    unhooked = [(n, g) for n, g in logs if is_unhooked_log(g) and not is_weight_log(g)]
+    rest = [(n, g) for n, g in logs if not _procedure(g)]
     locked = [(n, g) for n, g in rest if is_locked(g, p)]
     forced = [
         (n, g)
         for n, g in rest
         if not is_locked(g, p) and {"F_Cn_x", "F_Cn_y", "F_Cn_z"} <= set(g.columns)
     ]
-    return locked, forced, weights, tension
+    return locked, forced, weights, tension, unhooked
 
 
 def _motor_stage(res: IdentifyResult, locked: list, p: Params) -> None:
@@ -165,12 +174,25 @@ def _pantograph_stage(res: IdentifyResult, forced: list) -> None:
     # whole workspace separates it from gravity: fit both, with the bodies' (CAD) prior on
     # gravity, so that logs without such a sweep still give a valid set (notes say which).
     # A tension meter's T0 (already in res.params) is kept: its error (±0.5 N) is unbiased,
-    # the sweep's carries the geometry's bias (docs/identification.md, "Absolute scales").
+    # the sweep's carries the CAD prior's bias on gravity; with gravity measured on unhooked
+    # cables, the sweep's T0 is better than the meter's (docs/identification.md, "Absolute
+    # scales").
     measured = sc is not None and sc.T0_measured
+    gravity = None
+    if res.unhooked is not None:  # gravity measured without the pretension
+        u = res.unhooked
+        index = np.array([i for i, n in enumerate(u.names) if n.startswith("S[")])
+        gravity = (index, u.base[index], u.covariance[np.ix_(index, index)])
     res.pantograph = identify_pantograph(
         [g for _, g in fits], res.params, force_gain=not gains, springs=True,
-        pretension="fixed" if measured else "gravity-prior",
+        pretension="fixed" if measured and gravity is None else "gravity-prior", gravity=gravity,
     )  # fmt: skip
+    if measured and np.isfinite(res.pantograph.pretension):
+        res.notes.append(
+            f"T0: tension meter {sc.T0:.2f} ± {sc.T0_se:.2f} N, the workspace sweep with the "
+            f"unhooked logs' gravity {res.pantograph.pretension:.2f} ± "
+            f"{res.pantograph.pretension_se:.2f} N (the set's)"
+        )
     p_new = apply_pantograph(res.params, res.pantograph)
     res.validation["pantograph"] = {
         "log": vn,
@@ -205,6 +227,11 @@ def identify_logs(
       :func:`~uhp.identify.pantograph.identify_pantograph`; its notes say how much the logs
       added).
 
+    * logs with the cables unhooked (column ``cables_hooked`` = 0,
+      :func:`uhp.identify.unhooked.is_unhooked_log`) give the Pantograph's gravity without the
+      pretension (:func:`uhp.identify.unhooked.identify_unhooked`), which replaces the bodies'
+      prior in the Pantograph's fit.
+
     The motor fit uses the first locked log and is validated on the second; the Pantograph fit
     uses every log with the force sensor but the last, which validates it.  A kind with one log
     is fitted on its first 70 % and validated on the rest.
@@ -220,7 +247,7 @@ def identify_logs(
     """
     if what not in ("motor", "pantograph", "all"):
         raise ValueError(f"what must be motor, pantograph or all, got {what!r}")
-    locked, forced, weights, tension = _sort(logs, p)
+    locked, forced, weights, tension, unhooked = _sort(logs, p)
     res = IdentifyResult(params=p)
     if weights or tension:
         p_geom = p
@@ -229,6 +256,11 @@ def identify_logs(
             p_geom = apply_motor(p, res.motor)
         res.scales = identify_scales([g for _, g in weights], [g for _, g in tension], p_geom)
         res.params = apply_scales(p, res.scales)
+    if unhooked and what != "motor":
+        sc = res.scales
+        gain = sc.force_gain if sc is not None and np.all(np.isfinite(sc.force_gain)) else None
+        gain_se = sc.force_gain_se if gain is not None else None
+        res.unhooked = identify_unhooked([g for _, g in unhooked], p, gain, gain_se)
     if what in ("motor", "all"):
         _motor_stage(res, locked, p)
     if what in ("pantograph", "all"):

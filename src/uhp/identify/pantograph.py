@@ -1039,6 +1039,7 @@ def identify_pantograph(
     pretension: str = "fixed",
     springs: bool = False,
     cutoff: float = FILTER_CUTOFF,
+    gravity: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
 ) -> PantographIdentification:
     """Identify the Pantograph's base inertial parameters from logs with the force sensor.
 
@@ -1079,6 +1080,10 @@ def identify_pantograph(
         sums are the motor identification's, :func:`uhp.identify.motor.apply_motor`).
     cutoff : float
         Cutoff of the zero-phase low-pass applied to ``q`` and ``Q`` [Hz].
+    gravity : (index, mean, cov), optional
+        A measured prior on the gravity terms in :func:`gravity_prior`'s form, e.g. from logs
+        with the cables unhooked (:mod:`uhp.identify.unhooked`); it replaces the bodies' prior
+        of ``"gravity-prior"`` and applies with any ``pretension``.
 
     Returns
     -------
@@ -1098,7 +1103,7 @@ def identify_pantograph(
             f"pretension must be 'fixed', 'fit' or 'gravity-prior', got {pretension!r}"
         )
     fit_t0 = pretension != "fixed"
-    use_prior = pretension == "gravity-prior"
+    use_prior = pretension == "gravity-prior" or gravity is not None
     n_logs, rows, group = _stacked_rows(log, p, cutoff)
     A, groups = _design(
         p, rows, damping, force_gain, offset, pretension=fit_t0, springs=springs, log_index=group
@@ -1107,7 +1112,7 @@ def identify_pantograph(
     nb = len(bm.names)
     prior = None
     if use_prior:
-        index, mean, pcov = gravity_prior(p)
+        index, mean, pcov = gravity_prior(p) if gravity is None else gravity
         prior = _prior_rows(index, mean, pcov, A.shape[-1])
     fit = _solve(A, rows.Q, weighted, n_eff=2.0 * cutoff * rows.duration, prior=prior, group=group)
     theta, cov = fit.theta[:nb], fit.cov[:nb, :nb]

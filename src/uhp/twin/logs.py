@@ -38,11 +38,14 @@ __all__ = [
 ]
 
 
-def static_equilibrium(p: Params, user: User | None = None) -> np.ndarray:
+def static_equilibrium(
+    p: Params, user: User | None = None, cables_unhooked: bool = False
+) -> np.ndarray:
     """Pantograph pose ``(alpha, phi1)`` at rest on the springs with the drums at 0 [rad].
 
     Gravity against the gradient-form spring force (with ``d1 != 0`` the rest pose ``P0`` is
-    not an equilibrium, spec §3), the user's arm at its reference (no force at ``P_Cn`` = rest).
+    not an equilibrium, spec §3), the user's arm at its reference (no force at ``P_Cn`` = rest);
+    with ``cables_unhooked`` gravity against the arm alone.
 
     Parameters
     ----------
@@ -62,7 +65,7 @@ def static_equilibrium(p: Params, user: User | None = None) -> np.ndarray:
 
     def residual(q: np.ndarray) -> np.ndarray:
         P = pantograph.P_Tr_from_angles(p, q[0], q[1])
-        F = drive.drive_state(p, P, q_m, form="gradient").F_Tr
+        F = np.zeros(3) if cables_unhooked else drive.drive_state(p, P, q_m, form="gradient").F_Tr
         F_Cn = user.stiffness * (rest - pantograph.contact_from_transmission(p, P))
         return dy.generalised_force(p, q, F, F_Cn) - dy.gravity(p, q)
 
@@ -101,7 +104,7 @@ def run_scenario(
     """
     x0 = np.zeros(8)
     if not sc.pantograph_locked:
-        x0[:2] = static_equilibrium(p, sc.user)
+        x0[:2] = static_equilibrium(p, sc.user, sc.cables_unhooked)
     held = sc.user_signals is None
     return simulate(
         p, x0, len(sc.t), dt=float(sc.t[1] - sc.t[0]), substeps=substeps,
@@ -109,7 +112,7 @@ def run_scenario(
         user=sc.user, P_ref=sc.P_ref if held else None, V_ref=sc.V_ref if held else None,
         F_ext=sc.F_ext if held else None, user_signals=sc.stage_signals(substeps),
         joint_damping=joint_damping, pantograph_locked=sc.pantograph_locked, sensors=sensors,
-        t0=float(sc.t[0]),
+        t0=float(sc.t[0]), cables_unhooked=sc.cables_unhooked,
     )  # fmt: skip
 
 

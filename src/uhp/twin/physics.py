@@ -8,6 +8,10 @@ State ``x = (alpha, phi1, alpha', phi1', q_m1, q_m2, q_m1', q_m2')`` (rad, rad/s
   the linear law and flag ``SLACK_CABLE``).  It acts on the Pantograph by the *gradient form*
   ``F_Tr = -Σ T_i ∂n_i/∂P_Tr`` and on the drums by ``tau_S = ∂U_s/∂q_m``, so the spring energy
   ``U_s`` balances exactly (:func:`uhp.twin.simulator.state_energy`).
+* **Cables unhooked** (:attr:`TwinConstants.unhooked`, the absolute-scale procedure of
+  :mod:`uhp.identify.unhooked`): the cables taken off the transmission point, so the drive
+  exerts no force on the Pantograph nor torque on the drums, and the springs hang slack at
+  their free length (``n_i = -T0/k_i``, ``T_i = 0``, what the potentiometers then read).
 * **Motors** (Eq 19): ``I_m q̈_m + B_m q̇_m + F_c tanh(c_f q̇_m) = tau_m - tau_S``, ``tau_m`` held
   over the control period (a motor drive's zero-order hold).
 * **Pantograph** (spec §3): :func:`uhp._kernels.eom_terms`, ``M q̈ + C q̇ + G = J_Trᵀ (F_Tr -
@@ -41,6 +45,7 @@ __all__ = [
     "rk4_period",
     "springs",
     "truth_row",
+    "unhooked_springs",
     "with_torque",
 ]
 
@@ -66,6 +71,7 @@ class TwinConstants(NamedTuple):
     r_stop: float  #: end-stop radius of the handle about its rest point [m] (inf: none)
     K_stop: float  #: end-stop stiffness [N/m]
     D_stop: float  #: end-stop damping [N s/m]
+    unhooked: bool = False  #: cables off the transmission point: no drive force (docstring)
 
 
 @numba.njit(cache=True, inline="always")
@@ -103,6 +109,17 @@ def springs(P, q1, q2, m, out):
 
 
 @numba.njit(cache=True, inline="always")
+def unhooked_springs(m, out):
+    """The spring record of :func:`springs` with the cables off the transmission point: free
+    lengths ``n_i = -T0/k_i``, no tension, torque or force; returns ``F_Tr`` and ``tau_S``."""
+    for i in range(4):
+        out[i] = -m.T0 / m.k_S[i]
+    for i in range(4, N_SPRING):
+        out[i] = 0.0
+    return 0.0, 0.0, 0.0, 0.0, 0.0
+
+
+@numba.njit(cache=True, inline="always")
 def drum_acceleration(tau, tau_S, w, m):
     """Eq 19 at the drum: ``q̈_m = (tau_m - tau_S - B_m q̇_m - F_c tanh(c_f q̇_m)) / I_m``."""
     return (tau - tau_S - m.B_m * w - m.F_c * np.tanh(m.c_f * w)) / m.I_m
@@ -132,7 +149,10 @@ def rhs(x, tau1, tau2, u, m, tw, sp, out):
     a, f, ad, fd, q1, q2, w1, w2 = x[0], x[1], x[2], x[3], x[4], x[5], x[6], x[7]
     sa, ca, s1, c1 = np.sin(a), np.cos(a), np.sin(f), np.cos(f)
     P = K._P_Tr_at_i(sa, ca, s1, c1, m.l3)
-    Fx, Fy, Fz, tS1, tS2 = springs(P, q1, q2, m, sp)
+    if tw.unhooked:
+        Fx, Fy, Fz, tS1, tS2 = unhooked_springs(m, sp)
+    else:
+        Fx, Fy, Fz, tS1, tS2 = springs(P, q1, q2, m, sp)
     out[4] = w1
     out[5] = w2
     out[6] = drum_acceleration(tau1, tS1, w1, m)

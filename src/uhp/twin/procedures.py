@@ -12,6 +12,9 @@ procedure's log by:
   meter's reading of cable A (the sensed upper spring of drum 1) at rest: the true tension
   plus the meter's fixed error (uniform within :data:`TENSION_METER_ACCURACY`) and its
   reading noise (:data:`TENSION_METER_NOISE`).
+* ``cables-unhooked`` (:func:`~uhp.twin.scenarios.unhooked_excitation`): ``cables_hooked``
+  = 0 in every row, the lab's note that the drive's cables were off the transmission point
+  (the potentiometers then read the slack springs, not the pose).
 """
 
 from __future__ import annotations
@@ -34,7 +37,7 @@ __all__ = [
 ]
 
 #: The procedures' names (``uhp simulate NAME``).
-PROCEDURES = ("known-weights", "tension-meter")
+PROCEDURES = ("known-weights", "tension-meter", "cables-unhooked")
 #: [N] A tension meter's accuracy: its fixed error is uniform within ± this (a calibrated
 #: three-roller cable tension meter of 200 N range, ±0.25 % of range).
 TENSION_METER_ACCURACY = 0.5
@@ -63,6 +66,8 @@ def procedure_scenario(
         return scenarios.known_weights(robot.params, duration=duration, seed=seed)
     if name == "tension-meter":
         return scenarios.tension_rest(robot.params, duration=duration, seed=seed)
+    if name == "cables-unhooked":
+        return scenarios.unhooked_excitation(robot.params, duration=duration, seed=seed)
     raise ValueError(f"unknown procedure {name!r} (expected one of {PROCEDURES})")
 
 
@@ -80,7 +85,7 @@ def procedure_log(
 
     Parameters
     ----------
-    name : {"known-weights", "tension-meter"}
+    name : {"known-weights", "tension-meter", "cables-unhooked"}
     robot : TruthRobot
     sensor_config : SensorConfig
         The robot's sensors (the tension meter's errors are this module's constants).
@@ -110,6 +115,8 @@ def procedure_log(
         )
         for i, axis in enumerate("xyz"):
             log[f"F_known_{axis}"] = F_known[:, i]
+    elif name == "cables-unhooked":
+        log["cables_hooked"] = 0.0
     else:
         rng = np.random.default_rng([noise, 15])
         bias = TENSION_METER_ACCURACY * rng.uniform(-1.0, 1.0)

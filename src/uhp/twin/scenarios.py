@@ -64,6 +64,7 @@ __all__ = [
     "WORKSPACE_SWEEP_FAST",
     "WORKSPACE_SWEEP_FREQUENCIES",
     "WORKSPACE_SWEEP_RADIUS",
+    "UNHOOKED_PATH",
     "KNOWN_WEIGHTS",
     "KNOWN_WEIGHT_HOLD_MIN",
     "KNOWN_WEIGHT_MASS_ERROR",
@@ -83,6 +84,7 @@ __all__ = [
     "sum_of_sines",
     "sum_of_sines_at",
     "tension_rest",
+    "unhooked_excitation",
     "tremor",
     "tremor_at",
     "tremor_parameters",
@@ -133,6 +135,8 @@ class Scenario:
         ``t (M,) -> (P_ref, V_ref, F_ext)``, each ``(M, 3)``: the same signals as the arrays at
         any time, which the simulator evaluates at every integration stage (the arrays are
         these at ``t``).  None: the arrays are held over each period.
+    cables_unhooked : bool
+        The drive's cables taken off the transmission point (:func:`unhooked_excitation`).
     """
 
     name: str
@@ -146,6 +150,7 @@ class Scenario:
     pantograph_locked: bool = False
     position_loop: DrivePD = field(default_factory=DrivePD)
     user_signals: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray, np.ndarray]] | None = None
+    cables_unhooked: bool = False
 
     def stage_signals(self, substeps: int = 2) -> StageSignals | None:
         """:attr:`user_signals` at every stage time of this scenario's run with ``substeps``
@@ -844,3 +849,56 @@ def tension_rest(p: Params, duration: float = 5.0, seed: int = 0, *, dt: float =
     q = np.zeros((n, 2))
     P_ref = np.tile(_rest(p), (n, 1))
     return Scenario("tension-meter", t, q, q.copy(), P_ref, zeros, zeros.copy())
+
+
+#: The hand's path of :func:`unhooked_excitation`, per horizontal axis ``(frequency [Hz],
+#: amplitude [m])`` at the handle: slow sines out to ≤ 95 mm per axis, ≤ 135 mm from the rest
+#: point (the tilts that gravity's shape needs, clear of the 150 mm end stops, which the force
+#: sensor does not see), the fastest at 1.3 Hz (its accelerations, ≈ 1 m/s²), where the
+#: inclinometer's 20 ms lag is a 9° phase.
+UNHOOKED_PATH = (
+    ((0.11, 0.055), (0.43, 0.028), (1.10, 0.012)),
+    ((0.13, 0.055), (0.47, 0.028), (1.30, 0.012)),
+)
+
+
+def unhooked_excitation(
+    p: Params, duration: float = 40.0, seed: int = 0, *, dt: float = DT
+) -> Scenario:
+    """The Pantograph moved slowly by hand with the drive's cables unhooked.
+
+    The cables are taken off the transmission point (no pretension, no spring force: the
+    twin's ``cables_unhooked``), the drums held at 0, and a firm hand (the firm arm, 1.5 kg,
+    1500 N/m, 30 N·s/m, with tremor) moves the handle through the force sensor along the
+    multi-sine path :data:`UNHOOKED_PATH` (seeded phases) after a 3 s ramp-in.  Only gravity,
+    inertia and the joints' damping act against the hand: what the Pantograph's
+    identification sees without the pretension (:mod:`uhp.identify.unhooked`).
+
+    Parameters
+    ----------
+    p : Params
+        Sets the rest position of the handle.
+    duration : float
+        Logged duration [s].
+    seed : int
+        Seed of the phases and of the tremor.
+    dt : float
+        Control period [s].
+
+    Returns
+    -------
+    Scenario
+        Named ``"cables-unhooked"``.
+    """
+    t, _, _ = _time_grid(duration, dt)
+    rng = np.random.default_rng([seed, 16])
+    phases = sine_phases(UNHOOKED_PATH, rng)
+
+    def path(tt: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        return sum_of_sines_at(tt, UNHOOKED_PATH, phases)
+
+    signals = _user_signals(_rest(p), PREROLL, path, tremor_parameters(rng))
+    P_ref, V_ref, F_ext = (np.array(a) for a in signals(t))
+    q = np.zeros((t.size, 2))
+    return Scenario("cables-unhooked", t, q, q.copy(), P_ref, V_ref, F_ext, FIRM_ARM,
+                    user_signals=signals, cables_unhooked=True)  # fmt: skip

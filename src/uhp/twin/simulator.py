@@ -439,6 +439,7 @@ def simulate(
     user_signals: UserSignals | StageSignals | None = None,
     joint_damping: float = 0.0,
     pantograph_locked: bool = False,
+    cables_unhooked: bool = False,
     end_stop: EndStop | None = EndStop(),
     sensors: LoopSensors | None = None,
     tau_peak: float = TAU_PEAK,
@@ -477,6 +478,9 @@ def simulate(
         Viscous damping on both Pantograph coordinates [N·m·s/rad].
     pantograph_locked : bool
         Hold the Pantograph at ``P_Tr = P0`` (``x0``'s Pantograph part must be 0).
+    cables_unhooked : bool
+        The drive's cables taken off the transmission point: no drive force on the
+        Pantograph, no spring torque on the drums (:mod:`uhp.twin.physics`).
     end_stop : EndStop or None
         End stops at the workspace boundary (None: none).
     sensors : LoopSensors, optional
@@ -507,6 +511,7 @@ def simulate(
         D_joint=float(joint_damping), locked=bool(pantograph_locked),
         r_stop=float(p.workspace.r_Cn if stop.radius is None else stop.radius),
         K_stop=float(stop.stiffness), D_stop=float(stop.damping),
+        unhooked=bool(cables_unhooked),
     )  # fmt: skip
     rest = np.array([0.0, 0.0, p.pantograph.l3 + p.L_C])
     signals = (P_ref, V_ref, F_ext) if user_signals is None else user_signals
