@@ -87,9 +87,7 @@ def seed_row(p, seed: int) -> dict:
     nom = dict(zip(names, ip.base_parameters(p), strict=True))
     sums = lambda q: np.array([q.drive.k_S[0] + q.drive.k_S[2], q.drive.k_S[1] + q.drive.k_S[3]])  # noqa: E731
     row = {"seed": seed, "fit_s": t_fit}
-    T0_se = res.pantograph.pretension_se
-    row["T0"] = (g.drive.T0 - t.drive.T0, T0_se if np.isfinite(T0_se) else sc.T0_se,
-                 p.drive.T0 - t.drive.T0)  # fmt: skip
+    row["T0"] = (g.drive.T0 - t.drive.T0, res.T0_se, p.drive.T0 - t.drive.T0)
     for n in ("S[0]", "S[2]", "M_alpha[0]", "M_phi[0]"):
         row[n] = (rel(est[n], tru[n]), 100 * se[n] / abs(tru[n]), rel(nom[n], tru[n]))
     for j in range(2):

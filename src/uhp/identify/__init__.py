@@ -14,6 +14,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -85,6 +87,8 @@ class IdentifyResult:
     pantograph: PantographIdentification | None = None
     scales: ScaleIdentification | None = None
     unhooked: UnhookedIdentification | None = None
+    T0: float = math.nan  #: [N] the set's pretension when a procedure measured it
+    T0_se: float = math.nan  #: [N] its standard error
     validation: dict[str, dict[str, float]] = field(default_factory=dict)
     notes: list[str] = field(default_factory=list)
 
@@ -187,12 +191,9 @@ def _pantograph_stage(res: IdentifyResult, forced: list) -> None:
         [g for _, g in fits], res.params, force_gain=not gains, springs=True,
         pretension="fixed" if measured and gravity is None else "gravity-prior", gravity=gravity,
     )  # fmt: skip
+    p_new = apply_pantograph(res.params, res.pantograph)
     if measured and np.isfinite(res.pantograph.pretension):
-        res.notes.append(
-            f"T0: tension meter {sc.T0:.2f} ± {sc.T0_se:.2f} N, the workspace sweep with the "
-            f"unhooked logs' gravity {res.pantograph.pretension:.2f} ± "
-            f"{res.pantograph.pretension_se:.2f} N (the set's)"
-        )
+        p_new = _combine_pretension(res, p_new)
     p_new = apply_pantograph(res.params, res.pantograph)
     res.validation["pantograph"] = {
         "log": vn,
@@ -201,6 +202,31 @@ def _pantograph_stage(res: IdentifyResult, forced: list) -> None:
         "fit": fn,
     }
     res.params = p_new
+
+
+#: [N/m] How far the workspace sweep's ``T0`` moves per metre of drum radius (30 µm: 5 N,
+#: docs/identification.md), to count the motor fit's ``r_p1`` uncertainty in its error.
+T0_PER_DRUM_RADIUS = 5.0 / 30e-6
+
+
+def _combine_pretension(res: IdentifyResult, p_new: Params) -> Params:
+    """``p_new`` with ``T0`` the inverse-variance mean of the tension meter's and the sweep's
+    (the latter's error with the drum radius's uncertainty); ``res.T0``, ``res.T0_se`` and a
+    note record it."""
+    sc, pi = res.scales, res.pantograph
+    r_se = 0.0
+    if res.motor is not None:
+        r_se = float(np.hypot(*[m.r_p1_se for m in res.motor.motors])) / 2.0
+    sweep_se = float(np.hypot(pi.pretension_se, T0_PER_DRUM_RADIUS * r_se))
+    w = np.array([1.0 / sc.T0_se**2, 1.0 / sweep_se**2])
+    T0 = float(w @ [sc.T0, pi.pretension] / w.sum())
+    res.T0, res.T0_se = T0, float(1.0 / np.sqrt(w.sum()))
+    res.notes.append(
+        f"T0 = {T0:.2f} ± {res.T0_se:.2f} N: tension meter {sc.T0:.2f} ± {sc.T0_se:.2f} N and "
+        f"workspace sweep {pi.pretension:.2f} ± {sweep_se:.2f} N (with the drum radius's "
+        f"{r_se * 1e6:.1f} µm), weighted by their variances"
+    )
+    return dataclasses.replace(p_new, drive=dataclasses.replace(p_new.drive, T0=T0))
 
 
 def identify_logs(
@@ -256,6 +282,8 @@ def identify_logs(
             p_geom = apply_motor(p, res.motor)
         res.scales = identify_scales([g for _, g in weights], [g for _, g in tension], p_geom)
         res.params = apply_scales(p, res.scales)
+        if res.scales.T0_measured:
+            res.T0, res.T0_se = res.scales.T0, res.scales.T0_se
     if unhooked and what != "motor":
         sc = res.scales
         gain = sc.force_gain if sc is not None and np.all(np.isfinite(sc.force_gain)) else None
