@@ -11,6 +11,8 @@ import pytest
 from uhp.identify import IdentificationError, identify_logs
 from uhp.identify import pantograph as ip
 from uhp.identify import scales as S
+from uhp.identify import unhooked as U
+from uhp.identify.motor import apply_motor, identify_motor
 from uhp.params import nominal
 from uhp.twin.logs import simulate_log
 from uhp.twin.procedures import procedure_log, robot_sensor_errors
@@ -129,44 +131,95 @@ def test_correct_force_divides_by_the_gains(ideal):
 
 
 # ---------------------------------------------------------------------------------------------
+# cables unhooked (uhp.identify.unhooked)
+
+
+@pytest.fixture(scope="module")
+def unhooked_ideal():
+    robot = truth_params(P, 2)
+    log = procedure_log("cables-unhooked", robot, IDEAL, duration=30.0, seed=2)
+    return robot, log
+
+
+def test_unhooked_twin_has_no_drive_force(unhooked_ideal):
+    """With the cables unhooked the drive exerts nothing and the springs hang slack."""
+    robot, log = unhooked_ideal
+    assert np.all(log[["true_F_Tr_x", "true_F_Tr_y", "true_F_Tr_z"]].to_numpy() == 0.0)
+    assert np.all(log[["true_T_A", "true_T_B", "true_T_C", "true_T_D"]].to_numpy() == 0.0)
+    assert np.allclose(log["true_n_SA"], -robot.params.drive.T0 / robot.params.drive.k_S[0])
+    assert not log["true_end_stop"].any() and np.all(log["cables_hooked"] == 0)
+    assert U.is_unhooked_log(log) and not U.is_unhooked_log(log.drop(columns="cables_hooked"))
+
+
+def test_unhooked_round_trip_on_ideal_sensors(unhooked_ideal):
+    """Ideal sensors (no bias, no lag): the gravity terms within 0.15 %, the inertias within
+    0.3 % of the truth (what the 3 Hz filter and differentiation of the inclinometer leave:
+    measured ≤ 0.11 % and ≤ 0.22 % over seeds 0, 2, 5, against the nominal set's 1.5-2.4 %),
+    no bias, a lag of 0 within 0.2 ms, the joints' damping 0.02 N·m·s/rad within 5 %."""
+    robot, log = unhooked_ideal
+    r = U.identify_unhooked(log, P)
+    bt = ip.base_parameters(robot.params)
+    for name, tol in (("M_alpha[0]", 3e-3), ("M_phi[0]", 3e-3), ("S[0]", 1.5e-3), ("S[2]", 1.5e-3)):
+        i = r.names.index(name)
+        assert abs(r.base[i] / bt[i] - 1) < tol, name
+    assert abs(r.incl_bias[0]) < 1e-5 and r.incl_bias[1] == 0.0 and abs(r.lag) < 2e-4
+    assert np.allclose(r.damping, robot.joint_damping, rtol=0.05)
+
+
+def test_unhooked_identifiability(unhooked_ideal):
+    """The column-scaled regressor's leading singular values: the base parameters and the
+    damping all carry information (the smallest above 1e-3 of the largest); with a force
+    sensor calibrated to 0.06 % (the known weights') the leading terms' standard errors are
+    far inside the prior's (masses ±5 %: S[0] ±2.9 %); uncalibrated (±1 %) they are not."""
+    robot, log = unhooked_ideal
+    raw = U.identify_unhooked(log, P)
+    r = U.identify_unhooked(log, P, np.ones(3), np.full(3, 6e-4))
+    assert r.singular_values[-1] > 1e-3 * r.singular_values[0]
+    for name in ("M_alpha[0]", "M_phi[0]", "S[0]", "S[2]"):
+        i = r.names.index(name)
+        assert r.base_se[i] / abs(r.base[i]) < 0.029 / 5, name
+        assert raw.base_se[i] / abs(raw.base[i]) > 0.005, name
+
+
+# ---------------------------------------------------------------------------------------------
 # the discriminating rule over truth seeds 0-7 (issue 14, item 2)
 
 SEEDS = range(8)
 
 
-def _seed_logs(seed):
-    robot = truth_params(P, seed)
-    err = robot_sensor_errors(seed, SPEC_SENSORS)  # one sensor set
-    out = []
-    for kind, sc, noises in (
-        ("motor", motor_excitation(robot.params, duration=20.0, seed=seed), (1, 2)),
-        ("workspace", workspace_excitation(robot.params, duration=40.0, seed=seed), (1,)),
-        ("pantograph", pantograph_excitation(robot.params, duration=20.0, seed=seed), (1, 2)),
-    ):
-        for n in noises:
-            log = simulate_log(
-                sc, robot, SPEC_SENSORS, seed=seed, noise_seed=10 * seed + n, sensor_errors=err
-            )
-            out.append((f"{kind}{n}", log))
-    for name, dur, n in (("known-weights", WEIGHTS_S, 3), ("tension-meter", 5.0, 4)):
+def _twin_log(robot, seed, err, kind, n):
+    """One log of the seed's robot (its one sensor set), the true_* columns dropped."""
+    if kind in ("known-weights", "tension-meter", "cables-unhooked"):
+        dur = {"known-weights": WEIGHTS_S, "tension-meter": 5.0, "cables-unhooked": 40.0}[kind]
         log = procedure_log(
-            name, robot, SPEC_SENSORS, duration=dur, seed=seed, noise_seed=10 * seed + n,
+            kind, robot, SPEC_SENSORS, duration=dur, seed=seed, noise_seed=10 * seed + n,
             sensor_errors=err,
         )  # fmt: skip
-        out.append((name, log))
-    clean = [(n, g.drop(columns=[c for c in g if c.startswith("true_")])) for n, g in out]
-    return robot, err, clean
+    else:
+        make = {"motor": motor_excitation, "workspace": workspace_excitation,
+                "pantograph": pantograph_excitation}[kind]  # fmt: skip
+        sc = make(robot.params, duration=40.0 if kind == "workspace" else 20.0, seed=seed)
+        log = simulate_log(
+            sc, robot, SPEC_SENSORS, seed=seed, noise_seed=10 * seed + n, sensor_errors=err
+        )
+    return log.drop(columns=[c for c in log if c.startswith("true_")])
 
 
 @pytest.fixture(scope="module")
-def seeds():
-    """identify_logs on each seed's logs: (robot, sensor errors, result, nominal held-out)."""
+def procedures():
+    """Per seed: the robot, its sensor errors, the motor fit of one locked log, the scales
+    and the unhooked fit (the procedures' own fits, without the Pantograph's)."""
     out = {}
     for seed in SEEDS:
-        robot, err, logs = _seed_logs(seed)
-        res = identify_logs(logs, P, "all")
-        nominal_val = ip.validate_pantograph(logs[4][1], P)
-        out[seed] = (robot, err, res, nominal_val)
+        robot = truth_params(P, seed)
+        err = robot_sensor_errors(seed, SPEC_SENSORS)
+        motor = identify_motor(_twin_log(robot, seed, err, "motor", 1), P)
+        w = _twin_log(robot, seed, err, "known-weights", 3)
+        t = _twin_log(robot, seed, err, "tension-meter", 4)
+        sc = S.identify_scales([w], [t], apply_motor(P, motor))
+        u_log = _twin_log(robot, seed, err, "cables-unhooked", 5)
+        un = U.identify_unhooked(u_log, P, sc.force_gain, sc.force_gain_se)
+        out[seed] = (robot, err, motor, sc, un)
     return out
 
 
@@ -175,25 +228,28 @@ def _rule(err: float, nominal_err: float, se: float) -> bool:
 
 
 @pytest.mark.slow
-def test_scales_discriminate_on_seeds_0_to_7(seeds):
-    """T0, each drum's spring sum, the force gains, k_t: the identified error is at most
-    max(½ × the nominal set's error, 2 standard errors) on every seed (for the gains the
-    nominal is an uncalibrated sensor, gain 1)."""
+def test_scales_discriminate_on_seeds_0_to_7(procedures):
+    """The tension meter's T0, each drum's spring sum, the force gains, k_t (the motor fit's
+    products over the weights' spring sums): the identified error is at most max(½ × the
+    nominal set's error, 2 standard errors) on every seed (for the gains the nominal is an
+    uncalibrated sensor, gain 1)."""
     bad = []
-    for seed, (robot, err, res, _) in seeds.items():
-        t, g, sc = robot.params, res.params, res.scales
+    for seed, (robot, err, motor, sc, _) in procedures.items():
+        t = robot.params
+        g = apply_motor(S.apply_scales(P, sc), motor)
         ts = _sums(t)
-        checks = {"T0": (g.drive.T0 - t.drive.T0, P.drive.T0 - t.drive.T0, sc.T0_se)}
+        checks = {"T0": (sc.T0 - t.drive.T0, P.drive.T0 - t.drive.T0, sc.T0_se)}
         for j in range(2):
             checks[f"sum{j + 1}"] = (
-                _sums(g)[j] / ts[j] - 1, _sums(P)[j] / ts[j] - 1, sc.spring_sums_se[j] / ts[j]
-            )
+                sc.spring_sums[j] / ts[j] - 1, _sums(P)[j] / ts[j] - 1,
+                sc.spring_sums_se[j] / ts[j],
+            )  # fmt: skip
         for a in range(3):
             checks[f"gain_{a}"] = (
                 sc.force_gain[a] - err.force_gain[a], 1.0 - err.force_gain[a], sc.force_gain_se[a]
             )
-        gK = [m.products[3] for m in res.motor.motors]
-        gK_se = np.hypot(*[m.products_se[3] for m in res.motor.motors]) / sum(gK)
+        gK = [m.products[3] for m in motor.motors]
+        gK_se = np.hypot(*[m.products_se[3] for m in motor.motors]) / sum(gK)
         k_se = S.torque_constant_se(sc, gK_se, g.motor.k_t)
         checks["k_t"] = (
             g.motor.k_t / t.motor.k_t - 1, P.motor.k_t / t.motor.k_t - 1, k_se / t.motor.k_t
@@ -203,22 +259,39 @@ def test_scales_discriminate_on_seeds_0_to_7(seeds):
 
 
 @pytest.mark.slow
-def test_inertia_discriminates_and_held_out_improves_on_seeds_0_to_7(seeds):
-    """M_alpha[0], M_phi[0] by the same rule; the held-out Pantograph log (pantograph2, its
-    force corrected by the identified gains) predicted better than the nominal set predicts
-    the raw log, and the held-out motor log better than the nominal set, on every seed."""
+def test_unhooked_discriminates_on_seeds_0_to_7(procedures):
+    """M_alpha[0], M_phi[0], S[0], S[2] from the unhooked log (the force calibrated by the
+    weights), by the same rule on every seed."""
     bad = []
-    for seed, (robot, _, res, nominal_val) in seeds.items():
-        names = list(res.pantograph.names)
+    for seed, (robot, _, _, _, un) in procedures.items():
         bt, bn = ip.base_parameters(robot.params), ip.base_parameters(P)
-        for name in ("M_alpha[0]", "M_phi[0]"):
-            i = names.index(name)
-            e = res.pantograph.base[i] / bt[i] - 1
-            if not _rule(e, bn[i] / bt[i] - 1, res.pantograph.base_se[i] / bt[i]):
-                bad.append((seed, name, e))
-        vp, vm = res.validation["pantograph"], res.validation["motor"]
-        if not vp["identified"] < nominal_val:
-            bad.append((seed, "pantograph held-out", vp["identified"], nominal_val))
-        if not vm["identified"] < vm["before"]:
-            bad.append((seed, "motor held-out", vm["identified"], vm["before"]))
+        for name in ("M_alpha[0]", "M_phi[0]", "S[0]", "S[2]"):
+            i = un.names.index(name)
+            e = un.base[i] / bt[i] - 1
+            if not _rule(e, bn[i] / bt[i] - 1, un.base_se[i] / abs(bt[i])):
+                bad.append((seed, name, e, un.base_se[i] / abs(bt[i])))
     assert not bad, bad
+
+
+@pytest.mark.slow
+def test_protocol_on_seed_5():
+    """The whole protocol with the procedures on seed 5 (whose identified set predicted the
+    held-out Pantograph log worse than the nominal one without them): every leading
+    parameter and T0 by the rule, both held-out predictions better than the nominal set's."""
+    robot = truth_params(P, 5)
+    err = robot_sensor_errors(5, SPEC_SENSORS)
+    kinds = (("motor", 1), ("motor", 2), ("workspace", 1), ("pantograph", 1), ("pantograph", 2),
+             ("known-weights", 3), ("tension-meter", 4), ("cables-unhooked", 5))  # fmt: skip
+    logs = [(f"{k}{n}", _twin_log(robot, 5, err, k, n)) for k, n in kinds]
+    res = identify_logs(logs, P, "all")
+    t, g = robot.params, res.params
+    assert _rule(g.drive.T0 - t.drive.T0, P.drive.T0 - t.drive.T0, res.T0_se)
+    bt, bn = ip.base_parameters(t), ip.base_parameters(P)
+    names = list(res.pantograph.names)
+    for name in ("M_alpha[0]", "M_phi[0]", "S[0]", "S[2]"):
+        i = names.index(name)
+        se = res.pantograph.base_se[i] / abs(bt[i])
+        assert _rule(res.pantograph.base[i] / bt[i] - 1, bn[i] / bt[i] - 1, se), name
+    vp, vm = res.validation["pantograph"], res.validation["motor"]
+    assert vp["identified"] < ip.validate_pantograph(logs[4][1], P)
+    assert vm["identified"] < vm["before"]

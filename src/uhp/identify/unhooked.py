@@ -9,8 +9,12 @@ balances only gravity, inertia and the joints' damping:
     ``-c J_Trᵀ F_Cn = Y(q, q̇, q̈) θ + D q̇``
 
 with the pose from the bar's inclinometer alone (``alpha = incl_y``, ``phi1 = -incl_x``, spec
-§6), whose biases ``b`` and first-order lag ``τ`` are nuisance parameters: the true pose is
-``q = (y - b) + τ ẏ`` (the lag inverted exactly).  For given ``(b, τ)`` the problem is linear in
+§6), whose bias ``b_alpha`` and first-order lag ``τ`` are nuisance parameters: the true pose
+is ``q = (y - b) + τ ẏ`` (the lag inverted exactly).  The bias of ``phi1`` is not
+identifiable: the base parameters are Taylor coefficients in ``phi1``, and a shifted ``phi1``
+is the same polynomial with other coefficients, so it stays 0 and moves the leading terms by
+their odd neighbours times ``b / phi_w`` (≤ 0.05° against the workspace edge's 13.6°: a few
+0.01 %, measured).  For given ``(b, τ)`` the problem is linear in
 ``θ`` (the base parameters of :func:`uhp.identify.pantograph.base_map`) and ``D``; the three
 nonlinear parameters are fitted around it (variable projection, :func:`identify_unhooked`).
 
@@ -78,7 +82,8 @@ class UnhookedIdentification:
     covariance : (n_base, n_base) array
         With the force gains' and the lever's uncertainty added (module constants).
     incl_bias, incl_bias_se : (2,) arrays
-        Inclinometer biases in ``(alpha, phi1)`` [rad] (``incl_y``'s and ``-incl_x``'s).
+        Inclinometer biases in ``(alpha, phi1)`` [rad] (``incl_y``'s and ``-incl_x``'s); that
+        of ``phi1`` is held at 0 (not identifiable, module docstring; its error NaN).
     lag, lag_se : float
         The inclinometer's first-order lag [s].
     damping : (2,) array
@@ -199,10 +204,10 @@ def identify_unhooked(
     w = np.ones(2 * N)
 
     def residual(z: np.ndarray) -> np.ndarray:
-        A, b = _linear(p, s, z[:2] * BIAS_SCALE, z[2] * LAG_SCALE)
+        A, b = _linear(p, s, np.array([z[0] * BIAS_SCALE, 0.0]), z[1] * LAG_SCALE)
         return _project(A, b, w)[1]
 
-    z = np.array([0.0, 0.0, 1.0])
+    z = np.array([0.0, 1.0])
     for _ in range(2):  # the second pass with each coordinate weighted by its residual
         sol = least_squares(residual, z, method="lm", x_scale=1.0)
         z = sol.x
@@ -214,7 +219,7 @@ def identify_unhooked(
 def _result(p, s, z, w, sol, gain, gain_se) -> UnhookedIdentification:
     """Covariances (filtered rows: ``2 cutoff duration`` independent samples per coordinate)
     and the scale uncertainty of the force's gain and lever."""
-    bias, lag = z[:2] * BIAS_SCALE, z[2] * LAG_SCALE
+    bias, lag = np.array([z[0] * BIAS_SCALE, 0.0]), z[1] * LAG_SCALE
     A, b = _linear(p, s, bias, lag)
     theta, res = _project(A, b, w)
     N = s.y.shape[0]
@@ -223,7 +228,7 @@ def _result(p, s, z, w, sol, gain, gain_se) -> UnhookedIdentification:
     Aw = A * w[:, None]
     cov = sigma2 * np.linalg.inv(Aw.T @ Aw)
     Jn = sol.jac
-    cov_z = float(sol.fun @ sol.fun) / (res.size - A.shape[1] - 3) * inflate
+    cov_z = float(sol.fun @ sol.fun) / (res.size - A.shape[1] - 2) * inflate
     cov_z = cov_z * np.linalg.inv(Jn.T @ Jn)
     nb = len(ip.base_map(p).names)
     th = theta[:nb]
@@ -237,7 +242,7 @@ def _result(p, s, z, w, sol, gain, gain_se) -> UnhookedIdentification:
     zse = np.sqrt(np.diag(cov_z))
     return UnhookedIdentification(
         names=ip.base_map(p).names, base=th, base_se=np.sqrt(np.diag(cov_b)),
-        covariance=cov_b, incl_bias=bias, incl_bias_se=zse[:2] * BIAS_SCALE, lag=float(lag),
-        lag_se=float(zse[2] * LAG_SCALE), damping=theta[nb:nb + 2], singular_values=sv,
+        covariance=cov_b, incl_bias=bias, incl_bias_se=np.array([zse[0] * BIAS_SCALE, np.nan]),
+        lag=float(lag), lag_se=float(zse[1] * LAG_SCALE), damping=theta[nb:nb + 2], singular_values=sv,
         rms_residual=float(np.sqrt(np.mean((b - A @ theta) ** 2))), duration=s.duration,
     )  # fmt: skip
