@@ -69,6 +69,12 @@ def logs_for(p, seed: int, scales: bool = True):
     return robot, err, clean
 
 
+def sums(q) -> np.ndarray:
+    """The spring sums k_A + k_C, k_B + k_D [N/m]."""
+    k = q.drive.k_S
+    return np.array([k[0] + k[2], k[1] + k[3]])
+
+
 def rel(a: float, b: float) -> float:
     return 100.0 * (a / b - 1.0)
 
@@ -85,7 +91,6 @@ def seed_row(p, seed: int) -> dict:
     se = dict(zip(names, res.pantograph.base_se, strict=True))
     tru = dict(zip(names, ip.base_parameters(t), strict=True))
     nom = dict(zip(names, ip.base_parameters(p), strict=True))
-    sums = lambda q: np.array([q.drive.k_S[0] + q.drive.k_S[2], q.drive.k_S[1] + q.drive.k_S[3]])  # noqa: E731
     row = {"seed": seed, "fit_s": t_fit}
     row["T0"] = (g.drive.T0 - t.drive.T0, res.T0_se, p.drive.T0 - t.drive.T0)
     for n in ("S[0]", "S[2]", "M_alpha[0]", "M_phi[0]"):

@@ -78,7 +78,7 @@ def test_identifiability(ideal):
     """The static fit's scaled Jacobian has four singular values within a factor 3 of each
     other (springs of both drums, both bows: all determined); the standard errors lie far
     inside the spec tolerances (springs ±2 %, gains ±1 %, T0 ±13 N, uniform)."""
-    robot, w, t = ideal
+    _, w, t = ideal
     r = S.identify_scales([w], [t], P)
     sv = r.singular_values
     assert sv.shape == (4,) and sv[-1] > sv[0] / 3.0
@@ -171,7 +171,7 @@ def test_unhooked_identifiability(unhooked_ideal):
     damping all carry information (the smallest above 1e-3 of the largest); with a force
     sensor calibrated to 0.06 % (the known weights') the leading terms' standard errors are
     far inside the prior's (masses ±5 %: S[0] ±2.9 %); uncalibrated (±1 %) they are not."""
-    robot, log = unhooked_ideal
+    _, log = unhooked_ideal
     raw = U.identify_unhooked(log, P)
     r = U.identify_unhooked(log, P, np.ones(3), np.full(3, 6e-4))
     assert r.singular_values[-1] > 1e-3 * r.singular_values[0]
@@ -246,13 +246,17 @@ def test_scales_discriminate_on_seeds_0_to_7(procedures):
             )  # fmt: skip
         for a in range(3):
             checks[f"gain_{a}"] = (
-                sc.force_gain[a] - err.force_gain[a], 1.0 - err.force_gain[a], sc.force_gain_se[a]
+                sc.force_gain[a] - err.force_gain[a],
+                1.0 - err.force_gain[a],
+                sc.force_gain_se[a],
             )
         gK = [m.products[3] for m in motor.motors]
         gK_se = np.hypot(*[m.products_se[3] for m in motor.motors]) / sum(gK)
         k_se = S.torque_constant_se(sc, gK_se, g.motor.k_t)
         checks["k_t"] = (
-            g.motor.k_t / t.motor.k_t - 1, P.motor.k_t / t.motor.k_t - 1, k_se / t.motor.k_t
+            g.motor.k_t / t.motor.k_t - 1,
+            P.motor.k_t / t.motor.k_t - 1,
+            k_se / t.motor.k_t,
         )
         bad += [(seed, k, v) for k, v in checks.items() if not _rule(*v)]
     assert not bad, bad

@@ -393,6 +393,12 @@ columns) with the true signals in true_* columns, for use with `uhp estimate`.
 examples:
   uhp simulate whole --duration 20 --out whole.parquet
   uhp simulate pantograph --duration 5 --out p.csv --truth-seed 2
+  uhp simulate known-weights --duration 160 --out w.parquet --truth-seed 2 --robot-sensors
+  uhp simulate tension-meter --duration 5 --out t.parquet --truth-seed 2 --robot-sensors
+  uhp simulate cables-unhooked --duration 40 --out u.parquet --truth-seed 2 --robot-sensors
+
+--robot-sensors gives every log of a truth seed the same sensor errors (one physical set of
+sensors), so that the force-sensor calibration of known-weights carries over to the others.
 """
 
 
@@ -523,7 +529,10 @@ Pantograph (`uhp simulate excite-workspace` separates T0 from gravity, `uhp simu
 excite-pantograph` adds the user's force).  Logs with F_known_x/y/z (known weights, drums
 held: `uhp simulate known-weights`) and with T_meter_A (a tension meter at rest: `uhp simulate
 tension-meter`) fix the absolute scales: the spring sums, T0, the force sensor's gains (which
-then correct the Pantograph logs) and with them k_t (docs/identification.md).  The motor fit is validated on the second locked
+then correct the Pantograph logs) and with them k_t; logs with cables_hooked = 0 (`uhp
+simulate cables-unhooked`) give the Pantograph's gravity without the pretension
+(docs/identification.md, "Absolute scales").
+The motor fit is validated on the second locked
 log, the Pantograph fit (all its other logs) on the last of its logs; a kind with one log on
 the last 30 % of it.  Writes a complete, valid parameter file: identified values replace those
 of --params.
@@ -537,6 +546,7 @@ examples:
 def _cmd_identify(args: argparse.Namespace) -> int:
     from .identify import IdentificationError, identify_logs, is_locked
     from .identify.scales import is_tension_log, is_weight_log
+    from .identify.unhooked import is_unhooked_log
     from .logmap import check_plausible
     from .params import dump_params
 
@@ -549,7 +559,7 @@ def _cmd_identify(args: argparse.Namespace) -> int:
     logs = [(str(path), uhp_io.read_log(path, logmap, p)) for path in args.logs]
     for name, log in logs:
         check_plausible(log, p, logmap or LogMap(), name)
-        if is_weight_log(log) or is_tension_log(log):
+        if is_weight_log(log) or is_tension_log(log) or is_unhooked_log(log):
             continue
         if not is_locked(log, p) and not {"F_Cn_x", "F_Cn_y", "F_Cn_z"} <= set(log.columns):
             print(
@@ -567,6 +577,17 @@ def _cmd_identify(args: argparse.Namespace) -> int:
             print(f"  {name:<22} = {v:.6g} ± {se:.2g}")
         for note in res.scales.notes:
             print(f"  note: {note}")
+    if res.unhooked is not None:
+        u = res.unhooked
+        print(
+            "\ncables unhooked (gravity and inertia without the pretension): "
+            + ", ".join(
+                f"{n} = {v:.5g} ± {e:.2g}"
+                for n, v, e in zip(u.names[:4], u.base[:4], u.base_se[:4], strict=True)
+            )
+            + f"; inclinometer bias(alpha) {np.degrees(u.incl_bias[0]):.3f}°, lag "
+            f"{u.lag * 1e3:.1f} ± {u.lag_se * 1e3:.1f} ms"
+        )
     if res.motor is not None:
         print("\nmotors (Eq 19), per drum: estimate ± standard error")
         t = res.motor.table()
@@ -606,6 +627,8 @@ def _cmd_identify(args: argparse.Namespace) -> int:
         print(f"  fit residual {pi.rms_residual * 1e3:.3g} mN m over {pi.rows} rows")
         for note in pi.notes:
             print(f"  note: {note}")
+    for note in res.notes:
+        print(f"note: {note}")
     print("\nvalidation on data not used for fitting (RMS prediction error):")
     for kind, v in res.validation.items():
         unit = "N m" if kind == "motor" else "N m (generalised force)"
@@ -921,13 +944,15 @@ def _add_simulate(verbs: argparse._SubParsersAction) -> None:
             "excite-workspace",
             "known-weights",
             "tension-meter",
+            "cables-unhooked",
         ),
         metavar="SCENARIO",
         help="kinematics, drive, pantograph, whole (spec §7), the identification "
         "excitations excite-motor (Pantograph locked), excite-pantograph (the user moves the "
         "handle) and excite-workspace (the drums sweep the workspace, nobody at the handle), "
         "or the absolute-scale procedures known-weights (weights pull the handle, drums held; "
-        "adds F_known_x/y/z) and tension-meter (at rest; adds T_meter_A)",
+        "adds F_known_x/y/z), tension-meter (at rest; adds T_meter_A) and cables-unhooked (a hand "
+        "moves the handle, the drive's cables off the transmission point; adds cables_hooked = 0)",
     )
     sim.add_argument(
         "--duration", type=float, required=True, metavar="S",

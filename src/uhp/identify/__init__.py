@@ -8,8 +8,8 @@
   ``T0``) from known-weights and tension-meter logs, which the two fits above cannot separate.
 * :mod:`uhp.identify.unhooked`: the Pantograph's gravity and inertia from logs with the
   drive's cables unhooked (no pretension), the pose from the inclinometer.
-* :func:`identify_logs`: all of them, from a list of logs sorted by kind, each validated on a log (or
-  the part of one) not used for fitting; this is what ``uhp identify`` runs.
+* :func:`identify_logs`: all of them, from a list of logs sorted by kind, each validated on a
+  log (or the part of one) not used for fitting; this is what ``uhp identify`` runs.
 """
 
 from __future__ import annotations
@@ -35,7 +35,6 @@ from .pantograph import (
     identify_pantograph,
     validate_pantograph,
 )
-from .unhooked import UnhookedIdentification, identify_unhooked, is_unhooked_log
 from .scales import (
     ScaleIdentification,
     apply_scales,
@@ -44,6 +43,7 @@ from .scales import (
     is_tension_log,
     is_weight_log,
 )
+from .unhooked import UnhookedIdentification, identify_unhooked, is_unhooked_log
 
 __all__ = [
     "IdentificationError",

@@ -51,8 +51,8 @@ __all__ = [
     "identify_scales",
     "is_tension_log",
     "is_weight_log",
-    "pretension",
     "lever_se",
+    "pretension",
     "spring_scales",
     "torque_constant_se",
     "weight_holds",
@@ -216,8 +216,9 @@ def spring_scales(holds: Holds, p: Params, T0_se: float) -> SpringFit:
     potentiometers and encoders, the drive's gradient-form force, ``p``'s geometry, ``T0`` and
     bodies).  The covariance is the fit's (residual scatter) plus the propagated uncertainty of
     ``T0`` (``T0_se``), of the prior's gravity (:data:`GRAVITY_PRIOR_REL`) and of the known
-    forces (:data:`KNOWN_FORCE_ERROR`) with the lever's (:func:`lever_se`).  The Jacobian's columns are scaled by the spec's
-    tolerances (2 % on ``s``, the bow's 60 µm) for its singular values.
+    forces (:data:`KNOWN_FORCE_ERROR`) with the lever's (:func:`lever_se`).  The Jacobian's
+    columns are scaled by the spec's tolerances (2 % on ``s``, the bow's 60 µm) for its
+    singular values.
 
     Raises
     ------

@@ -243,6 +243,7 @@ def _result(p, s, z, w, sol, gain, gain_se) -> UnhookedIdentification:
     return UnhookedIdentification(
         names=ip.base_map(p).names, base=th, base_se=np.sqrt(np.diag(cov_b)),
         covariance=cov_b, incl_bias=bias, incl_bias_se=np.array([zse[0] * BIAS_SCALE, np.nan]),
-        lag=float(lag), lag_se=float(zse[1] * LAG_SCALE), damping=theta[nb:nb + 2], singular_values=sv,
+        lag=float(lag), lag_se=float(zse[1] * LAG_SCALE), damping=theta[nb : nb + 2],
+        singular_values=sv,
         rms_residual=float(np.sqrt(np.mean((b - A @ theta) ** 2))), duration=s.duration,
     )  # fmt: skip

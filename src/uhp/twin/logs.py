@@ -232,7 +232,12 @@ def simulate_log(
     keep = _logged(sc.t)
     rng = _sensor_rng(name, seed if noise_seed is None else noise_seed)
     S = loop_sensors(
-        sensor_config, rng, len(sc.t), int(np.count_nonzero(~keep)), truth_robot, dt=dt,
+        sensor_config,
+        rng,
+        len(sc.t),
+        int(np.count_nonzero(~keep)),
+        truth_robot,
+        dt=dt,
         errors=sensor_errors,
     )
     res = run_scenario(truth_robot.params, sc, truth_robot.joint_damping, sensors=S)

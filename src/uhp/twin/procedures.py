@@ -29,11 +29,11 @@ from .truth import TruthRobot
 
 __all__ = [
     "PROCEDURES",
-    "robot_sensor_errors",
     "TENSION_METER_ACCURACY",
     "TENSION_METER_NOISE",
     "procedure_log",
     "procedure_scenario",
+    "robot_sensor_errors",
 ]
 
 #: The procedures' names (``uhp simulate NAME``).
