@@ -288,7 +288,12 @@ def identify_logs(
         sc = res.scales
         gain = sc.force_gain if sc is not None and np.all(np.isfinite(sc.force_gain)) else None
         gain_se = sc.force_gain_se if gain is not None else None
-        res.unhooked = identify_unhooked([g for _, g in unhooked], p, gain, gain_se)
+        bias = bias_se = None
+        if sc is not None and np.all(np.isfinite(sc.incl_bias)):  # from the weights' rests
+            bias, bias_se = sc.incl_bias, sc.incl_bias_se
+        res.unhooked = identify_unhooked(
+            [g for _, g in unhooked], p, gain, gain_se, incl_bias=bias, incl_bias_se=bias_se
+        )
     if what in ("motor", "all"):
         _motor_stage(res, locked, p)
     if what in ("pantograph", "all"):

@@ -1081,9 +1081,7 @@ def identify_pantograph(
     cutoff : float
         Cutoff of the zero-phase low-pass applied to ``q`` and ``Q`` [Hz].
     gravity : (index, mean, cov), optional
-        A measured prior on the gravity terms in :func:`gravity_prior`'s form, e.g. from logs
-        with the cables unhooked (:mod:`uhp.identify.unhooked`); it replaces the bodies' prior
-        of ``"gravity-prior"`` and applies with any ``pretension``.
+        A measured prior on ``S[k]`` instead of :func:`gravity_prior`'s, for any ``pretension``.
 
     Returns
     -------
@@ -1099,9 +1097,7 @@ def identify_pantograph(
         (:class:`PretensionNotSeparated`: the gravity terms are then not excited).
     """
     if pretension not in ("fixed", "fit", "gravity-prior"):
-        raise ValueError(
-            f"pretension must be 'fixed', 'fit' or 'gravity-prior', got {pretension!r}"
-        )
+        raise ValueError(f"pretension must be 'fixed', 'fit' or 'gravity-prior': {pretension!r}")
     fit_t0 = pretension != "fixed"
     use_prior = pretension == "gravity-prior" or gravity is not None
     n_logs, rows, group = _stacked_rows(log, p, cutoff)

@@ -49,6 +49,7 @@ __all__ = [
     "correct_force",
     "force_gains",
     "identify_scales",
+    "inclinometer_bias",
     "is_tension_log",
     "is_weight_log",
     "lever_se",
@@ -80,6 +81,9 @@ LENGTH_SE = 0.5e-3 / math.sqrt(3.0)
 #: largest (a full set of holds gives ≈ 0.6; pulls along one axis leave the other drum's
 #: spring sum to second-order terms, ≈ 0.01).
 MIN_SINGULAR_RATIO = 0.05
+#: [m] Least error of ``P_Tr`` at the unloaded rests from the potentiometers (the bows' fit
+#: leaves ≈ 2 µm on the twin, more than its standard error says).
+POSE_FLOOR = 5e-6
 _SPRING_TOL = 0.02  # spec §6: k_S ±2 %: the scale of the static fit's spring columns
 _DRUM_COLUMNS = ("q_m1", "q_m2", "n_SA", "n_SB")
 
@@ -102,6 +106,7 @@ class Holds(NamedTuple):
     F_meas: np.ndarray  #: (H, 3) mean force-sensor reading [N]
     F_known: np.ndarray  #: (H, 3) the known force on the handle [N]
     rows: np.ndarray  #: (H,) samples averaged
+    incl: np.ndarray  #: (H, 2) mean inclinometer readings incl_x, incl_y [rad] (NaN: none)
 
 
 class ForceGains(NamedTuple):
@@ -144,7 +149,10 @@ def weight_holds(logs: pd.DataFrame | Sequence[pd.DataFrame]) -> Holds:
         new = np.ones(len(x), dtype=bool)
         new[1:] = ~ok[1:] | ~ok[:-1] | np.any(Fk[1:] != Fk[:-1], axis=1)
         run = np.cumsum(new)
-        g = pd.DataFrame(x[ok]).groupby(run[ok])
+        incl = np.full((len(x), 2), np.nan)
+        if {"incl_x", "incl_y"} <= set(log.columns):
+            incl = log[["incl_x", "incl_y"]].to_numpy(float)
+        g = pd.DataFrame(np.hstack([x, incl])[ok]).groupby(run[ok])
         means, sizes = g.mean().to_numpy(), g.size().to_numpy()
         parts.append((means[sizes >= MIN_HOLD_ROWS], sizes[sizes >= MIN_HOLD_ROWS]))
     m = np.concatenate([a for a, _ in parts])
@@ -153,7 +161,8 @@ def weight_holds(logs: pd.DataFrame | Sequence[pd.DataFrame]) -> Holds:
             f"the known-weights fit needs at least 3 settled holds of {MIN_HOLD_ROWS} rows "
             f"with finite F_known_x/y/z, found {len(m)}"
         )
-    return Holds(m[:, 0:2], m[:, 2:4], m[:, 4:7], m[:, 7:10], np.concatenate([n for _, n in parts]))
+    rows = np.concatenate([n for _, n in parts])
+    return Holds(m[:, 0:2], m[:, 2:4], m[:, 4:7], m[:, 7:10], rows, m[:, 10:12])
 
 
 def force_gains(holds: Holds) -> ForceGains:
@@ -264,6 +273,31 @@ def spring_scales(holds: Holds, p: Params, T0_se: float) -> SpringFit:
     return SpringFit(1.0 + x[:2], x[2:], cov, sv, rms)
 
 
+def inclinometer_bias(
+    holds: Holds, p: Params, bow: np.ndarray, bow_se: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """The inclinometer's biases ``(incl_x, incl_y)`` [rad] from the unloaded holds.
+
+    At rest without a weight the pose from the potentiometers (bows corrected) and encoders is
+    known to micrometres (:func:`uhp.drive.solve_transmission_point`), so each axis's bias is
+    its mean reading less the bar's tilt there (spec §6: ``incl_y = alpha``, ``incl_x =
+    -phi1``); the standard error counts the scatter over the holds and the bows' error over
+    ``l3``.  NaN without inclinometer columns or unloaded holds.
+    """
+    rest = np.all(holds.F_known == 0.0, axis=1) & np.all(np.isfinite(holds.incl), axis=1)
+    if not rest.any():
+        return np.full(2, np.nan), np.full(2, np.nan)
+    nA = _pots_true(holds.n_S[rest, 0], bow[0])
+    nB = _pots_true(holds.n_S[rest, 1], bow[1])
+    P = drive.solve_transmission_point(p, holds.q_m[rest], nA, nB, errors="flag").P_Tr
+    alpha, phi1 = pantograph.plane_angles(p, P)
+    b = holds.incl[rest] - np.stack([-phi1, alpha], axis=-1)
+    scatter = b.std(axis=0, ddof=1) / math.sqrt(len(b)) if len(b) > 1 else np.zeros(2)
+    # n_SB moves phi1 (incl_x): the bows' errors, at least POSE_FLOOR, over l3
+    pose = np.maximum(np.asarray(bow_se[::-1], dtype=float), POSE_FLOOR) / p.pantograph.l3
+    return b.mean(axis=0), np.hypot(scatter, pose)
+
+
 def lever_se(p: Params) -> float:
     """Relative standard uncertainty of the lever ``c = (l4 + d1 + l7) / l3`` [-] from the
     lengths' tolerance (:data:`LENGTH_SE` each): ``F_known`` enters the balance as ``c F``."""
@@ -337,6 +371,9 @@ class ScaleIdentification:
         The same as factors on the prior's sums [-].
     pot_bow, pot_bow_se : (2,) arrays
         The potentiometers' bows (``n_SA``, ``n_SB``) [m].
+    incl_bias, incl_bias_se : (2,) arrays
+        The inclinometer's biases of ``incl_x``, ``incl_y`` [rad] from the unloaded holds
+        (:func:`inclinometer_bias`; NaN without them).
     T0, T0_se : float
         Pretension [N]: the tension meter's, else the prior's with the spec's ±10 %.
     T0_measured : bool
@@ -365,6 +402,8 @@ class ScaleIdentification:
     spring_scale: np.ndarray
     pot_bow: np.ndarray
     pot_bow_se: np.ndarray
+    incl_bias: np.ndarray
+    incl_bias_se: np.ndarray
     T0: float
     T0_se: float
     T0_measured: bool
@@ -445,6 +484,7 @@ def identify_scales(
         T0 = pretension(tension, p)
     fit, gains, holds, notes = None, None, None, []
     bow, bow_se = np.full(2, np.nan), np.full(2, np.nan)
+    ib = (np.full(2, np.nan), np.full(2, np.nan))
     if weights:
         holds = weight_holds(weights)
         gains = force_gains(holds)
@@ -453,6 +493,7 @@ def identify_scales(
             bow, bow_se = fit.bow, np.sqrt(np.diag(fit.covariance)[2:4])
             if tension:
                 T0 = pretension(tension, p, bow[0], bow_se[0])
+        ib = inclinometer_bias(holds, p, bow, bow_se)
         notes.append(
             "spring sums from the static balance of the known weights; their standard errors "
             "include T0's, the prior gravity's (±2.9 %), the weights' (±0.1 %) and the lever "
@@ -477,6 +518,7 @@ def identify_scales(
         spring_sums=sums0 * fit.scale if fit else nan2,
         spring_sums_se=sums0 * np.sqrt(np.diag(fit.covariance)[:2]) if fit else nan2,
         spring_scale=fit.scale if fit else nan2, pot_bow=bow, pot_bow_se=bow_se,
+        incl_bias=ib[0], incl_bias_se=ib[1],
         T0=float(T0[0]), T0_se=float(T0[1]), T0_measured=bool(tension), names=names,
         values=values, std=std, corr=corr, provenance=prov,
         singular_values=fit.singular_values if fit else np.zeros(0),

@@ -52,9 +52,9 @@ __all__ = [
 
 HOOKED_COLUMN = "cables_hooked"  #: 0: the drive's cables were off the transmission point
 REQUIRED_COLUMNS = ("t", "incl_x", "incl_y", "F_Cn_x", "F_Cn_y", "F_Cn_z")
-CUTOFF = 3.0  #: [Hz] zero-phase low-pass of the pose and the force (the hand's path ≤ 1.3 Hz)
+CUTOFF = 5.0  #: [Hz] zero-phase low-pass of the pose and force (the path ≤ 1.3 Hz, tremor 8-12 Hz)
 FILTER_ORDER = 4  #: of that Butterworth filter (forwards and backwards)
-DECIMATE = 10  #: keep every 10th filtered row (100 Hz: far above the cutoff)
+DECIMATE = 20  #: keep every 20th filtered row (50 Hz: five times the cutoff)
 EDGE_TIME = 1.0  #: [s] trimmed at each end (the filter's transients)
 MIN_DURATION = 10.0  #: [s] of usable rows
 BIAS_SCALE = math.radians(0.05)  #: [rad] the spec's inclinometer bias bound (fit scale)
@@ -172,6 +172,8 @@ def identify_unhooked(
     p: Params,
     force_gain: np.ndarray | None = None,
     force_gain_se: np.ndarray | None = None,
+    incl_bias: np.ndarray | None = None,
+    incl_bias_se: np.ndarray | None = None,
 ) -> UnhookedIdentification:
     """Identify the Pantograph's base parameters from unhooked-cables logs (module docstring).
 
@@ -186,6 +188,11 @@ def identify_unhooked(
         The force sensor's gains per world axis and their standard errors
         (:class:`uhp.identify.scales.ScaleIdentification`); default 1, and then the spec's
         ±1 % (uniform) as their uncertainty.
+    incl_bias, incl_bias_se : (2,) arrays, optional
+        The inclinometer's biases of ``(incl_x, incl_y)`` measured elsewhere
+        (:func:`uhp.identify.scales.inclinometer_bias`, from the known weights' rests) and
+        their standard errors [rad]: both are then held (and their errors propagated);
+        default: ``alpha``'s fitted, ``phi1``'s 0 within the spec's ±0.05°.
 
     Returns
     -------
@@ -203,23 +210,43 @@ def identify_unhooked(
     N = s.y.shape[0]
     w = np.ones(2 * N)
 
+    if incl_bias is None:  # alpha's bias fitted; phi1's held at 0 within the spec's bound
+        b0, b_se, fit_b = np.zeros(2), np.array([np.nan, BIAS_SCALE / math.sqrt(3.0)]), True
+    else:  # in (alpha, phi1): alpha = incl_y, phi1 = -incl_x
+        b0 = np.array([incl_bias[1], -incl_bias[0]], dtype=float)
+        b_se, fit_b = np.asarray(incl_bias_se, dtype=float)[::-1].copy(), False
+
+    def unpack(z: np.ndarray) -> tuple[np.ndarray, float]:
+        """``(bias, lag)`` of the nonlinear parameters ``z`` (scaled)."""
+        bias = b0 + (np.array([z[0] * BIAS_SCALE, 0.0]) if fit_b else 0.0)
+        return bias, z[-1] * LAG_SCALE
+
     def residual(z: np.ndarray) -> np.ndarray:
-        A, b = _linear(p, s, np.array([z[0] * BIAS_SCALE, 0.0]), z[1] * LAG_SCALE)
+        A, b = _linear(p, s, *unpack(z))
         return _project(A, b, w)[1]
 
-    z = np.array([0.0, 1.0])
+    z = np.array([0.0, 1.0]) if fit_b else np.array([1.0])
     for _ in range(2):  # the second pass with each coordinate weighted by its residual
         sol = least_squares(residual, z, method="lm", x_scale=1.0)
         z = sol.x
         r = sol.fun.reshape(N, 2) / w.reshape(N, 2)
         w = np.tile(1.0 / np.sqrt(np.mean(r**2, axis=0)), N)
-    return _result(p, s, z, w, sol, gain, gain_se)
+    inflate = N / (2.0 * CUTOFF * s.duration)
+    dof = sol.fun.size - len(ip.base_map(p).names) - 2 - z.size
+    z_se = np.sqrt(
+        np.diag(float(sol.fun @ sol.fun) / dof * inflate * np.linalg.inv(sol.jac.T @ sol.jac))
+    )
+    bias, lag = unpack(z)
+    if fit_b:
+        b_se[0] = z_se[0] * BIAS_SCALE
+    return _result(p, s, w, (bias, b_se), (lag, z_se[-1] * LAG_SCALE), (gain, gain_se))
 
 
-def _result(p, s, z, w, sol, gain, gain_se) -> UnhookedIdentification:
-    """Covariances (filtered rows: ``2 cutoff duration`` independent samples per coordinate)
-    and the scale uncertainty of the force's gain and lever."""
-    bias, lag = np.array([z[0] * BIAS_SCALE, 0.0]), z[1] * LAG_SCALE
+def _result(p, s, w, bias_, lag_, gains) -> UnhookedIdentification:
+    """Covariances (filtered rows: ``2 cutoff duration`` independent samples per coordinate),
+    the scale uncertainty of the force's gain and lever, and what the nuisances' errors
+    leave (each shifted by its standard error, the linear part refitted)."""
+    (bias, b_se), (lag, lag_se), (gain, gain_se) = bias_, lag_, gains
     A, b = _linear(p, s, bias, lag)
     theta, res = _project(A, b, w)
     N = s.y.shape[0]
@@ -227,9 +254,6 @@ def _result(p, s, z, w, sol, gain, gain_se) -> UnhookedIdentification:
     sigma2 = float(res @ res) / (res.size - A.shape[1]) * inflate
     Aw = A * w[:, None]
     cov = sigma2 * np.linalg.inv(Aw.T @ Aw)
-    Jn = sol.jac
-    cov_z = float(sol.fun @ sol.fun) / (res.size - A.shape[1] - 2) * inflate
-    cov_z = cov_z * np.linalg.inv(Jn.T @ Jn)
     nb = len(ip.base_map(p).names)
     th = theta[:nb]
     # the hand's generalised force scales with the force gain and the handle's lever L_C =
@@ -237,13 +261,15 @@ def _result(p, s, z, w, sol, gain, gain_se) -> UnhookedIdentification:
     lever = math.sqrt(3.0) * LENGTH_SE / p.L_C
     scale_rel = math.hypot(float(np.mean(gain_se[:2] / gain[:2])), lever)
     cov_b = cov[:nb, :nb] + scale_rel**2 * np.outer(th, th)
+    for db, dl in (((b_se[0], 0.0), 0.0), ((0.0, b_se[1]), 0.0), ((0.0, 0.0), lag_se)):
+        d = _project(*_linear(p, s, bias + np.array(db), lag + dl), w)[0][:nb] - th
+        cov_b = cov_b + np.outer(d, d)
     norms = np.linalg.norm(Aw, axis=0)
     sv = np.linalg.svd(Aw / norms, compute_uv=False)
-    zse = np.sqrt(np.diag(cov_z))
     return UnhookedIdentification(
         names=ip.base_map(p).names, base=th, base_se=np.sqrt(np.diag(cov_b)),
-        covariance=cov_b, incl_bias=bias, incl_bias_se=np.array([zse[0] * BIAS_SCALE, np.nan]),
-        lag=float(lag), lag_se=float(zse[1] * LAG_SCALE), damping=theta[nb : nb + 2],
+        covariance=cov_b, incl_bias=bias, incl_bias_se=b_se,
+        lag=float(lag), lag_se=float(lag_se), damping=theta[nb : nb + 2],
         singular_values=sv,
         rms_residual=float(np.sqrt(np.mean((b - A @ theta) ** 2))), duration=s.duration,
     )  # fmt: skip
