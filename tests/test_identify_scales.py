@@ -58,6 +58,7 @@ def test_round_trip_on_ideal_sensors(ideal):
     assert np.all(np.abs(r.spring_sums / _sums(truth) - 1.0) < 5e-4)
     assert abs(r.T0 - truth.drive.T0) < 0.05
     assert np.all(np.abs(r.pot_bow) < 2e-6)
+    assert np.all(np.abs(r.incl_bias) < 1e-5)  # the pose at the unloaded rests
     assert r.holds == len(KNOWN_WEIGHTS)
 
 
@@ -218,7 +219,9 @@ def procedures():
         t = _twin_log(robot, seed, err, "tension-meter", 4)
         sc = S.identify_scales([w], [t], apply_motor(P, motor))
         u_log = _twin_log(robot, seed, err, "cables-unhooked", 5)
-        un = U.identify_unhooked(u_log, P, sc.force_gain, sc.force_gain_se)
+        un = U.identify_unhooked(
+            u_log, P, sc.force_gain, sc.force_gain_se, sc.incl_bias, sc.incl_bias_se
+        )
         out[seed] = (robot, err, motor, sc, un)
     return out
 
@@ -265,9 +268,12 @@ def test_scales_discriminate_on_seeds_0_to_7(procedures):
 @pytest.mark.slow
 def test_unhooked_discriminates_on_seeds_0_to_7(procedures):
     """M_alpha[0], M_phi[0], S[0], S[2] from the unhooked log (the force calibrated by the
-    weights), by the same rule on every seed."""
+    weights, the inclinometer's biases from their rests), by the same rule on every seed; the
+    biases within 3 standard errors of the sensor's."""
     bad = []
-    for seed, (robot, _, _, _, un) in procedures.items():
+    for seed, (robot, err, _, sc, un) in procedures.items():
+        if not np.all(np.abs(sc.incl_bias - err.incl_bias) < 3 * sc.incl_bias_se):
+            bad.append((seed, "incl_bias", sc.incl_bias - err.incl_bias, sc.incl_bias_se))
         bt, bn = ip.base_parameters(robot.params), ip.base_parameters(P)
         for name in ("M_alpha[0]", "M_phi[0]", "S[0]", "S[2]"):
             i = un.names.index(name)
