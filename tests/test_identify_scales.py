@@ -188,7 +188,7 @@ def test_unhooked_identifiability(unhooked_ideal):
 SEEDS = range(8)
 
 
-def _twin_log(robot, seed, err, kind, n):
+def _twin_log(robot, seed, err, kind, n, duration=None):
     """One log of the seed's robot (its one sensor set), the true_* columns dropped."""
     if kind in ("known-weights", "tension-meter", "cables-unhooked"):
         dur = {"known-weights": WEIGHTS_S, "tension-meter": 5.0, "cables-unhooked": 40.0}[kind]
@@ -199,7 +199,9 @@ def _twin_log(robot, seed, err, kind, n):
     else:
         make = {"motor": motor_excitation, "workspace": workspace_excitation,
                 "pantograph": pantograph_excitation}[kind]  # fmt: skip
-        sc = make(robot.params, duration=40.0 if kind == "workspace" else 20.0, seed=seed)
+        if duration is None:
+            duration = 40.0 if kind == "workspace" else 20.0
+        sc = make(robot.params, duration=duration, seed=seed)
         log = simulate_log(
             sc, robot, SPEC_SENSORS, seed=seed, noise_seed=10 * seed + n, sensor_errors=err
         )
@@ -214,7 +216,9 @@ def procedures():
     for seed in SEEDS:
         robot = truth_params(P, seed)
         err = robot_sensor_errors(seed, SPEC_SENSORS)
-        motor = identify_motor(_twin_log(robot, seed, err, "motor", 1), P)
+        # 10 s of the motor excitation: the products g (k_upper + k_lower) as from 20 s
+        # (within 0.01 %), in a seventh of the fit's time
+        motor = identify_motor(_twin_log(robot, seed, err, "motor", 1, duration=10.0), P)
         w = _twin_log(robot, seed, err, "known-weights", 3)
         t = _twin_log(robot, seed, err, "tension-meter", 4)
         sc = S.identify_scales([w], [t], apply_motor(P, motor))
