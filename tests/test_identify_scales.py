@@ -6,8 +6,10 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pandas as pd
 import pytest
 
+from uhp.cli import main
 from uhp.identify import IdentificationError, identify_logs
 from uhp.identify import pantograph as ip
 from uhp.identify import scales as S
@@ -309,3 +311,34 @@ def test_protocol_on_seed_5():
     vp, vm = res.validation["pantograph"], res.validation["motor"]
     assert vp["identified"] < ip.validate_pantograph(logs[4][1], P)
     assert vm["identified"] < vm["before"]
+
+
+# ---------------------------------------------------------------------------------------------
+# the command line
+
+
+def test_cli_simulates_the_procedures_and_identify_reads_them(tmp_path, capsys):
+    """uhp simulate writes each procedure's lab columns; --robot-sensors gives two logs of one
+    seed the same sensor errors; a too-short procedure log is one line, exit 1."""
+    t1, t2 = tmp_path / "t1.csv", tmp_path / "t2.csv"
+    for out, noise in ((t1, "1"), (t2, "2")):
+        args = ["simulate", "tension-meter", "--duration", "2", "--out", str(out)]
+        assert main([*args, "--truth-seed", "3", "--noise-seed", noise, "--robot-sensors"]) == 0
+    a, b = pd.read_csv(t1), pd.read_csv(t2)
+    assert "T_meter_A" in a.columns and len(a) == 2000
+    bias = [(g["n_SA"] - g["true_n_SA"]).mean() for g in (a, b)]  # the bow, at rest
+    assert abs(bias[0] - bias[1]) < 2e-6  # one sensor, two noise draws
+    u = tmp_path / "u.csv"
+    assert main(["simulate", "cables-unhooked", "--duration", "12", "--out", str(u)]) == 0
+    assert (pd.read_csv(u)["cables_hooked"] == 0).all()
+    capsys.readouterr()
+    bad = ["simulate", "known-weights", "--duration", "50", "--out", str(tmp_path / "w.csv")]
+    assert main(bad) == 1
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "at least 100 s" in err[0]
+    assert (
+        main(["identify", str(t1), str(u), "--what", "pantograph", "-o", str(tmp_path / "x.toml")])
+        == 1
+    )
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "force sensor" in err[0]  # the unhooked log is not one for it

@@ -137,10 +137,10 @@ def _signals(logs: Sequence[pd.DataFrame], gain: np.ndarray) -> _Signals:
         trim = round(EDGE_TIME / dt)
         keep = slice(trim, len(x) - trim, DECIMATE)
         parts.append([a[keep] for a in (*d, F)] + [max(len(x) - 2 * trim, 0) * dt])
-    duration = sum(p[-1] for p in parts)
+    duration = round(sum(p[-1] for p in parts), 9)  # (no rounding error below MIN_DURATION)
     if duration < MIN_DURATION:
         raise IdentificationError(
-            f"the unhooked-cables logs have {duration:.3g} s of usable rows, fewer than the "
+            f"the unhooked-cables logs have {duration:.4g} s of usable rows, fewer than the "
             f"{MIN_DURATION:g} s the fit needs"
         )
     cat = [np.concatenate([p[k] for p in parts]) for k in range(5)]
