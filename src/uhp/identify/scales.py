@@ -43,8 +43,10 @@ __all__ = [
     "MIN_HOLD_ROWS",
     "MIN_SINGULAR_RATIO",
     "TENSION_COLUMN",
+    "ForceGains",
     "Holds",
     "ScaleIdentification",
+    "SpringFit",
     "apply_scales",
     "correct_force",
     "force_gains",
@@ -418,10 +420,6 @@ class ScaleIdentification:
     notes: tuple[str, ...] = ()
 
 
-def _frames(logs: Sequence[pd.DataFrame]) -> list[pd.DataFrame]:
-    return [g for g in logs]
-
-
 def _covariance_table(
     T0: tuple[float, float], fit: SpringFit | None, sums0: np.ndarray, gains: ForceGains | None
 ) -> tuple[tuple[str, ...], np.ndarray, np.ndarray, np.ndarray]:
@@ -476,7 +474,7 @@ def identify_scales(
     IdentificationError
         No log, or a log that cannot be used (the message says why).
     """
-    weights, tension = _frames(weight_logs), _frames(tension_logs)
+    weights, tension = list(weight_logs), list(tension_logs)
     if not weights and not tension:
         raise IdentificationError("the absolute scales need a known-weights or tension log")
     T0 = (p.drive.T0, T0_PRIOR_REL * p.drive.T0)
