@@ -442,6 +442,12 @@ columns) with the true signals in true_* columns, for use with `uhp estimate`.
 examples:
   uhp simulate whole --duration 20 --out whole.parquet
   uhp simulate pantograph --duration 5 --out p.csv --truth-seed 2
+  uhp simulate known-weights --duration 160 --out w.parquet --truth-seed 2 --robot-sensors
+  uhp simulate tension-meter --duration 5 --out t.parquet --truth-seed 2 --robot-sensors
+  uhp simulate cables-unhooked --duration 40 --out u.parquet --truth-seed 2 --robot-sensors
+
+--robot-sensors gives every log of a truth seed the same sensor errors (one physical set of
+sensors), so that the force-sensor calibration of known-weights carries over to the others.
 """
 
 
@@ -563,6 +569,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     from . import io as uhp_io
     from .twin import scenarios
     from .twin.logs import simulate_log
+    from .twin.procedures import PROCEDURES, procedure_log, robot_sensor_errors
     from .twin.sensors import SPEC_SENSORS
     from .twin.truth import truth_params
 
@@ -583,13 +590,15 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         "excite-workspace": scenarios.workspace_excitation,
     }
     scenario = args.scenario
+    err = robot_sensor_errors(seed, SPEC_SENSORS) if args.robot_sensors else None
+    kw = {"seed": seed, "duration": args.duration, "noise_seed": args.noise_seed}
     try:
-        if scenario in excitations:
-            scenario = excitations[scenario](robot.params, duration=args.duration, seed=seed)
-        log = simulate_log(
-            scenario, robot, SPEC_SENSORS, seed=seed, duration=args.duration,
-            noise_seed=args.noise_seed,
-        )  # fmt: skip
+        if scenario in PROCEDURES:
+            log = procedure_log(scenario, robot, SPEC_SENSORS, sensor_errors=err, **kw)
+        else:
+            if scenario in excitations:
+                scenario = excitations[scenario](robot.params, duration=args.duration, seed=seed)
+            log = simulate_log(scenario, robot, SPEC_SENSORS, sensor_errors=err, **kw)
     except ValueError as exc:  # e.g. a duration too short for an excitation's sweep
         raise _BadInput(f"{args.scenario}: --duration {args.duration:g} s: {exc}") from exc
     try:
@@ -608,7 +617,13 @@ Identifies parameters from logs (CSV or Parquet, spec §8 columns): the motors' 
 (`uhp simulate excite-motor` on the twin), and the Pantograph's base inertial parameters, the
 pretension T0 and the spring split from logs with the handle's force sensor and a free
 Pantograph (`uhp simulate excite-workspace` separates T0 from gravity, `uhp simulate
-excite-pantograph` adds the user's force).  The motor fit is validated on the second locked
+excite-pantograph` adds the user's force).  Logs with F_known_x/y/z (known weights, drums
+held: `uhp simulate known-weights`) and with T_meter_A (a tension meter at rest: `uhp simulate
+tension-meter`) fix the absolute scales: the spring sums, T0, the force sensor's gains (which
+then correct the Pantograph logs) and with them k_t; logs with cables_hooked = 0 (`uhp
+simulate cables-unhooked`) give the Pantograph's gravity without the pretension
+(docs/identification.md, "Absolute scales").
+The motor fit is validated on the second locked
 log, the Pantograph fit (all its other logs) on the last of its logs; a kind with one log on
 the last 30 % of it.  Writes a complete, valid parameter file: identified values replace those
 of --params.
@@ -621,6 +636,8 @@ examples:
 
 def _cmd_identify(args: argparse.Namespace) -> int:
     from .identify import IdentificationError, annex, identify_logs, is_locked
+    from .identify.scales import is_tension_log, is_weight_log
+    from .identify.unhooked import is_unhooked_log
     from .logmap import check_plausible
     from .params import dump_params
 
@@ -633,6 +650,8 @@ def _cmd_identify(args: argparse.Namespace) -> int:
     logs = [(str(path), uhp_io.read_log(path, logmap, p)) for path in args.logs]
     for name, log in logs:
         check_plausible(log, p, logmap or LogMap(), name)
+        if is_weight_log(log) or is_tension_log(log) or is_unhooked_log(log):
+            continue
         if not is_locked(log, p) and not {"F_Cn_x", "F_Cn_y", "F_Cn_z"} <= set(log.columns):
             print(
                 f"note: {name}: not used: neither taken with the Pantograph locked at P0 (motor "
@@ -643,6 +662,23 @@ def _cmd_identify(args: argparse.Namespace) -> int:
     except IdentificationError as exc:
         raise _BadInput(f"cannot identify: {exc}") from exc
     print(f"starting parameters: {p_source}")
+    if res.scales is not None:
+        print("\nabsolute scales (known weights, tension meter): estimate ± standard error")
+        for name, v, se in zip(res.scales.names, res.scales.values, res.scales.std, strict=True):
+            print(f"  {name:<22} = {v:.6g} ± {se:.2g}")
+        for note in res.scales.notes:
+            print(f"  note: {note}")
+    if res.unhooked is not None:
+        u = res.unhooked
+        print(
+            "\ncables unhooked (gravity and inertia without the pretension): "
+            + ", ".join(
+                f"{n} = {v:.5g} ± {e:.2g}"
+                for n, v, e in zip(u.names[:4], u.base[:4], u.base_se[:4], strict=True)
+            )
+            + f"; inclinometer bias(alpha) {np.degrees(u.incl_bias[0]):.3f}°, lag "
+            f"{u.lag * 1e3:.1f} ± {u.lag_se * 1e3:.1f} ms"
+        )
     if res.motor is not None:
         print("\nmotors (Eq 19), per drum: estimate ± standard error")
         t = res.motor.table()
@@ -682,6 +718,8 @@ def _cmd_identify(args: argparse.Namespace) -> int:
         print(f"  fit residual {pi.rms_residual * 1e3:.3g} mN m over {pi.rows} rows")
         for note in pi.notes:
             print(f"  note: {note}")
+    for note in res.notes:
+        print(f"note: {note}")
     print("\nvalidation on data not used for fitting (RMS prediction error):")
     for kind, v in res.validation.items():
         unit = "N m" if kind == "motor" else "N m (generalised force)"
@@ -1013,11 +1051,17 @@ def _add_simulate(verbs: argparse._SubParsersAction) -> None:
             "excite-motor",
             "excite-pantograph",
             "excite-workspace",
+            "known-weights",
+            "tension-meter",
+            "cables-unhooked",
         ),
         metavar="SCENARIO",
-        help="kinematics, drive, pantograph, whole (spec §7), or the identification "
+        help="kinematics, drive, pantograph, whole (spec §7), the identification "
         "excitations excite-motor (Pantograph locked), excite-pantograph (the user moves the "
-        "handle) and excite-workspace (the drums sweep the workspace, nobody at the handle)",
+        "handle) and excite-workspace (the drums sweep the workspace, nobody at the handle), "
+        "or the absolute-scale procedures known-weights (weights pull the handle, drums held; "
+        "adds F_known_x/y/z), tension-meter (at rest; adds T_meter_A) and cables-unhooked (a hand "
+        "moves the handle, the drive's cables off the transmission point; adds cables_hooked = 0)",
     )
     sim.add_argument(
         "--duration", type=float, required=True, metavar="S",
@@ -1030,6 +1074,11 @@ def _add_simulate(verbs: argparse._SubParsersAction) -> None:
         help="seed of the truth robot (and of the noise, unless --noise-seed)",
     )  # fmt: skip
     sim.add_argument("--noise-seed", type=int, metavar="N", help="seed of the sensor noise")
+    sim.add_argument(
+        "--robot-sensors", action="store_true",
+        help="the truth robot's one set of sensor errors (the same in every log of the seed, "
+        "so that a calibration log carries over), instead of a set drawn for this log",
+    )  # fmt: skip
     sim.set_defaults(func=_cmd_simulate)
 
 

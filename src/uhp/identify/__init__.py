@@ -4,12 +4,18 @@
   gain and the drum radius, from logs with the Pantograph locked at ``P0``.
 * :mod:`uhp.identify.pantograph`: the Pantograph's base inertial parameters (regressor form),
   from logs with the handle's force sensor, and a physically consistent parameter set.
-* :func:`identify_logs`: both, from a list of logs sorted by kind, each validated on a log (or
-  the part of one) not used for fitting; this is what ``uhp identify`` runs.
+* :mod:`uhp.identify.scales`: the absolute scales (force-sensor gains, each drum's spring sum,
+  ``T0``) from known-weights and tension-meter logs, which the two fits above cannot separate.
+* :mod:`uhp.identify.unhooked`: the Pantograph's gravity and inertia from logs with the
+  drive's cables unhooked (no pretension), the pose from the inclinometer.
+* :func:`identify_logs`: all of them, from a list of logs sorted by kind, each validated on a
+  log (or the part of one) not used for fitting; this is what ``uhp identify`` runs.
 """
 
 from __future__ import annotations
 
+import dataclasses
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -29,12 +35,24 @@ from .pantograph import (
     identify_pantograph,
     validate_pantograph,
 )
+from .scales import (
+    ScaleIdentification,
+    apply_scales,
+    correct_force,
+    identify_scales,
+    is_tension_log,
+    is_weight_log,
+    torque_constant_se,
+)
+from .unhooked import UnhookedIdentification, identify_unhooked, is_unhooked_log
 
 __all__ = [
     "IdentificationError",
     "IdentifyResult",
     "MotorIdentification",
     "PantographIdentification",
+    "ScaleIdentification",
+    "UnhookedIdentification",
     "annex",
     "identify_logs",
     "is_locked",
@@ -69,6 +87,10 @@ class IdentifyResult:
     params: Params
     motor: MotorIdentification | None = None
     pantograph: PantographIdentification | None = None
+    scales: ScaleIdentification | None = None
+    unhooked: UnhookedIdentification | None = None
+    T0: float = math.nan  #: [N] the set's pretension when a procedure measured it
+    T0_se: float = math.nan  #: [N] its standard error
     validation: dict[str, dict[str, float]] = field(default_factory=dict)
     notes: list[str] = field(default_factory=list)
 
@@ -97,6 +119,117 @@ def _split_many(
     return [fit], val
 
 
+def _procedure(log: pd.DataFrame) -> bool:
+    return is_weight_log(log) or is_tension_log(log) or is_unhooked_log(log)
+
+
+def _sort(logs: list[tuple[str, pd.DataFrame]], p: Params) -> tuple[list, ...]:
+    """The logs by kind: locked, with the force sensor, known weights, tension meter, cables
+    unhooked."""
+    weights = [(n, g) for n, g in logs if is_weight_log(g)]
+    tension = [(n, g) for n, g in logs if is_tension_log(g) and not is_weight_log(g)]
+    unhooked = [(n, g) for n, g in logs if is_unhooked_log(g) and not is_weight_log(g)]
+    rest = [(n, g) for n, g in logs if not _procedure(g)]
+    locked = [(n, g) for n, g in rest if is_locked(g, p)]
+    forced = [
+        (n, g)
+        for n, g in rest
+        if not is_locked(g, p) and {"F_Cn_x", "F_Cn_y", "F_Cn_z"} <= set(g.columns)
+    ]
+    return locked, forced, weights, tension, unhooked
+
+
+def _motor_stage(res: IdentifyResult, locked: list, p: Params) -> None:
+    """Fit the motors on the first locked log, validate on the second; set ``res.params``
+    (whose spring sums and ``T0`` are already the absolute scales', when measured)."""
+    if not locked:
+        raise IdentificationError(
+            "motor identification needs a log with the Pantograph locked at P0 "
+            "(e.g. `uhp simulate excite-motor`); none of the logs is"
+        )
+    (fn, fit), (vn, val) = _split(locked)
+    if res.motor is None:
+        res.motor = identify_motor(fit, p)
+    p_new = apply_motor(res.params, res.motor)
+    # The logged torques are reported with p's k_t (identify_motor's assumption); the
+    # identified set predicts them through its own k_t, the prior set with gain 1.
+    k_t_rep = res.motor.k_t_reported
+    res.validation["motor"] = {
+        "log": vn,
+        "identified": validate_motor(val, p_new, k_t_reported=k_t_rep),
+        "before": validate_motor(val, p, k_t_reported=k_t_rep),
+        "fit": fn,
+    }
+    res.params = p_new
+
+
+def _pantograph_stage(res: IdentifyResult, forced: list) -> None:
+    """Fit the Pantograph on every log with the force sensor but the last, validate on it."""
+    if not forced:
+        raise IdentificationError(
+            "Pantograph identification needs a log with the handle's force sensor "
+            "(F_Cn_x/y/z) and a free Pantograph (e.g. `uhp simulate excite-pantograph`)"
+        )
+    sc = res.scales
+    gains = sc is not None and bool(np.all(np.isfinite(sc.force_gain[:2])))
+    if gains:  # the force sensor calibrated by the known weights
+        forced = [(n, correct_force(g, sc)) for n, g in forced]
+    fits, (vn, val) = _split_many(forced)
+    fn = ", ".join(n for n, _ in fits)
+    # T0 is not identifiable from locked logs, and on the Pantograph only a sweep of the
+    # whole workspace separates it from gravity: fit both, with the bodies' (CAD) prior on
+    # gravity, so that logs without such a sweep still give a valid set (notes say which).
+    # A tension meter's T0 (already in res.params) is kept: its error (±0.5 N) is unbiased,
+    # the sweep's carries the CAD prior's bias on gravity; with gravity measured on unhooked
+    # cables, the sweep's T0 is better than the meter's (docs/identification.md, "Absolute
+    # scales").
+    measured = sc is not None and sc.T0_measured
+    gravity = None
+    if res.unhooked is not None:  # gravity measured without the pretension
+        u = res.unhooked
+        index = np.array([i for i, n in enumerate(u.names) if n.startswith("S[")])
+        gravity = (index, u.base[index], u.covariance[np.ix_(index, index)])
+    res.pantograph = identify_pantograph(
+        [g for _, g in fits], res.params, force_gain=not gains, springs=True,
+        pretension="fixed" if measured and gravity is None else "gravity-prior", gravity=gravity,
+    )  # fmt: skip
+    p_new = apply_pantograph(res.params, res.pantograph)
+    if measured and np.isfinite(res.pantograph.pretension):
+        p_new = _combine_pretension(res, p_new)
+    res.validation["pantograph"] = {
+        "log": vn,
+        "identified": validate_pantograph(val, p_new),
+        "before": validate_pantograph(val, res.params),
+        "fit": fn,
+    }
+    res.params = p_new
+
+
+#: [N/m] How far the workspace sweep's ``T0`` moves per metre of drum radius (30 µm: 5 N,
+#: docs/identification.md), to count the motor fit's ``r_p1`` uncertainty in its error.
+T0_PER_DRUM_RADIUS = 5.0 / 30e-6
+
+
+def _combine_pretension(res: IdentifyResult, p_new: Params) -> Params:
+    """``p_new`` with ``T0`` the inverse-variance mean of the tension meter's and the sweep's
+    (the latter's error with the drum radius's uncertainty); ``res.T0``, ``res.T0_se`` and a
+    note record it."""
+    sc, pi = res.scales, res.pantograph
+    r_se = 0.0
+    if res.motor is not None:
+        r_se = float(np.hypot(*[m.r_p1_se for m in res.motor.motors])) / 2.0
+    sweep_se = float(np.hypot(pi.pretension_se, T0_PER_DRUM_RADIUS * r_se))
+    w = np.array([1.0 / sc.T0_se**2, 1.0 / sweep_se**2])
+    T0 = float(w @ [sc.T0, pi.pretension] / w.sum())
+    res.T0, res.T0_se = T0, float(1.0 / np.sqrt(w.sum()))
+    res.notes.append(
+        f"T0 = {T0:.2f} ± {res.T0_se:.2f} N: tension meter {sc.T0:.2f} ± {sc.T0_se:.2f} N and "
+        f"workspace sweep {pi.pretension:.2f} ± {sweep_se:.2f} N (with the drum radius's "
+        f"{r_se * 1e6:.1f} µm), weighted by their variances"
+    )
+    return dataclasses.replace(p_new, drive=dataclasses.replace(p_new.drive, T0=T0))
+
+
 def identify_logs(
     logs: list[tuple[str, pd.DataFrame]],
     p: Params,
@@ -104,16 +237,31 @@ def identify_logs(
 ) -> IdentifyResult:
     """Identify from ``logs`` (``(name, DataFrame)``) and return the identified parameter set.
 
-    Locked-Pantograph logs (:func:`is_locked`) serve the motor identification, logs with the
-    force sensor and a free Pantograph the Pantograph's; the drive and motors come first, since
-    the Pantograph's fit uses the drive's force.  The Pantograph's fit also identifies the
-    pretension ``T0`` and each drum's split of its spring sum; ``T0`` is separated from gravity
-    only by a log that sweeps the workspace (``uhp simulate excite-workspace``), and the
-    gravity terms carry the prior of the parameter set's bodies (``pretension="gravity-prior"``
-    of :func:`~uhp.identify.pantograph.identify_pantograph`; its notes say how much the logs
-    added).  The motor fit uses the first locked log and is validated on the second; the
-    Pantograph fit uses every log with the force sensor but the last, which validates it.  A
-    kind with one log is fitted on its first 70 % and validated on the rest.
+    The logs are sorted by kind, by what a lab can record with them:
+
+    * known-weights logs (columns ``F_known_x/y/z``, :func:`uhp.identify.scales.is_weight_log`)
+      and tension-meter logs (column ``T_meter_A``) fix the absolute scales first
+      (:func:`uhp.identify.scales.identify_scales`): each drum's spring sum and ``T0`` go into
+      the set, the force sensor's gains correct the force of every Pantograph log;
+    * locked-Pantograph logs (:func:`is_locked`) serve the motor identification; its
+      ``g × spring sum`` products then give ``k_t`` with the measured spring sums (else with
+      the set's, whose ±2 % bound its error);
+    * logs with the force sensor and a free Pantograph serve the Pantograph's, which also
+      identifies each drum's split of its spring sum and, unless a tension meter measured it,
+      the pretension ``T0``; ``T0`` is separated from gravity only by a log that sweeps the
+      workspace (``uhp simulate excite-workspace``), and the gravity terms then carry the
+      prior of the parameter set's bodies (``pretension="gravity-prior"`` of
+      :func:`~uhp.identify.pantograph.identify_pantograph`; its notes say how much the logs
+      added).
+
+    * logs with the cables unhooked (column ``cables_hooked`` = 0,
+      :func:`uhp.identify.unhooked.is_unhooked_log`) give the Pantograph's gravity without the
+      pretension (:func:`uhp.identify.unhooked.identify_unhooked`), which replaces the bodies'
+      prior in the Pantograph's fit.
+
+    The motor fit uses the first locked log and is validated on the second; the Pantograph fit
+    uses every log with the force sensor but the last, which validates it.  A kind with one log
+    is fitted on its first 70 % and validated on the rest.
 
     Parameters
     ----------
@@ -126,54 +274,31 @@ def identify_logs(
     """
     if what not in ("motor", "pantograph", "all"):
         raise ValueError(f"what must be motor, pantograph or all, got {what!r}")
-    locked = [(n, g) for n, g in logs if is_locked(g, p)]
-    forced = [
-        (n, g)
-        for n, g in logs
-        if not is_locked(g, p) and {"F_Cn_x", "F_Cn_y", "F_Cn_z"} <= set(g.columns)
-    ]
+    locked, forced, weights, tension, unhooked = _sort(logs, p)
     res = IdentifyResult(params=p)
-    if what in ("motor", "all"):
-        if not locked:
-            raise IdentificationError(
-                "motor identification needs a log with the Pantograph locked at P0 "
-                "(e.g. `uhp simulate excite-motor`); none of the logs is"
-            )
-        (fn, fit), (vn, val) = _split(locked)
-        res.motor = identify_motor(fit, p)
-        p_new = apply_motor(p, res.motor)
-        # The logged torques are reported with p's k_t (identify_motor's assumption); the
-        # identified set predicts them through its own k_t, the prior set with gain 1.
-        k_t_rep = res.motor.k_t_reported
-        res.validation["motor"] = {
-            "log": vn,
-            "identified": validate_motor(val, p_new, k_t_reported=k_t_rep),
-            "before": validate_motor(val, p, k_t_reported=k_t_rep),
-            "fit": fn,
-        }
-        res.params = p_new
-    if what in ("pantograph", "all"):
-        if not forced:
-            raise IdentificationError(
-                "Pantograph identification needs a log with the handle's force sensor "
-                "(F_Cn_x/y/z) and a free Pantograph (e.g. `uhp simulate excite-pantograph`)"
-            )
-        fits, (vn, val) = _split_many(forced)
-        fn = ", ".join(n for n, _ in fits)
-        # T0 is not identifiable from locked logs, and on the Pantograph only a sweep of the
-        # whole workspace separates it from gravity: fit both, with the bodies' (CAD) prior on
-        # gravity, so that logs without such a sweep still give a valid set (notes say which).
-        res.pantograph = identify_pantograph(
-            [g for _, g in fits], res.params, pretension="gravity-prior", springs=True
+    if weights or tension:
+        p_geom = p
+        if locked and what != "pantograph":  # the motor fit's drum radius for the statics
+            res.motor = identify_motor(_split(locked)[0][1], p)
+            p_geom = apply_motor(p, res.motor)
+        res.scales = identify_scales([g for _, g in weights], [g for _, g in tension], p_geom)
+        res.params = apply_scales(p, res.scales)
+        if res.scales.T0_measured:
+            res.T0, res.T0_se = res.scales.T0, res.scales.T0_se
+    if unhooked and what != "motor":
+        sc = res.scales
+        gain = sc.force_gain if sc is not None and np.all(np.isfinite(sc.force_gain)) else None
+        gain_se = sc.force_gain_se if gain is not None else None
+        bias = bias_se = None
+        if sc is not None and np.all(np.isfinite(sc.incl_bias)):  # from the weights' rests
+            bias, bias_se = sc.incl_bias, sc.incl_bias_se
+        res.unhooked = identify_unhooked(
+            [g for _, g in unhooked], p, gain, gain_se, incl_bias=bias, incl_bias_se=bias_se
         )
-        p_new = apply_pantograph(res.params, res.pantograph)
-        res.validation["pantograph"] = {
-            "log": vn,
-            "identified": validate_pantograph(val, p_new),
-            "before": validate_pantograph(val, res.params),
-            "fit": fn,
-        }
-        res.params = p_new
+    if what in ("motor", "all"):
+        _motor_stage(res, locked, p)
+    if what in ("pantograph", "all"):
+        _pantograph_stage(res, forced)
     return res
 
 
@@ -184,28 +309,61 @@ _MOTOR_PROCEDURE = "motor excitation, Pantograph locked (Eq 19 grey-box fit, spr
 _SWEEP_PROCEDURE = "workspace sweep and Pantograph excitation (Pantograph fit)"
 
 
+def _motor_entries(res: IdentifyResult) -> list[tuple[str, str, float]]:
+    out = []
+    scaled = res.scales is not None and bool(np.all(np.isfinite(res.scales.spring_sums)))
+    for j, est in enumerate(res.motor.motors):
+        for name in ("I_m", "B_m", "F_c", "c_f", "k_t"):
+            if name == "I_m" and not est.inertia_fitted:
+                continue
+            se = float(getattr(est, f"{name}_se"))
+            if name == "k_t" and scaled:
+                rel = est.products_se[3] / est.products[3]
+                se = torque_constant_se(res.scales, j, rel, res.params.motors[j].k_t)
+                out.append((f"motor.drum{j + 1}.k_t", res.scales.provenance[
+                    f"motor.drum{j + 1}.k_t"], float(se)))  # fmt: skip
+                continue
+            out.append((f"motor.drum{j + 1}.{name}", _MOTOR_PROCEDURE, se))
+    r_se = float(np.hypot(*(m.r_p1_se for m in res.motor.motors)) / 2.0)
+    out.append(("drive.r_p1", "potentiometer slopes of the motor excitation", r_se))
+    return out
+
+
+def _drive_entries(res: IdentifyResult) -> list[tuple[str, str, float]]:
+    """``T0`` and the four springs: each drum's sum from the known weights (if any), its
+    upper/lower split from the Pantograph fit."""
+    out = []
+    pi, sc = res.pantograph, res.scales
+    T0_se = res.T0_se if np.isfinite(res.T0_se) else (pi.pretension_se if pi else math.nan)
+    if np.isfinite(T0_se):
+        proc = sc.provenance.get("drive.T0", _SWEEP_PROCEDURE) if sc else _SWEEP_PROCEDURE
+        out.append(("drive.T0", proc, float(T0_se)))
+    k = res.params.drive.k_S
+    sums = sc is not None and bool(np.all(np.isfinite(sc.spring_sums)))
+    split = pi is not None and bool(np.all(np.isfinite(pi.spring_split)))
+    for i in range(4):
+        j = i % 2
+        sum_se = k[i] * sc.spring_sums_se[j] / sc.spring_sums[j] if sums else math.nan
+        split_se = float(pi.spring_split_se[j]) if split else math.nan
+        if sums or split:
+            se = math.sqrt(sum(v * v for v in (sum_se, split_se) if np.isfinite(v)))
+            proc = ("known weights (the drum's spring sum); " if sums else "") + (
+                "Pantograph fit (the upper/lower split)" if split else "")  # fmt: skip
+            out.append((f"drive.k_S[{i}]", proc, se))
+    return out
+
+
 def _entries(res: IdentifyResult) -> list[tuple[str, str, float]]:
     """``(dotted name, procedure, standard error)`` of every identified parameter."""
     out: list[tuple[str, str, float]] = []
     if res.motor is not None:
-        for j, est in enumerate(res.motor.motors):
-            for name in ("I_m", "B_m", "F_c", "c_f", "k_t"):
-                se = float(getattr(est, f"{name}_se"))
-                if name == "I_m" and not est.inertia_fitted:
-                    continue
-                out.append((f"motor.drum{j + 1}.{name}", _MOTOR_PROCEDURE, se))
-        r_se = float(np.hypot(*(m.r_p1_se for m in res.motor.motors)) / 2.0)
-        out.append(("drive.r_p1", "potentiometer slopes of the motor excitation", r_se))
-    pi = res.pantograph
-    if pi is not None:
-        if np.isfinite(pi.pretension):
-            out.append(("drive.T0", _SWEEP_PROCEDURE, float(pi.pretension_se)))
-        if np.all(np.isfinite(pi.spring_split)):
-            for i in range(4):  # the split of each drum's sum: +δ upper, -δ lower
-                out.append((f"drive.k_S[{i}]", _SWEEP_PROCEDURE, float(pi.spring_split_se[i % 2])))
+        out += _motor_entries(res)
+    out += _drive_entries(res)
+    if res.pantograph is not None:
+        gravity = "cables unhooked (gravity, inertia); " if res.unhooked is not None else ""
         for name in ("pantograph.m", "pantograph.lcm", "pantograph.I_E"):
-            out.append((name, "Pantograph excitation (base parameters, physically consistent "
-                        "fit with the bodies' CAD prior)", float("nan")))  # fmt: skip
+            out.append((name, f"{gravity}Pantograph excitation (base parameters, physically "
+                        "consistent fit with the bodies' CAD prior)", math.nan))  # fmt: skip
     return out
 
 
