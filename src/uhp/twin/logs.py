@@ -211,8 +211,9 @@ def simulate_log(
     Returns
     -------
     DataFrame
-        Spec §8 columns at the scenario's period from ``t = 0``, then ``true_*`` (the columns
-        of :func:`true_signals` but ``t``); no estimates (:func:`uhp.validation.run_experiment`
+        Spec §8 columns at the scenario's period from ``t = 0``, the scenario's
+        :attr:`~uhp.twin.scenarios.Scenario.extra_columns`, then ``true_*`` (the columns of
+        :func:`true_signals` but ``t``); no estimates (:func:`uhp.validation.run_experiment`
         adds them).
     """
     if isinstance(name, Scenario):
@@ -228,5 +229,7 @@ def simulate_log(
     res = run_scenario(truth_robot.params, sc, truth_robot.joint_damping, sensors=S)
     sensed = pd.DataFrame(res.readings[keep], columns=list(LOG_COLUMNS))
     sensed["t"] = np.round(res.t[keep], 12) + 0.0
+    for col, values in sc.extra_columns.items():  # e.g. a calibration jig's known points
+        sensed[col] = np.asarray(values, float)[keep]
     tru = _truth_frame(res)
     return pd.concat([sensed, tru.drop(columns=["t"]).add_prefix("true_")], axis=1)

@@ -23,12 +23,14 @@ module):
   (the Pantograph's base inertial parameters and the force sensor's gain).
 * :func:`workspace_excitation`: a drum spiral over the whole workspace, nobody at the handle
   (the pretension ``T0`` apart from gravity).
+* :func:`calibration_jig`: the handle clamped to the points of a calibration jig in turn (the
+  geometry calibration, :mod:`uhp.identify.geometry`).
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Literal
 
@@ -46,6 +48,11 @@ __all__ = [
     "EXPERIMENTS",
     "FIRM_ARM",
     "HOLDING_ARM",
+    "JIG_ACCURACY",
+    "JIG_CLAMP",
+    "JIG_MOVE_SHARE",
+    "JIG_POINTS",
+    "JIG_SETTLE",
     "MOTOR_EXCITATION_BLEND",
     "MOTOR_EXCITATION_F_MAX",
     "MOTOR_EXCITATION_F_MIN",
@@ -66,6 +73,8 @@ __all__ = [
     "WORKSPACE_SWEEP_RADIUS",
     "ExperimentName",
     "Scenario",
+    "calibration_jig",
+    "holding_drum_angles",
     "motor_excitation",
     "pantograph_excitation",
     "ramp",
@@ -125,6 +134,10 @@ class Scenario:
         ``t (M,) -> (P_ref, V_ref, F_ext)``, each ``(M, 3)``: the same signals as the arrays at
         any time, which the simulator evaluates at every integration stage (the arrays are
         these at ``t``).  None: the arrays are held over each period.
+    extra_columns : mapping of str to (N,) ndarray
+        Columns the log carries beside the sensors', one value per row of ``t`` (e.g. the
+        known point of a calibration jig, :func:`calibration_jig`); the logged rows of each
+        go into the log (:func:`uhp.twin.logs.simulate_log`).
     """
 
     name: str
@@ -138,6 +151,7 @@ class Scenario:
     pantograph_locked: bool = False
     position_loop: DrivePD = field(default_factory=DrivePD)
     user_signals: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray, np.ndarray]] | None = None
+    extra_columns: Mapping[str, np.ndarray] = field(default_factory=dict)
 
     def stage_signals(self, substeps: int = 2) -> StageSignals | None:
         """:attr:`user_signals` at every stage time of this scenario's run with ``substeps``
@@ -689,3 +703,153 @@ def workspace_excitation(
     P_ref = np.tile(_rest(p), (n, 1))
     zeros = np.zeros((n, 3))
     return Scenario("workspace-excitation", t, q_ref, q_dot_ref, P_ref, zeros, zeros.copy())
+
+
+#: The calibration jig of :func:`calibration_jig`: the handle's horizontal positions ``(x, y)``
+#: [m] of its points, in the order visited: the centre, four at 60 mm and eight at 120 mm
+#: (80 % of the 150 mm contact workspace), where ``P_Cn`` is most sensitive to the lengths.
+JIG_POINTS: tuple[tuple[float, float], ...] = (
+    (0.0, 0.0),
+    *((0.060 * math.cos(a), 0.060 * math.sin(a)) for a in np.radians([45, 135, 225, 315])),
+    *((0.120 * math.cos(a), 0.120 * math.sin(a)) for a in np.radians(np.arange(0, 360, 45))),
+)
+#: Stated accuracy of the jig's points, per horizontal axis [m]: the twin places each point
+#: within ``±JIG_ACCURACY`` of its stated position (uniform, seeded).
+JIG_ACCURACY = 0.02e-3
+#: The fixture that clamps the handle to a jig point: stiff and well damped, its moving part
+#: light (at 2e5 N/m a 1 N residual force deflects it by 5 µm, a quarter of the jig's
+#: accuracy; its ≈ 85 Hz stays well inside the integrator's stability at 1 kHz x 2).
+JIG_CLAMP = User(mass=0.5, stiffness=2.0e5, damping=200.0)
+#: Share of each point's time spent moving to it (the rest holds it), and the time after
+#: arriving before the log marks the point as clamped [s].
+JIG_MOVE_SHARE = 1.0 / 3.0
+JIG_SETTLE = 0.5
+
+
+def holding_drum_angles(p: Params, xy_Cn: np.ndarray) -> np.ndarray:
+    """Drum angles that hold the free Pantograph in static equilibrium with the handle at
+    ``xy_Cn`` (horizontal, on the handle's sphere), nobody touching it [rad], shape (2,).
+
+    The springs' gradient-form force balances gravity in the bar's two coordinates (the same
+    balance as :func:`uhp.twin.logs.static_equilibrium`, solved for ``q_m`` instead of the
+    pose): what a lab commands so that inserting the jig's pin needs no force.
+    """
+    from scipy.optimize import root
+
+    from .. import drive, pantograph
+    from .. import dynamics as dy
+
+    P_Tr, flags = pantograph.transmission_from_contact_xy(p, np.asarray(xy_Cn, float))
+    if flags:
+        raise ValueError(f"jig point {tuple(xy_Cn)} m is outside the handle's reach")
+    q = np.array(pantograph.plane_angles(p, P_Tr))
+
+    def residual(q_m: np.ndarray) -> np.ndarray:
+        F = drive.drive_state(p, P_Tr, q_m, form="gradient").F_Tr
+        return dy.generalised_force(p, q, F) - dy.gravity(p, q)
+
+    guess = np.array([-P_Tr[0], P_Tr[1]]) / p.drive.r_p1  # the drive's linear guess, n = 0
+    sol = root(residual, guess, tol=1e-12)
+    if np.max(np.abs(residual(sol.x))) > 1e-8:  # N m
+        raise ValueError(f"no drum angles hold the handle at {tuple(xy_Cn)} m: {sol.message}")
+    return sol.x
+
+
+def _jig_schedule(t: np.ndarray, T: float, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per time: the point index ``k`` moved to or held, the smoothstep ``s`` of the move from
+    point ``k - 1`` (1 once there) and its rate [1/s]; the pre-roll moves to point 0."""
+    k = np.clip(np.floor(t / T).astype(int), -1, n - 1)
+    move = JIG_MOVE_SHARE * T
+    tau = np.where(k < 0, t + PREROLL, t - k * T)
+    span = np.where(k < 0, PREROLL, move)
+    u = np.clip(tau / span, 0.0, 1.0)
+    s = u * u * (3 - 2 * u)
+    sd = np.where((u > 0) & (u < 1), 6 * u * (1 - u) / span, 0.0)
+    return np.maximum(k, 0), s, sd
+
+
+def calibration_jig(
+    p: Params,
+    duration: float = 39.0,
+    seed: int = 0,
+    *,
+    points: Sequence[tuple[float, float]] = JIG_POINTS,
+    accuracy: float = JIG_ACCURACY,
+    dt: float = DT,
+) -> Scenario:
+    """The handle clamped to the points of a calibration jig in turn (geometry calibration).
+
+    The drums move the handle from point to point (a smoothstep over the first third of each
+    point's ``duration / len(points)``) and then hold it at the angles of
+    :func:`holding_drum_angles`; a stiff fixture (:data:`JIG_CLAMP`) clamps the handle to the
+    point throughout, so the log sees the drive's sensors at known handle positions.  Each
+    point really lies within ``±accuracy`` of its stated position (uniform per axis, drawn
+    from ``seed``); the log's ``jig_x, jig_y`` columns give the *stated* position on the rows
+    where the handle is clamped and settled (:data:`JIG_SETTLE` after arriving), NaN elsewhere:
+    that is how any log marks jig rows (:mod:`uhp.identify.geometry`).
+
+    Parameters
+    ----------
+    p : Params
+        The robot the drum angles and the handle's sphere are computed for (the twin's truth
+        robot: the fixture clamps the real handle; a lab computes its drum angles with its
+        parameter set, and the fixture takes the small difference).
+    duration : float
+        Logged duration [s], shared equally by the points (3 s each by default).
+    seed : int
+        Seed of the points' placement errors.
+    points : sequence of (x, y)
+        The jig's stated points [m], :data:`JIG_POINTS` by default.
+    accuracy : float
+        Half-width of the points' placement errors [m].
+    dt : float
+        Control (and sample) period [s].
+
+    Returns
+    -------
+    Scenario
+        Named ``"calibration-jig"`` with the columns ``jig_x``, ``jig_y`` [m].
+    """
+    xy = np.asarray(points, float)
+    if xy.ndim != 2 or xy.shape[1] != 2 or len(xy) == 0:
+        raise ValueError(f"points must be a sequence of (x, y) pairs, got shape {xy.shape}")
+    T = duration / len(xy)
+    if T * (1.0 - JIG_MOVE_SHARE) <= JIG_SETTLE:
+        raise ValueError(f"{duration:g} s leaves no settled time at {len(xy)} jig points")
+    t = _time_grid(duration, dt)[0]
+    true_xy = xy + accuracy * np.random.default_rng(seed).uniform(-1.0, 1.0, xy.shape)
+    q_hold = np.array([holding_drum_angles(p, c) for c in true_xy])
+    rest = np.zeros((1, 2))
+    q_from = np.concatenate([rest, q_hold[:-1]])
+    xy_from = np.concatenate([rest, true_xy[:-1]])
+
+    def at(tt: np.ndarray) -> tuple[np.ndarray, ...]:
+        k, s, sd = _jig_schedule(np.asarray(tt, float), T, len(xy))
+        first = tt < 0
+        q0 = np.where(first[:, None], 0.0, q_from[k])
+        x0 = np.where(first[:, None], 0.0, xy_from[k])
+        dq, dx = q_hold[k] - q0, true_xy[k] - x0
+        return q0 + s[:, None] * dq, sd[:, None] * dq, x0 + s[:, None] * dx, sd[:, None] * dx
+
+    def handle(c: np.ndarray) -> np.ndarray:
+        from .. import pantograph
+
+        return pantograph.contact_from_transmission(
+            p, pantograph.transmission_from_contact_xy(p, c)[0]
+        )
+
+    def signals(tt: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        tt = np.asarray(tt, float)
+        c, cd = at(tt)[2:]
+        h = 1e-6  # the sphere's z rate by a central difference (error near 1e-12 m/s)
+        V = np.concatenate([cd, (handle(at(tt + h)[2])[:, 2:] - handle(at(tt - h)[2])[:, 2:])
+                            / (2 * h)], axis=-1)  # fmt: skip
+        return handle(c), V, np.zeros((tt.size, 3))
+
+    q_ref, q_dot_ref = at(t)[:2]
+    P_ref, V_ref, F_ext = (np.array(a) for a in signals(t))
+    k = np.clip(np.floor(t / T).astype(int), 0, len(xy) - 1)
+    clamped = (t >= 0) & (t - k * T >= JIG_MOVE_SHARE * T + JIG_SETTLE)
+    cols = {f"jig_{a}": np.where(clamped, xy[k, i], np.nan) for i, a in enumerate("xy")}
+    return Scenario("calibration-jig", t, q_ref, q_dot_ref, P_ref, V_ref, F_ext, JIG_CLAMP,
+                    user_signals=signals, extra_columns=cols)  # fmt: skip
