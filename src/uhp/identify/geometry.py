@@ -30,7 +30,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import NamedTuple
 
@@ -254,7 +254,7 @@ class _Masks(NamedTuple):
 def _masks(g: _Log, est: _Estimate) -> _Masks:
     """Rows fitted (fixed at the prior, so that the residual keeps its length)."""
     ok = est.valid.copy()
-    gap = int(round(LAG_GAP / g.dt))
+    gap = round(LAG_GAP / g.dt)
     for i in np.flatnonzero(~est.valid):  # the lag's memory of a filled row
         ok[i : i + gap] = False
     ok[:gap] = False  # the lag's unknown state at the log's start
