@@ -86,8 +86,8 @@ INCL_BLOCK = 20
 FD_STEP = 0.05
 #: Prior σ of the inclinometer's time constant [s] (the spec states 20 ms, no tolerance).
 LAG_PRIOR_STD = 5e-3
-#: Gauss-Newton iterations (the problem is nearly linear: two suffice to 1e-3 σ).
-ITERATIONS = 3
+#: Gauss-Newton iterations (the problem is nearly linear: the second step is below 1e-2 σ).
+ITERATIONS = 2
 #: Rows after an invalid estimate left out of the inclinometer residuals [s]: five time
 #: constants of the lag restarted there.
 LAG_GAP = 5 * INCL_TIME_CONSTANT
@@ -147,15 +147,15 @@ def _jig_windows(log: pd.DataFrame) -> list[tuple[np.ndarray, np.ndarray]]:
     """Runs of consecutive rows with the same finite stated jig point."""
     xy = log[list(JIG_COLUMNS)].to_numpy(float)
     ok = np.isfinite(xy).all(axis=1)
-    out: list[tuple[np.ndarray, np.ndarray]] = []
-    start = None
-    for i in range(len(xy) + 1):
-        same = i < len(xy) and ok[i] and start is not None and np.array_equal(xy[i], xy[start])
-        if start is not None and not same:
-            out.append((np.arange(start, i), xy[start].copy()))
-            start = None
-        if start is None and i < len(xy) and ok[i]:
-            start = i
+    change = np.ones(len(xy), bool)
+    change[1:] = ~ok[:-1] | np.any(xy[1:] != xy[:-1], axis=1)
+    starts = np.flatnonzero(change & ok)
+    out = []
+    for a in starts:
+        b = a + 1
+        while b < len(xy) and ok[b] and not change[b]:
+            b += 1
+        out.append((np.arange(a, b), xy[a].copy()))
     return out
 
 
@@ -247,7 +247,7 @@ def _estimate(p: Params, g: _Log, bow: np.ndarray) -> _Estimate:
 
 
 class _Masks(NamedTuple):
-    blocks: np.ndarray  # (M, INCL_BLOCK) row indices of the inclinometer blocks fitted
+    blocks: np.ndarray  # (len // INCL_BLOCK,) bool: the inclinometer blocks fitted
     windows: list[np.ndarray]  # jig windows' rows with a valid estimate
 
 
@@ -258,11 +258,12 @@ def _masks(g: _Log, est: _Estimate) -> _Masks:
     for i in np.flatnonzero(~est.valid):  # the lag's memory of a filled row
         ok[i : i + gap] = False
     ok[:gap] = False  # the lag's unknown state at the log's start
-    if g.incl is not None:
-        ok &= np.isfinite(g.incl).all(axis=1)
     nb = len(ok) // INCL_BLOCK
-    rows = np.arange(nb * INCL_BLOCK).reshape(nb, INCL_BLOCK)
-    blocks = rows[ok[rows].all(axis=1)] if g.incl is not None else rows[:0]
+    if g.incl is None:
+        blocks = np.zeros(nb, bool)
+    else:
+        ok &= np.isfinite(g.incl).all(axis=1)
+        blocks = ok[: nb * INCL_BLOCK].reshape(nb, INCL_BLOCK).all(axis=1)
     windows = [w[est.valid[w]] for w, _ in g.windows]
     return _Masks(blocks, windows)
 
@@ -271,9 +272,10 @@ def _residual(g: _Log, m: _Masks, est: _Estimate, bias, tau: float) -> tuple[np.
     """Raw residuals, measured minus predicted: inclinometer blocks (M, 2) [rad] and jig
     points (W, 2) [m] (stated position minus the estimate's mean over the window)."""
     incl = np.zeros((0, 2))
-    if g.incl is not None and len(m.blocks):
-        pred = first_order_lag(est.tilt, g.dt, tau) + bias
-        incl = (g.incl - pred)[m.blocks].mean(axis=1)
+    if g.incl is not None and m.blocks.any():
+        nb = len(m.blocks) * INCL_BLOCK
+        e = g.incl[:nb] - first_order_lag(est.tilt[:nb], g.dt, tau) - bias
+        incl = e.reshape(-1, INCL_BLOCK, 2).mean(axis=1)[m.blocks]
     jig = np.array([xy - est.P_Cn[w].mean(axis=0) for w, (_, xy) in zip(m.windows, g.windows,
                                                                          strict=True)])  # fmt: skip
     return incl, jig.reshape(-1, 2)
@@ -295,12 +297,16 @@ def _geometry(prob: _Problem, x: np.ndarray) -> Params:
         raise IdentificationError(f"geometry calibration left the valid parameters: {exc}") from exc
 
 
-def _log_residual(prob: _Problem, i: int, x: np.ndarray, p_g: Params) -> np.ndarray:
-    """Log ``i``'s raw residual vector at the unknowns ``x`` (geometry ``p_g``)."""
+def _log_residual(
+    prob: _Problem, i: int, x: np.ndarray, p_g: Params, est: _Estimate | None = None
+) -> np.ndarray:
+    """Log ``i``'s raw residual vector at the unknowns ``x`` (geometry ``p_g``; ``est`` the
+    estimate at them if known: biases and the lag do not change it)."""
     g, own = prob.logs[i], prob.lay.own[i]
     tau = x[prob.lay.lag] if prob.lay.lag is not None else 0.0
     bias = x[own[2:4]] if g.incl is not None else None
-    incl, jig = _residual(g, prob.masks[i], _estimate(p_g, g, x[own[:2]]), bias, tau)
+    est = _estimate(p_g, g, x[own[:2]]) if est is None else est
+    incl, jig = _residual(g, prob.masks[i], est, bias, tau)
     return np.concatenate([incl.ravel(), jig.ravel()])
 
 
@@ -312,25 +318,33 @@ def _residuals(prob: _Problem, x: np.ndarray) -> list[np.ndarray]:
 
 def _jacobian(prob: _Problem, x: np.ndarray, step: float = FD_STEP) -> list[np.ndarray]:
     """Per log, ``∂r/∂x`` (rows of its residual, every unknown) by central differences of
-    ``step`` prior σ; a log's own nuisance moves only its residual."""
+    ``step`` prior σ; a log's own nuisance moves only its residual, and its biases and the
+    lag leave the estimate as it is."""
     lay = prob.lay
-    J = [np.zeros((len(r), len(x))) for r in _residuals(prob, x)]
+    p_x = _geometry(prob, x)
+    base = [_estimate(p_x, g, x[own[:2]]) for g, own in zip(prob.logs, lay.own, strict=True)]
+    J = [np.zeros((len(_log_residual(prob, i, x, p_x, e)), len(x))) for i, e in enumerate(base)]
     n_geo = len(GEOMETRY_NAMES)
     for j in range(len(x)):
         h = step * lay.std[j]
+        reuse = j == lay.lag
         if j < n_geo:
             logs = range(len(prob.logs))
-        elif j == lay.lag:
+        elif reuse:
             logs = [i for i, g in enumerate(prob.logs) if g.incl is not None]
         else:
             logs = [i for i, own in enumerate(lay.own) if j in own]
+            reuse = all(j in lay.own[i][2:] for i in logs)  # a bias
         up, down = x.copy(), x.copy()
         up[j] += h
         down[j] -= h
-        p_up, p_down = _geometry(prob, up), _geometry(prob, down)
+        if j == lay.lag and down[j] < 0.0:  # a time constant cannot be negative: one-sided
+            down[j] = x[j]
+        p_up, p_down = (p_x, p_x) if j >= n_geo else (_geometry(prob, up), _geometry(prob, down))
         for i in logs:
-            diff = _log_residual(prob, i, up, p_up) - _log_residual(prob, i, down, p_down)
-            J[i][:, j] = diff / (2 * h)
+            e = base[i] if reuse else None
+            diff = _log_residual(prob, i, up, p_up, e) - _log_residual(prob, i, down, p_down, e)
+            J[i][:, j] = diff / (up[j] - down[j])
     return J
 
 
@@ -339,7 +353,7 @@ def _weights(prob: _Problem, res: list[np.ndarray]) -> list[np.ndarray]:
     (at least the noise of a block), the jig's from its accuracy and the window's scatter."""
     out = []
     for g, m, r, js in zip(prob.logs, prob.masks, res, prob.jig_std, strict=True):
-        nb = len(m.blocks) if g.incl is not None else 0
+        nb = int(m.blocks.sum())
         incl = r[: 2 * nb].reshape(nb, 2)
         floor = INCL_NOISE_STD / math.sqrt(INCL_BLOCK)
         s = np.maximum(np.sqrt(np.mean(incl**2, axis=0)), floor) if nb else np.ones(2)
@@ -359,7 +373,7 @@ def _problem(logs: Sequence[tuple[str, pd.DataFrame]], p: Params, fixed, accurac
         # as correlated over a block (the estimate's noise is white, the fixture's is not)
         scatter = [est.P_Cn[w].var(axis=0) / max(len(w) / INCL_BLOCK, 1.0) for w in m.windows]
         jig_std.append(np.sqrt(_uniform_std(accuracy) ** 2 + np.array(scatter).reshape(-1, 2)))
-    if not any(len(m.windows) for m in masks) and not any(len(m.blocks) for m in masks):
+    if not any(len(m.windows) for m in masks) and not any(m.blocks.any() for m in masks):
         raise IdentificationError("the geometry logs have no valid rows to fit")
     return _Problem(p, data, lay, masks, jig_std)
 
@@ -385,10 +399,14 @@ def _gauss_newton(prob: _Problem) -> _Fit:
         z = (x - lay.prior) / lay.std
         H = A.T @ A + np.eye(len(x))
         x = x + lay.std * np.linalg.solve(H, -(A.T @ r + z))
+        if lay.lag is not None:  # (a sensor without lag: the step may overshoot past 0)
+            x[lay.lag] = max(x[lay.lag], 0.0)
         res = _residuals(prob, x)
-    W = _weights(prob, res)
-    J = _jacobian(prob, x)
-    A = np.concatenate([w[:, None] * j for w, j in zip(W, J, strict=True)]) * lay.std
+    # the covariance from the last regressor (the problem is linear to well below its σ over
+    # the last step) with the weights of the final residuals
+    W_new = _weights(prob, res)
+    A = A * (np.concatenate(W_new) / np.concatenate(W))[:, None]
+    W = W_new
     cov_z = np.linalg.inv(A.T @ A + np.eye(len(x)))
     return _Fit(x, cov_z * np.outer(lay.std, lay.std), A, res, W)
 
@@ -586,7 +604,7 @@ def identify_geometry(
     )
     rms = {}
     for g, m, r in zip(prob.logs, prob.masks, fit.residuals, strict=True):
-        nb = 2 * len(m.blocks) if g.incl is not None else 0
+        nb = 2 * int(m.blocks.sum())
         rms[g.name] = {
             "inclinometer": float(np.sqrt(np.mean(r[:nb] ** 2))) if nb else math.nan,
             "jig": float(np.sqrt(np.mean(r[nb:] ** 2))) if len(r) > nb else math.nan,
