@@ -490,6 +490,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         "excite-motor": scenarios.motor_excitation,
         "excite-pantograph": scenarios.pantograph_excitation,
         "excite-workspace": scenarios.workspace_excitation,
+        "calibration-jig": scenarios.calibration_jig,
     }
     scenario = args.scenario
     try:
@@ -517,7 +518,10 @@ Identifies parameters from logs (CSV or Parquet, spec §8 columns): the motors' 
 (`uhp simulate excite-motor` on the twin), and the Pantograph's base inertial parameters, the
 pretension T0 and the spring split from logs with the handle's force sensor and a free
 Pantograph (`uhp simulate excite-workspace` separates T0 from gravity, `uhp simulate
-excite-pantograph` adds the user's force).  The motor fit is validated on the second locked
+excite-pantograph` adds the user's force), and the geometry (l1, r_p1, l3, L_C = l4 + d1 + l7)
+from logs with a position reference: a calibration jig's (columns jig_x, jig_y: the stated
+point on the clamped rows; `uhp simulate calibration-jig`) and the inclinometer's (incl_x,
+incl_y, free Pantograph).  The motor fit is validated on the second locked
 log, the Pantograph fit (all its other logs) on the last of its logs; a kind with one log on
 the last 30 % of it.  Writes a complete, valid parameter file: identified values replace those
 of --params.
@@ -525,11 +529,12 @@ of --params.
 examples:
   uhp identify motor1.parquet motor2.parquet --what motor -o identified.toml
   uhp identify m1.parquet m2.parquet w1.parquet p1.parquet p2.parquet -o identified.toml
+  uhp identify m1.parquet m2.parquet w1.parquet p1.parquet p2.parquet jig.parquet -o id.toml
 """
 
 
 def _cmd_identify(args: argparse.Namespace) -> int:
-    from .identify import IdentificationError, identify_logs, is_locked
+    from .identify import IdentificationError, geometry_logs, identify_logs, is_locked
     from .logmap import check_plausible
     from .params import dump_params
 
@@ -540,12 +545,15 @@ def _cmd_identify(args: argparse.Namespace) -> int:
     from . import io as uhp_io
 
     logs = [(str(path), uhp_io.read_log(path, logmap, p)) for path in args.logs]
+    with_reference = {n for n, _ in geometry_logs(logs, p)}
     for name, log in logs:
         check_plausible(log, p, logmap or LogMap(), name)
-        if not is_locked(log, p) and not {"F_Cn_x", "F_Cn_y", "F_Cn_z"} <= set(log.columns):
+        forced = {"F_Cn_x", "F_Cn_y", "F_Cn_z"} <= set(log.columns)
+        if not is_locked(log, p) and not forced and name not in with_reference:
             print(
                 f"note: {name}: not used: neither taken with the Pantograph locked at P0 (motor "
-                "identification) nor carrying F_Cn_x/y/z (Pantograph identification)"
+                "identification) nor carrying F_Cn_x/y/z (Pantograph identification) nor a "
+                "position reference (geometry)"
             )
     try:
         res = identify_logs(logs, p, args.what)
@@ -566,6 +574,8 @@ def _cmd_identify(args: argparse.Namespace) -> int:
             )
         for note in res.motor.notes:
             print(f"  note: {note}")
+    if res.geometry is not None:
+        _print_geometry(res.geometry)
     if res.pantograph is not None:
         pi = res.pantograph
         print("\nPantograph base parameters: estimate ± standard error")
@@ -601,6 +611,19 @@ def _cmd_identify(args: argparse.Namespace) -> int:
     args.output.write_text(dump_params(res.params), encoding="utf-8")
     print(f"\nwrote {args.output} (a complete, valid parameter set)")
     return 0
+
+
+def _print_geometry(cal) -> None:
+    """The geometry calibration's estimates and its identifiability analysis."""
+    print("\ngeometry (lengths and pulley radii): estimate ± standard error (tolerance)")
+    for name, v, se, tol in zip(cal.names, cal.values, cal.std, cal.tolerance, strict=True):
+        verdict = "identified" if name in cal.identified else "prior"
+        print(f"  {name:<16} = {v * 1e3:.4f} ± {se * 1e6:.2g} µm (±{tol * 1e6:.0f} µm)  {verdict}")
+    verdict = "identified" if cal.L_C_identified else "not identified"
+    print(f"  L_C = l4 + d1 + l7 = {cal.L_C * 1e3:.4f} mm ± {cal.L_C_std * 1e6:.2g} µm  {verdict}")
+    for note in cal.notes:
+        if note.startswith(("not identifiable", "singular")):
+            print(f"  note: {note}")
 
 
 def _add_params(verbs: argparse._SubParsersAction) -> None:
@@ -904,11 +927,14 @@ def _add_simulate(verbs: argparse._SubParsersAction) -> None:
             "excite-motor",
             "excite-pantograph",
             "excite-workspace",
+            "calibration-jig",
         ),
         metavar="SCENARIO",
         help="kinematics, drive, pantograph, whole (spec §7), or the identification "
         "excitations excite-motor (Pantograph locked), excite-pantograph (the user moves the "
-        "handle) and excite-workspace (the drums sweep the workspace, nobody at the handle)",
+        "handle), excite-workspace (the drums sweep the workspace, nobody at the handle) and "
+        "calibration-jig (the handle clamped to a jig's 13 points in turn, --duration shared "
+        "among them; the log's jig_x, jig_y give the points)",
     )
     sim.add_argument(
         "--duration", type=float, required=True, metavar="S",
@@ -928,8 +954,8 @@ def _add_identify(verbs: argparse._SubParsersAction) -> None:
     """``uhp identify``."""
     ide = verbs.add_parser(
         "identify",
-        help="identify motor and Pantograph parameters from logs",
-        description="Identify motor and Pantograph parameters from logs.",
+        help="identify motor, geometry and Pantograph parameters from logs",
+        description="Identify motor, geometry and Pantograph parameters from logs.",
         epilog=_EPILOG_IDENTIFY,
         formatter_class=_Formatter,
     )
@@ -937,8 +963,10 @@ def _add_identify(verbs: argparse._SubParsersAction) -> None:
         "logs", nargs="+", type=Path, metavar="LOG", help="logs (.csv/.parquet/.tdms/.mat)"
     )
     ide.add_argument(
-        "--what", choices=("motor", "pantograph", "all"), default="all", help="what to identify"
-    )
+        "--what", choices=("motor", "geometry", "pantograph", "all"), default="all",
+        help="what to identify (all: motor and pantograph, and geometry when a calibration-jig "
+        "log is given)",
+    )  # fmt: skip
     ide.add_argument("-o", "--output", type=Path, required=True, metavar="PARAMS.toml")
     ide.add_argument("--params", type=Path, metavar="FILE", help="starting parameter set")
     ide.add_argument(

@@ -4,18 +4,23 @@
   gain and the drum radius, from logs with the Pantograph locked at ``P0``.
 * :mod:`uhp.identify.pantograph`: the Pantograph's base inertial parameters (regressor form),
   from logs with the handle's force sensor, and a physically consistent parameter set.
-* :func:`identify_logs`: both, from a list of logs sorted by kind, each validated on a log (or
-  the part of one) not used for fitting; this is what ``uhp identify`` runs.
+* :mod:`uhp.identify.geometry`: the lengths and pulley radii that ``P_Cn`` is sensitive to,
+  from logs with a position reference (the inclinometer over a sweep, a calibration jig).
+* :func:`identify_logs`: all three, from a list of logs sorted by kind, each validated on a log
+  (or the part of one) not used for fitting; this is what ``uhp identify`` runs.
 """
 
 from __future__ import annotations
 
+import dataclasses
+from collections.abc import Collection
 from dataclasses import dataclass, field
 
 import numpy as np
 import pandas as pd
 
 from ..params import Params
+from .geometry import GeometryCalibration, identify_geometry, is_jig_log
 from .motor import (
     IdentificationError,
     MotorIdentification,
@@ -31,13 +36,19 @@ from .pantograph import (
 )
 
 __all__ = [
+    "KINDS",
+    "GeometryCalibration",
     "IdentificationError",
     "IdentifyResult",
     "MotorIdentification",
     "PantographIdentification",
+    "geometry_logs",
     "identify_logs",
     "is_locked",
 ]
+
+#: What :func:`identify_logs` can identify, in the order it does.
+KINDS = ("motor", "geometry", "pantograph")
 
 #: A log is "locked" (Pantograph held at P0) when the potentiometers follow the drums,
 #: ``n_S ≈ r_p1 q_m``, to this RMS [m]: ten times the potentiometer's noise and bow (spec §6),
@@ -68,6 +79,7 @@ class IdentifyResult:
     params: Params
     motor: MotorIdentification | None = None
     pantograph: PantographIdentification | None = None
+    geometry: GeometryCalibration | None = None
     validation: dict[str, dict[str, float]] = field(default_factory=dict)
     notes: list[str] = field(default_factory=list)
 
@@ -96,62 +108,127 @@ def _split_many(
     return [fit], val
 
 
+def geometry_logs(
+    logs: list[tuple[str, pd.DataFrame]], p: Params
+) -> list[tuple[str, pd.DataFrame]]:
+    """The logs with a position reference, for :func:`~uhp.identify.geometry.identify_geometry`:
+    calibration-jig logs (:func:`~uhp.identify.geometry.is_jig_log`) and logs with the
+    inclinometer and a free Pantograph (not :func:`is_locked`)."""
+    return [
+        (n, g)
+        for n, g in logs
+        if is_jig_log(g) or ({"incl_x", "incl_y"} <= set(g.columns) and not is_locked(g, p))
+    ]
+
+
+def _kinds(what: str | Collection[str], logs: list[tuple[str, pd.DataFrame]]) -> set[str]:
+    """The stages ``what`` asks for; ``"all"`` includes the geometry when a jig log is given."""
+    if isinstance(what, str) and what == "all":
+        jig = any(is_jig_log(g) for _, g in logs)
+        return {"motor", "pantograph"} | ({"geometry"} if jig else set())
+    kinds = {what} if isinstance(what, str) else set(what)
+    if not kinds or not kinds <= set(KINDS):
+        raise ValueError(f"what must be all or some of {', '.join(KINDS)}, got {what!r}")
+    return kinds
+
+
+def _motor_stage(res: IdentifyResult, locked: list[tuple[str, pd.DataFrame]]) -> None:
+    if not locked:
+        raise IdentificationError(
+            "motor identification needs a log with the Pantograph locked at P0 "
+            "(e.g. `uhp simulate excite-motor`); none of the logs is"
+        )
+    p = res.params
+    (fn, fit), (vn, val) = _split(locked)
+    res.motor = identify_motor(fit, p)
+    p_new = apply_motor(p, res.motor)
+    # The logged torques are reported with p's k_t (identify_motor's assumption); the
+    # identified set predicts them through its own k_t, the prior set with gain 1.
+    k_t_rep = res.motor.k_t_reported
+    res.validation["motor"] = {
+        "log": vn,
+        "identified": validate_motor(val, p_new, k_t_reported=k_t_rep),
+        "before": validate_motor(val, p, k_t_reported=k_t_rep),
+        "fit": fn,
+    }
+    res.params = p_new
+
+
+def _geometry_stage(res: IdentifyResult, logs: list[tuple[str, pd.DataFrame]]) -> None:
+    """The geometry after the motors: their drum radius (the potentiometer's slope on locked
+    logs, a few µm) is the geometry's prior for ``r_p1``, and the springs are rescaled by
+    ``(r_old / r_new)²`` so that the motor fit's products ``g r_p1² k`` stay as identified."""
+    glogs = geometry_logs(logs, res.params)
+    if not glogs:
+        raise IdentificationError(
+            "geometry calibration needs a calibration-jig log (columns jig_x, jig_y; e.g. "
+            "`uhp simulate calibration-jig`) or an inclinometer log with a free Pantograph "
+            "(e.g. `uhp simulate excite-workspace`)"
+        )
+    prior: dict[str, float] = {}
+    if res.motor is not None:
+        se = np.array([m.r_p1_se for m in res.motor.motors])
+        if np.all(np.isfinite(se)) and np.all(se > 0):
+            prior["drive.r_p1"] = float(np.sqrt(np.sum(se**2)) / 2)  # the drums' mean
+    res.geometry = identify_geometry(glogs, res.params, prior_std=prior)
+    p_new = res.geometry.params
+    if res.motor is not None:
+        scale = (res.params.drive.r_p1 / p_new.drive.r_p1) ** 2
+        k_S = tuple(float(k * scale) for k in p_new.drive.k_S)
+        p_new = dataclasses.replace(p_new, drive=dataclasses.replace(p_new.drive, k_S=k_S))
+    if not res.geometry.L_C_identified:
+        res.notes.append("geometry: L_C = l4 + d1 + l7 not identified (no calibration-jig log)")
+    res.params = p_new.validated()
+
+
 def identify_logs(
     logs: list[tuple[str, pd.DataFrame]],
     p: Params,
-    what: str = "all",
+    what: str | Collection[str] = "all",
 ) -> IdentifyResult:
     """Identify from ``logs`` (``(name, DataFrame)``) and return the identified parameter set.
 
-    Locked-Pantograph logs (:func:`is_locked`) serve the motor identification, logs with the
-    force sensor and a free Pantograph the Pantograph's; the drive and motors come first, since
-    the Pantograph's fit uses the drive's force.  The Pantograph's fit also identifies the
-    pretension ``T0`` and each drum's split of its spring sum; ``T0`` is separated from gravity
-    only by a log that sweeps the workspace (``uhp simulate excite-workspace``), and the
-    gravity terms carry the prior of the parameter set's bodies (``pretension="gravity-prior"``
-    of :func:`~uhp.identify.pantograph.identify_pantograph`; its notes say how much the logs
-    added).  The motor fit uses the first locked log and is validated on the second; the
-    Pantograph fit uses every log with the force sensor but the last, which validates it.  A
-    kind with one log is fitted on its first 70 % and validated on the rest.
+    Locked-Pantograph logs (:func:`is_locked`) serve the motor identification, logs with a
+    position reference the geometry calibration (:func:`geometry_logs`: calibration-jig logs,
+    which carry the columns ``jig_x, jig_y``, and logs with the inclinometer), logs with the
+    force sensor and a free Pantograph (but jig logs) the Pantograph's.  The stages run in the
+    order of :data:`KINDS`: the motors first (the drum radius from locked logs is the
+    geometry's prior for ``r_p1``), then the geometry (``P_Tr`` and ``F_Tr`` of the
+    Pantograph's fit depend on it), then the Pantograph.  The Pantograph's fit also identifies
+    the pretension ``T0`` and each drum's split of its spring sum; ``T0`` is separated from
+    gravity only by a log that sweeps the workspace (``uhp simulate excite-workspace``), and
+    the gravity terms carry the prior of the parameter set's bodies (``pretension="gravity-
+    prior"`` of :func:`~uhp.identify.pantograph.identify_pantograph`; its notes say how much
+    the logs added).  The motor fit uses the first locked log and is validated on the second;
+    the Pantograph fit uses every log with the force sensor but the last, which validates it.
+    A kind with one log is fitted on its first 70 % and validated on the rest.  The geometry
+    uses every log with a position reference (no held-out log: the jig's points are few).
 
     Parameters
     ----------
-    what : {"motor", "pantograph", "all"}
+    what : "all", one of :data:`KINDS`, or a collection of them
+        ``"all"``: the motors and the Pantograph, and the geometry when a jig log is given.
 
     Raises
     ------
     IdentificationError
         No log of a kind that ``what`` needs, or a fit fails (its message says why).
     """
-    if what not in ("motor", "pantograph", "all"):
-        raise ValueError(f"what must be motor, pantograph or all, got {what!r}")
+    kinds = _kinds(what, logs)
     locked = [(n, g) for n, g in logs if is_locked(g, p)]
     forced = [
         (n, g)
         for n, g in logs
-        if not is_locked(g, p) and {"F_Cn_x", "F_Cn_y", "F_Cn_z"} <= set(g.columns)
+        if not is_locked(g, p)
+        and not is_jig_log(g)
+        and {"F_Cn_x", "F_Cn_y", "F_Cn_z"} <= set(g.columns)
     ]
     res = IdentifyResult(params=p)
-    if what in ("motor", "all"):
-        if not locked:
-            raise IdentificationError(
-                "motor identification needs a log with the Pantograph locked at P0 "
-                "(e.g. `uhp simulate excite-motor`); none of the logs is"
-            )
-        (fn, fit), (vn, val) = _split(locked)
-        res.motor = identify_motor(fit, p)
-        p_new = apply_motor(p, res.motor)
-        # The logged torques are reported with p's k_t (identify_motor's assumption); the
-        # identified set predicts them through its own k_t, the prior set with gain 1.
-        k_t_rep = res.motor.k_t_reported
-        res.validation["motor"] = {
-            "log": vn,
-            "identified": validate_motor(val, p_new, k_t_reported=k_t_rep),
-            "before": validate_motor(val, p, k_t_reported=k_t_rep),
-            "fit": fn,
-        }
-        res.params = p_new
-    if what in ("pantograph", "all"):
+    if "motor" in kinds:
+        _motor_stage(res, locked)
+    if "geometry" in kinds:
+        _geometry_stage(res, logs)
+    if "pantograph" in kinds:
         if not forced:
             raise IdentificationError(
                 "Pantograph identification needs a log with the handle's force sensor "

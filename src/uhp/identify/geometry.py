@@ -352,7 +352,7 @@ def _weights(prob: _Problem, res: list[np.ndarray]) -> list[np.ndarray]:
     """Per log, 1/σ of each residual row: the inclinometer's per axis from the residuals' RMS
     (at least the noise of a block), the jig's from its accuracy and the window's scatter."""
     out = []
-    for g, m, r, js in zip(prob.logs, prob.masks, res, prob.jig_std, strict=True):
+    for m, r, js in zip(prob.masks, res, prob.jig_std, strict=True):
         nb = int(m.blocks.sum())
         incl = r[: 2 * nb].reshape(nb, 2)
         floor = INCL_NOISE_STD / math.sqrt(INCL_BLOCK)
