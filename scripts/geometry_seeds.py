@@ -74,9 +74,8 @@ def main(seeds: list[int]) -> None:
             i = GEOMETRY_NAMES.index(name)
             err, nom = cal.values[i] - value(t, name), value(p, name) - value(t, name)
             cells.append(f"{1e6 * err:+.1f} ± {1e6 * cal.std[i]:.1f} ({1e6 * nom:+.1f})")
-        cells.append(
-            f"{1e6 * (cal.L_C - t.L_C):+.1f} ± {1e6 * cal.L_C_std:.1f} ({1e6 * (p.L_C - t.L_C):+.1f})"
-        )
+        e_LC, nom_LC = 1e6 * (cal.L_C - t.L_C), 1e6 * (p.L_C - t.L_C)
+        cells.append(f"{e_LC:+.1f} ± {1e6 * cal.L_C_std:.1f} ({nom_LC:+.1f})")
         rows.append(f"| {seed} | " + " | ".join(cells) + " |")
         val.append(
             f"| {seed} | {p_cn_rows(p, robot, seed)} | {p_cn_rows(res.params, robot, seed)} | "
