@@ -45,6 +45,7 @@ from ..twin.sensors import (
     INCL_BIAS_MAX,
     INCL_NOISE_STD,
     INCL_TIME_CONSTANT,
+    POT_NOISE_STD,
     POT_NONLINEARITY_FS,
     POT_RANGE,
     first_order_lag,
@@ -78,7 +79,7 @@ L_C_NAMES = ("pantograph.l4", "pantograph.d1", "pantograph.l7")
 JIG_COLUMNS = ("jig_x", "jig_y")
 #: A parameter counts as identified when its standard error is below this share of its prior
 #: σ (the data, not the prior, determine it).
-IDENTIFIED_SHARE = 0.25
+IDENTIFIED_SHARE = 0.2
 #: Inclinometer residuals are averaged over blocks of this many samples (20 ms at 1 kHz) before
 #: fitting, so that the rows are close to independent for the standard errors.
 INCL_BLOCK = 20
@@ -86,8 +87,8 @@ INCL_BLOCK = 20
 FD_STEP = 0.05
 #: Prior σ of the inclinometer's time constant [s] (the spec states 20 ms, no tolerance).
 LAG_PRIOR_STD = 5e-3
-#: Gauss-Newton iterations (the problem is nearly linear: the second step is below 1e-2 σ).
-ITERATIONS = 2
+#: Gauss-Newton (chord) iterations: the third step is below 1e-2 σ.
+ITERATIONS = 4
 #: Rows after an invalid estimate left out of the inclinometer residuals [s]: five time
 #: constants of the lag restarted there.
 LAG_GAP = 5 * INCL_TIME_CONSTANT
@@ -141,6 +142,7 @@ class _Log(NamedTuple):
     dt: float  # s
     incl: np.ndarray | None  # (N, 2) rad (incl_x, incl_y), or None
     windows: list[tuple[np.ndarray, np.ndarray]]  # jig: (row indices, stated (x, y) [m])
+    locked: bool  # the Pantograph locked at P0: the reference is P_Tr = 0
 
 
 def _jig_windows(log: pd.DataFrame) -> list[tuple[np.ndarray, np.ndarray]]:
@@ -159,7 +161,7 @@ def _jig_windows(log: pd.DataFrame) -> list[tuple[np.ndarray, np.ndarray]]:
     return out
 
 
-def _read(name: str, log: pd.DataFrame) -> _Log:
+def _read(name: str, log: pd.DataFrame, locked: bool = False) -> _Log:
     require_columns(log, ("t", "q_m1", "q_m2", "n_SA", "n_SB"), "the geometry calibration")
     t = log["t"].to_numpy(float)
     steps = np.diff(t[np.isfinite(t)])
@@ -170,10 +172,10 @@ def _read(name: str, log: pd.DataFrame) -> _Log:
             "lag is modelled per sample)"
         )
     incl = None
-    if {"incl_x", "incl_y"} <= set(log.columns):
+    if {"incl_x", "incl_y"} <= set(log.columns) and not locked:  # (a locked bar does not tilt)
         incl = log[["incl_x", "incl_y"]].to_numpy(float)
     windows = _jig_windows(log) if is_jig_log(log) else []
-    if incl is None and not windows:
+    if incl is None and not windows and not locked:
         raise IdentificationError(
             f"{name}: a geometry log needs the inclinometer (incl_x, incl_y) or the jig "
             f"columns ({', '.join(JIG_COLUMNS)})"
@@ -185,6 +187,7 @@ def _read(name: str, log: pd.DataFrame) -> _Log:
         dt,
         incl,
         windows,
+        locked,
     )
 
 
@@ -231,6 +234,7 @@ class _Estimate(NamedTuple):
     tilt: np.ndarray  # (N, 2) the bar's true tilts (incl_x, incl_y) = (-phi1, alpha), filled
     valid: np.ndarray  # (N,) bool
     P_Cn: np.ndarray  # (N, 2) horizontal handle position [m]
+    P_Tr: np.ndarray  # (N, 2) horizontal transmission point [m]
 
 
 def _estimate(p: Params, g: _Log, bow: np.ndarray) -> _Estimate:
@@ -243,7 +247,7 @@ def _estimate(p: Params, g: _Log, bow: np.ndarray) -> _Estimate:
         idx = np.arange(len(tilt))
         for j in range(2):
             tilt[:, j] = np.interp(idx, idx[valid], tilt[valid, j])
-    return _Estimate(tilt, valid, e.P_Cn[:, :2])
+    return _Estimate(tilt, valid, e.P_Cn[:, :2], e.P_Tr[:, :2])
 
 
 class _Masks(NamedTuple):
@@ -259,22 +263,28 @@ def _masks(g: _Log, est: _Estimate) -> _Masks:
         ok[i : i + gap] = False
     ok[:gap] = False  # the lag's unknown state at the log's start
     nb = len(ok) // INCL_BLOCK
-    if g.incl is None:
+    if g.incl is None and not g.locked:
         blocks = np.zeros(nb, bool)
     else:
-        ok &= np.isfinite(g.incl).all(axis=1)
+        if g.incl is not None:
+            ok &= np.isfinite(g.incl).all(axis=1)
         blocks = ok[: nb * INCL_BLOCK].reshape(nb, INCL_BLOCK).all(axis=1)
     windows = [w[est.valid[w]] for w, _ in g.windows]
     return _Masks(blocks, windows)
 
 
 def _residual(g: _Log, m: _Masks, est: _Estimate, bias, tau: float) -> tuple[np.ndarray, ...]:
-    """Raw residuals, measured minus predicted: inclinometer blocks (M, 2) [rad] and jig
-    points (W, 2) [m] (stated position minus the estimate's mean over the window)."""
+    """Raw residuals, measured minus predicted, per block of :data:`INCL_BLOCK` rows (M, 2):
+    the inclinometer's [rad] or, for a locked log, ``P_Tr``'s horizontal position against 0
+    [m]; and jig points (W, 2) [m] (stated position minus the estimate's mean over the
+    window)."""
     incl = np.zeros((0, 2))
-    if g.incl is not None and m.blocks.any():
+    if m.blocks.any():
         nb = len(m.blocks) * INCL_BLOCK
-        e = g.incl[:nb] - first_order_lag(est.tilt[:nb], g.dt, tau) - bias
+        if g.locked:
+            e = -est.P_Tr[:nb]
+        else:
+            e = g.incl[:nb] - first_order_lag(est.tilt[:nb], g.dt, tau) - bias
         incl = e.reshape(-1, INCL_BLOCK, 2).mean(axis=1)[m.blocks]
     jig = np.array([xy - est.P_Cn[w].mean(axis=0) for w, (_, xy) in zip(m.windows, g.windows,
                                                                          strict=True)])  # fmt: skip
@@ -352,17 +362,18 @@ def _weights(prob: _Problem, res: list[np.ndarray]) -> list[np.ndarray]:
     """Per log, 1/σ of each residual row: the inclinometer's per axis from the residuals' RMS
     (at least the noise of a block), the jig's from its accuracy and the window's scatter."""
     out = []
-    for m, r, js in zip(prob.masks, res, prob.jig_std, strict=True):
+    for g, m, r, js in zip(prob.logs, prob.masks, res, prob.jig_std, strict=True):
         nb = int(m.blocks.sum())
         incl = r[: 2 * nb].reshape(nb, 2)
-        floor = INCL_NOISE_STD / math.sqrt(INCL_BLOCK)
+        floor = (POT_NOISE_STD if g.locked else INCL_NOISE_STD) / math.sqrt(INCL_BLOCK)
         s = np.maximum(np.sqrt(np.mean(incl**2, axis=0)), floor) if nb else np.ones(2)
         out.append(np.concatenate([np.tile(1.0 / s, nb), 1.0 / js.ravel()]))
     return out
 
 
-def _problem(logs: Sequence[tuple[str, pd.DataFrame]], p: Params, fixed, accuracy) -> _Problem:
+def _problem(logs, locked, p: Params, fixed, accuracy) -> _Problem:
     data = [_read(name, log) for name, log in logs]
+    data += [_read(name, log, locked=True) for name, log in locked]
     lay = _layout(p, data, fixed)
     masks, jig_std = [], []
     for g in data:
@@ -387,26 +398,28 @@ class _Fit(NamedTuple):
 
 
 def _gauss_newton(prob: _Problem) -> _Fit:
-    """Gauss-Newton on ``|W r(x)|² + |(x - prior)/σ|²`` in prior-scaled unknowns."""
+    """Gauss-Newton on ``|W r(x)|² + |(x - prior)/σ|²`` in prior-scaled unknowns.
+
+    The sensitivities are computed once, at the prior (a chord method): over a tolerance
+    band they change by a fraction of a percent (lengths of 0.5 mm against 200 mm), so the
+    iteration, which evaluates the residual exactly each time, converges to the same minimum
+    at that rate.  The weights are re-estimated from the residuals at every step (at the
+    prior they carry the geometry's misfit)."""
     lay = prob.lay
     x = lay.prior.copy()
+    J = np.concatenate(_jacobian(prob, x)) * lay.std
     res = _residuals(prob, x)
     for _ in range(ITERATIONS):
-        W = _weights(prob, res)
-        J = _jacobian(prob, x)
-        A = np.concatenate([w[:, None] * j for w, j in zip(W, J, strict=True)]) * lay.std
-        r = np.concatenate([w * ri for w, ri in zip(W, res, strict=True)])
+        w = np.concatenate(_weights(prob, res))
+        A = w[:, None] * J
         z = (x - lay.prior) / lay.std
         H = A.T @ A + np.eye(len(x))
-        x = x + lay.std * np.linalg.solve(H, -(A.T @ r + z))
+        x = x + lay.std * np.linalg.solve(H, -(A.T @ (w * np.concatenate(res)) + z))
         if lay.lag is not None:  # (a sensor without lag: the step may overshoot past 0)
             x[lay.lag] = max(x[lay.lag], 0.0)
         res = _residuals(prob, x)
-    # the covariance from the last regressor (the problem is linear to well below its σ over
-    # the last step) with the weights of the final residuals
-    W_new = _weights(prob, res)
-    A = A * (np.concatenate(W_new) / np.concatenate(W))[:, None]
-    W = W_new
+    W = _weights(prob, res)
+    A = np.concatenate(W)[:, None] * J
     cov_z = np.linalg.inv(A.T @ A + np.eye(len(x)))
     return _Fit(x, cov_z * np.outer(lay.std, lay.std), A, res, W)
 
@@ -549,6 +562,7 @@ def identify_geometry(
     logs: Sequence[tuple[str, pd.DataFrame]],
     p: Params,
     *,
+    locked: Sequence[tuple[str, pd.DataFrame]] = (),
     prior_std: dict[str, float] | None = None,
     jig_accuracy: float = JIG_ACCURACY,
 ) -> GeometryCalibration:
@@ -563,9 +577,13 @@ def identify_geometry(
         log ``L_C`` is not identifiable (the notes say so).
     p : Params
         The parameter set calibrated; its geometry is the prior.
+    locked : sequence of (name, DataFrame)
+        Logs with the Pantograph locked at ``P0`` (``uhp simulate excite-motor``): a position
+        reference too, ``P_Tr = 0`` while the drums move, which gives the drum radius ``r_p1``
+        from the potentiometers against the encoders (the motor fit's radius, here fitted
+        with the rest of the geometry).
     prior_std : dict of str to float, optional
-        Prior σ [m] by dotted name instead of the tolerance's (e.g. ``{"drive.r_p1": ...}``
-        from the motor fit, :func:`uhp.identify.identify_logs`).
+        Prior σ [m] by dotted name instead of the tolerance's.
     jig_accuracy : float
         Half-width of the jig's points' errors per horizontal axis [m] (uniform).
 
@@ -580,9 +598,9 @@ def identify_geometry(
         No log with a position reference, rows not uniformly sampled, or a fit that leaves
         the valid parameter sets.
     """
-    if not logs:
+    if not logs and not locked:
         raise IdentificationError("the geometry calibration needs at least one log")
-    prob = _problem(logs, p, dict(prior_std or {}), jig_accuracy)
+    prob = _problem(logs, locked, p, dict(prior_std or {}), jig_accuracy)
     fit = _gauss_newton(prob)
     n = len(GEOMETRY_NAMES)
     lay = prob.lay
