@@ -154,10 +154,15 @@ def _motor_stage(res: IdentifyResult, locked: list[tuple[str, pd.DataFrame]]) ->
     res.params = p_new
 
 
-def _geometry_stage(res: IdentifyResult, logs: list[tuple[str, pd.DataFrame]]) -> None:
-    """The geometry after the motors: their drum radius (the potentiometer's slope on locked
-    logs, a few µm) is the geometry's prior for ``r_p1``, and the springs are rescaled by
-    ``(r_old / r_new)²`` so that the motor fit's products ``g r_p1² k`` stay as identified."""
+def _geometry_stage(
+    res: IdentifyResult,
+    logs: list[tuple[str, pd.DataFrame]],
+    locked: list[tuple[str, pd.DataFrame]],
+) -> None:
+    """The geometry after the motors, from every log with a position reference, the locked
+    ones included (``P_Tr = 0``: the drum radius, which the motor fit measured from the same
+    potentiometer slope); the springs are then rescaled by ``(r_old / r_new)²`` so that the
+    motor fit's products ``g r_p1² k`` stay as identified."""
     glogs = geometry_logs(logs, res.params)
     if not glogs:
         raise IdentificationError(
@@ -165,12 +170,7 @@ def _geometry_stage(res: IdentifyResult, logs: list[tuple[str, pd.DataFrame]]) -
             "`uhp simulate calibration-jig`) or an inclinometer log with a free Pantograph "
             "(e.g. `uhp simulate excite-workspace`)"
         )
-    prior: dict[str, float] = {}
-    if res.motor is not None:
-        se = np.array([m.r_p1_se for m in res.motor.motors])
-        if np.all(np.isfinite(se)) and np.all(se > 0):
-            prior["drive.r_p1"] = float(np.sqrt(np.sum(se**2)) / 2)  # the drums' mean
-    res.geometry = identify_geometry(glogs, res.params, prior_std=prior)
+    res.geometry = identify_geometry(glogs, res.params, locked=locked)
     p_new = res.geometry.params
     if res.motor is not None:
         scale = (res.params.drive.r_p1 / p_new.drive.r_p1) ** 2
@@ -190,11 +190,12 @@ def identify_logs(
 
     Locked-Pantograph logs (:func:`is_locked`) serve the motor identification, logs with a
     position reference the geometry calibration (:func:`geometry_logs`: calibration-jig logs,
-    which carry the columns ``jig_x, jig_y``, and logs with the inclinometer), logs with the
-    force sensor and a free Pantograph (but jig logs) the Pantograph's.  The stages run in the
-    order of :data:`KINDS`: the motors first (the drum radius from locked logs is the
-    geometry's prior for ``r_p1``), then the geometry (``P_Tr`` and ``F_Tr`` of the
-    Pantograph's fit depend on it), then the Pantograph.  The Pantograph's fit also identifies
+    which carry the columns ``jig_x, jig_y``, and logs with the inclinometer; the locked logs
+    too, whose reference is ``P_Tr = 0``), logs with the force sensor and a free Pantograph
+    (but jig logs) the Pantograph's.  The stages run in the order of :data:`KINDS`: the motors
+    first, then the geometry (which refines the motors' drum radius with the other logs and
+    keeps the motor fit's products ``g r_p1² k`` by rescaling the springs), then the Pantograph
+    (``P_Tr`` and ``F_Tr`` of its fit depend on the geometry).  The Pantograph's fit also identifies
     the pretension ``T0`` and each drum's split of its spring sum; ``T0`` is separated from
     gravity only by a log that sweeps the workspace (``uhp simulate excite-workspace``), and
     the gravity terms carry the prior of the parameter set's bodies (``pretension="gravity-
@@ -227,7 +228,7 @@ def identify_logs(
     if "motor" in kinds:
         _motor_stage(res, locked)
     if "geometry" in kinds:
-        _geometry_stage(res, logs)
+        _geometry_stage(res, logs, locked)
     if "pantograph" in kinds:
         if not forced:
             raise IdentificationError(
