@@ -22,8 +22,8 @@ the parameter set's values as a prior of the spec's tolerances (uniform bands: �
 so that what the logs cannot see stays at the prior and says so.  The identifiability analysis
 (singular values of the regressor scaled by the prior's σ, each standard error against its
 tolerance, the combinations that are not identifiable and why) is in the result's ``notes``.
-The sensitivities are central finite differences of the estimator itself
-(:data:`FD_STEP` of each prior σ), checked against half that step in the tests.
+The sensitivities are forward finite differences of the estimator itself (:data:`FD_STEP` of
+each prior σ, :func:`sensitivities`), checked against a quarter of that step in the tests.
 """
 
 from __future__ import annotations
@@ -60,9 +60,11 @@ __all__ = [
     "INCL_BLOCK",
     "JIG_COLUMNS",
     "L_C_NAMES",
+    "NOT_CLAIMED",
     "GeometryCalibration",
     "identify_geometry",
     "is_jig_log",
+    "sensitivities",
     "with_geometry",
 ]
 
@@ -83,6 +85,13 @@ IDENTIFIED_SHARE = 0.2
 #: Inclinometer residuals are averaged over blocks of this many samples (20 ms at 1 kHz) before
 #: fitting, so that the rows are close to independent for the standard errors.
 INCL_BLOCK = 20
+#: Parameters fitted (with their prior) but never reported as identified, whatever their
+#: standard error.  ``l1`` reaches ``P_Tr`` only through the cable geometry's second-order
+#: terms (``y² / 2 l1``: 1.3 µm at 40 mm per 0.1 mm of ``l1``), the size of the encoder's
+#: quantisation at the drum (±0.6 µm) and of other µm effects; over seeds 0-7 its errors lean
+#: to one side (mean +1.0 standard error) and reach 2.7 of them, and it moves ``P_Cn`` by
+#: less than 25 µm over its whole tolerance.  No accuracy is claimed for it.
+NOT_CLAIMED = ("drive.l1",)
 #: Finite-difference step of the sensitivities, as a share of each parameter's prior σ.
 FD_STEP = 0.05
 #: Prior σ of the inclinometer's time constant [s] (the spec states 20 ms, no tolerance).
@@ -239,7 +248,9 @@ class _Estimate(NamedTuple):
 
 def _estimate(p: Params, g: _Log, bow: np.ndarray) -> _Estimate:
     """The estimator on ``g`` with the potentiometers' bows taken out (spec §6's shape)."""
-    n = g.n - bow * (1.0 - (g.n / POT_RANGE) ** 2)  # first order in the bow (|b| <= 60 µm)
+    n = g.n
+    for _ in range(2):  # n_meas = n + b (1 - (n/R)²) inverted: the second pass leaves O(b³/R²)
+        n = g.n - bow * (1.0 - (np.clip(n, -POT_RANGE, POT_RANGE) / POT_RANGE) ** 2)
     e = estimate_kinematics(p, g.q_m, n[:, 0], n[:, 1])
     valid = (e.flags & int(INVALIDATING)) == 0
     tilt = np.stack([-e.phi1, e.alpha], axis=-1)
@@ -327,16 +338,17 @@ def _residuals(prob: _Problem, x: np.ndarray) -> list[np.ndarray]:
 
 
 def _jacobian(prob: _Problem, x: np.ndarray, step: float = FD_STEP) -> list[np.ndarray]:
-    """Per log, ``∂r/∂x`` (rows of its residual, every unknown) by central differences of
-    ``step`` prior σ; a log's own nuisance moves only its residual, and its biases and the
-    lag leave the estimate as it is."""
+    """Per log, ``∂r/∂x`` (rows of its residual, every unknown) by forward differences of
+    ``step`` prior σ (the residual is linear in the unknowns to ~1e-4 over such a step: a
+    length's over 200 mm); a log's own nuisance moves only its residual, and its biases and
+    the lag leave the estimate as it is."""
     lay = prob.lay
     p_x = _geometry(prob, x)
     base = [_estimate(p_x, g, x[own[:2]]) for g, own in zip(prob.logs, lay.own, strict=True)]
-    J = [np.zeros((len(_log_residual(prob, i, x, p_x, e)), len(x))) for i, e in enumerate(base)]
+    r0 = [_log_residual(prob, i, x, p_x, e) for i, e in enumerate(base)]
+    J = [np.zeros((len(r), len(x))) for r in r0]
     n_geo = len(GEOMETRY_NAMES)
     for j in range(len(x)):
-        h = step * lay.std[j]
         reuse = j == lay.lag
         if j < n_geo:
             logs = range(len(prob.logs))
@@ -345,17 +357,35 @@ def _jacobian(prob: _Problem, x: np.ndarray, step: float = FD_STEP) -> list[np.n
         else:
             logs = [i for i, own in enumerate(lay.own) if j in own]
             reuse = all(j in lay.own[i][2:] for i in logs)  # a bias
-        up, down = x.copy(), x.copy()
-        up[j] += h
-        down[j] -= h
-        if j == lay.lag and down[j] < 0.0:  # a time constant cannot be negative: one-sided
-            down[j] = x[j]
-        p_up, p_down = (p_x, p_x) if j >= n_geo else (_geometry(prob, up), _geometry(prob, down))
+        up = x.copy()
+        up[j] += step * lay.std[j]
+        p_up = p_x if j >= n_geo else _geometry(prob, up)
         for i in logs:
-            e = base[i] if reuse else None
-            diff = _log_residual(prob, i, up, p_up, e) - _log_residual(prob, i, down, p_down, e)
-            J[i][:, j] = diff / (up[j] - down[j])
+            r_up = _log_residual(prob, i, up, p_up, base[i] if reuse else None)
+            J[i][:, j] = (r_up - r0[i]) / (up[j] - x[j])
     return J
+
+
+def sensitivities(
+    logs: Sequence[tuple[str, pd.DataFrame]],
+    p: Params,
+    *,
+    locked: Sequence[tuple[str, pd.DataFrame]] = (),
+    step: float = FD_STEP,
+) -> tuple[tuple[str, ...], np.ndarray]:
+    """The regressor of :func:`identify_geometry` at ``p``: the residuals' derivatives by the
+    unknowns, by forward differences of ``step`` prior σ (for checking the step).
+
+    Returns
+    -------
+    names : tuple of str
+        The unknowns: :data:`GEOMETRY_NAMES`, then each log's bows (and biases), then the
+        inclinometer's time constant.
+    J : (rows, len(names)) ndarray
+        Residual units (rad or m) per unknown's unit (m, rad or s).
+    """
+    prob = _problem(logs, locked, p, {}, JIG_ACCURACY)
+    return prob.lay.names, np.concatenate(_jacobian(prob, prob.lay.prior.copy(), step))
 
 
 def _weights(prob: _Problem, res: list[np.ndarray]) -> list[np.ndarray]:
@@ -488,12 +518,27 @@ class GeometryCalibration:
 
     @property
     def provenance(self) -> dict[str, str]:
-        """Procedure per parameter it changed: the identified ones and the split of ``L_C``."""
-        out = {n: "geometry calibration (jig and inclinometer)" for n in self.identified}
-        if self.L_C_identified:
-            for n in L_C_NAMES:
-                out.setdefault(n, "geometry calibration: the sum l4 + d1 + l7 (split by prior)")
+        """The procedure behind each parameter the calibration changed (for the identified
+        file's ``[provenance]`` table): identified, the split of ``L_C``, or fitted without an
+        accuracy claim; the parameters no log sees are not listed (they keep the set's)."""
+        out = {}
+        for n, v, v0 in zip(self.names, self.values, self.prior, strict=True):
+            if n in self.identified:
+                out[n] = "geometry calibration (jig, inclinometer, locked drums)"
+            elif n in L_C_NAMES and self.L_C_identified:
+                out[n] = "geometry calibration: the sum l4 + d1 + l7 (split by the prior)"
+            elif v != v0:
+                out[n] = "geometry calibration, no accuracy claimed (prior-dominated)"
         return out
+
+    def covariance_table(self) -> tuple[tuple[str, ...], np.ndarray, np.ndarray]:
+        """``(names, std, corr)`` of the parameters in :meth:`provenance` (for the identified
+        file's ``[covariance]`` table): standard errors [m] and their correlation matrix,
+        which carries the ``L_C`` sum's being known better than its parts."""
+        keep = [i for i, n in enumerate(self.names) if n in self.provenance]
+        C = self.covariance[np.ix_(keep, keep)]
+        std = np.sqrt(np.diag(C))
+        return tuple(self.names[i] for i in keep), std, C / np.outer(std, std)
 
     def table(self) -> pd.DataFrame:
         """One row per parameter: value, prior, standard error, tolerance, identified [m]."""
@@ -551,6 +596,8 @@ def _notes(cal: dict, std: np.ndarray, prior_std: np.ndarray, seen: np.ndarray) 
         )
     for n, v, se, ps in zip(names, cal["values"], std, prior_std, strict=True):
         verdict = "identified" if se < IDENTIFIED_SHARE * ps else "not identified (prior)"
+        if n in NOT_CLAIMED:
+            verdict = "fitted, no accuracy claimed (µm-level sensitivity, NOT_CLAIMED)"
         notes.append(
             f"{n} = {1e3 * v:.4f} mm ± {1e6 * se:.2g} µm (tolerance ±{1e6 * ps * math.sqrt(3):.0f}"
             f" µm): {verdict}"
@@ -611,7 +658,7 @@ def identify_geometry(
     seen = np.linalg.norm(fit.A[:, :n], axis=0) > 1e-9 * max(np.linalg.norm(fit.A), 1.0)
     identified = tuple(
         name for name, se, ps in zip(GEOMETRY_NAMES, std[:n], lay.std[:n], strict=True)
-        if se < IDENTIFIED_SHARE * ps
+        if se < IDENTIFIED_SHARE * ps and name not in NOT_CLAIMED
     )  # fmt: skip
     L_C_ok = L_C_std < IDENTIFIED_SHARE * float(np.sqrt(a @ lay.std[:n] ** 2))
     parts = {"values": fit.x[:n], "geometry_singular_values": s_geo, "geometry_directions": V_geo}
