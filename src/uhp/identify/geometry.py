@@ -94,6 +94,9 @@ INCL_BLOCK = 20
 NOT_CLAIMED = ("drive.l1",)
 #: Finite-difference step of the sensitivities, as a share of each parameter's prior σ.
 FD_STEP = 0.05
+#: Smallest σ of a block's residual, as a share of the spec sensor's noise over a block: it
+#: keeps the weights finite on noiseless data and lets better sensors count fully.
+WEIGHT_FLOOR = 0.01
 #: Prior σ of the inclinometer's time constant [s] (the spec states 20 ms, no tolerance).
 LAG_PRIOR_STD = 5e-3
 #: Gauss-Newton (chord) iterations: the third step is below 1e-2 σ.
@@ -339,9 +342,10 @@ def _residuals(prob: _Problem, x: np.ndarray) -> list[np.ndarray]:
 
 def _jacobian(prob: _Problem, x: np.ndarray, step: float = FD_STEP) -> list[np.ndarray]:
     """Per log, ``∂r/∂x`` (rows of its residual, every unknown) by forward differences of
-    ``step`` prior σ (the residual is linear in the unknowns to ~1e-4 over such a step: a
-    length's over 200 mm); a log's own nuisance moves only its residual, and its biases and
-    the lag leave the estimate as it is."""
+    ``step`` prior σ (the residual is linear in the geometry and the bows to ~1e-4 over such
+    a step: a length's over 200 mm), central ones for the lag's time constant; a log's own
+    nuisance moves only its residual, and its biases and the lag leave the estimate as it
+    is."""
     lay = prob.lay
     p_x = _geometry(prob, x)
     base = [_estimate(p_x, g, x[own[:2]]) for g, own in zip(prob.logs, lay.own, strict=True)]
@@ -357,12 +361,16 @@ def _jacobian(prob: _Problem, x: np.ndarray, step: float = FD_STEP) -> list[np.n
         else:
             logs = [i for i, own in enumerate(lay.own) if j in own]
             reuse = all(j in lay.own[i][2:] for i in logs)  # a bias
-        up = x.copy()
+        up, down = x.copy(), x.copy()
         up[j] += step * lay.std[j]
+        if j == lay.lag:  # curved (exp(-dt/tau)) and cheap: central, one-sided at tau = 0
+            down[j] = max(x[j] - step * lay.std[j], 0.0)
         p_up = p_x if j >= n_geo else _geometry(prob, up)
         for i in logs:
-            r_up = _log_residual(prob, i, up, p_up, base[i] if reuse else None)
-            J[i][:, j] = (r_up - r0[i]) / (up[j] - x[j])
+            e = base[i] if reuse else None
+            r_down = r0[i] if down[j] == x[j] else _log_residual(prob, i, down, p_x, e)
+            r_up = _log_residual(prob, i, up, p_up, e)
+            J[i][:, j] = (r_up - r_down) / (up[j] - down[j])
     return J
 
 
@@ -389,13 +397,15 @@ def sensitivities(
 
 
 def _weights(prob: _Problem, res: list[np.ndarray]) -> list[np.ndarray]:
-    """Per log, 1/σ of each residual row: the inclinometer's per axis from the residuals' RMS
-    (at least the noise of a block), the jig's from its accuracy and the window's scatter."""
+    """Per log, 1/σ of each residual row: the inclinometer's (or the locked ``P_Tr``'s) per
+    axis from the residuals' RMS (at least :data:`WEIGHT_FLOOR` of the spec's noise), the
+    jig's from its accuracy and the window's scatter."""
     out = []
     for g, m, r, js in zip(prob.logs, prob.masks, res, prob.jig_std, strict=True):
         nb = int(m.blocks.sum())
         incl = r[: 2 * nb].reshape(nb, 2)
-        floor = (POT_NOISE_STD if g.locked else INCL_NOISE_STD) / math.sqrt(INCL_BLOCK)
+        noise = POT_NOISE_STD if g.locked else INCL_NOISE_STD
+        floor = WEIGHT_FLOOR * noise / math.sqrt(INCL_BLOCK)
         s = np.maximum(np.sqrt(np.mean(incl**2, axis=0)), floor) if nb else np.ones(2)
         out.append(np.concatenate([np.tile(1.0 / s, nb), 1.0 / js.ravel()]))
     return out
@@ -482,11 +492,12 @@ class GeometryCalibration:
     singular_values : ndarray
         Of the whitened regressor with every unknown scaled by its prior σ, geometry and
         nuisance; 0 is a direction no log sees, < 1 one the prior determines more than the data.
-    geometry_singular_values : (n,) ndarray
-        The same for the geometry after the nuisance parameters are fitted (eigenvalues of the
-        Schur complement of the information), with ``geometry_directions`` (n, n) their unit
-        vectors (columns) over ``names``.
-    geometry_directions : (n, n) ndarray
+    geometry_singular_values : (k,) ndarray
+        The same for the ``k`` geometry parameters that some log sees, after the nuisance
+        parameters are fitted (square roots of the eigenvalues of the Schur complement of the
+        information), with ``geometry_directions`` their unit vectors (columns) over ``names``
+        (zero on the parameters no log sees).
+    geometry_directions : (n, k) ndarray
     nuisance, nuisance_std : dict of str to float
         Bows [m] and biases [rad] per log, the inclinometer's time constant [s].
     rms : dict of str to float
@@ -561,16 +572,19 @@ def _direction(v: np.ndarray, names: Sequence[str]) -> str:
     return " ".join(parts).lstrip("+")
 
 
-def _schur(A: np.ndarray, n_geo: int) -> tuple[np.ndarray, np.ndarray]:
-    """Geometry's singular values and directions after the nuisance (prior-scaled units)."""
-    Ag, An = A[:, :n_geo], A[:, n_geo:]
+def _schur(A: np.ndarray, n_geo: int, seen: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Singular values and directions (n_geo, k) of the ``k`` geometry parameters some log
+    sees, after the nuisance (prior-scaled units)."""
+    Ag, An = A[:, :n_geo][:, seen], A[:, n_geo:]
     Ngg = Ag.T @ Ag
     if An.shape[1]:
         Ngn = Ag.T @ An
         Ngg = Ngg - Ngn @ np.linalg.solve(An.T @ An + np.eye(An.shape[1]), Ngn.T)
     w, V = np.linalg.eigh(0.5 * (Ngg + Ngg.T))
     order = np.argsort(w)[::-1]
-    return np.sqrt(np.clip(w[order], 0.0, None)), V[:, order]
+    directions = np.zeros((n_geo, seen.sum()))
+    directions[seen] = V[:, order]
+    return np.sqrt(np.clip(w[order], 0.0, None)), directions
 
 
 def _notes(cal: dict, std: np.ndarray, prior_std: np.ndarray, seen: np.ndarray) -> list[str]:
@@ -578,8 +592,8 @@ def _notes(cal: dict, std: np.ndarray, prior_std: np.ndarray, seen: np.ndarray) 
     notes = []
     s, V = cal["geometry_singular_values"], cal["geometry_directions"]
     notes.append(
-        "singular values of the geometry (prior-scaled, after the nuisance): "
-        + ", ".join(f"{v:.3g}" for v in s)
+        "singular values of the geometry that the logs see (prior-scaled, after the "
+        "nuisance): " + ", ".join(f"{v:.3g}" for v in s)
     )
     unseen = [n.split(".")[-1] for n, ok in zip(names, seen, strict=True) if not ok]
     if unseen:
@@ -588,7 +602,7 @@ def _notes(cal: dict, std: np.ndarray, prior_std: np.ndarray, seen: np.ndarray) 
             "lower cables' pulleys and the four-bar), so no position reference sees them; "
             "kept at the parameter set's values"
         )
-    for k in np.flatnonzero((s < 1.0) & (np.abs(V[~seen]).sum(axis=0) < 0.5)):
+    for k in np.flatnonzero(s < 1.0):
         notes.append(
             f"not identifiable: the combination {_direction(V[:, k], names)} (singular value "
             f"{s[k]:.2g}): the prior holds it"
@@ -654,8 +668,8 @@ def identify_geometry(
     std = np.sqrt(np.diag(fit.covariance))
     a = np.array([name in L_C_NAMES for name in GEOMETRY_NAMES], float)
     L_C_std = float(np.sqrt(a @ fit.covariance[:n, :n] @ a))
-    s_geo, V_geo = _schur(fit.A, n)
     seen = np.linalg.norm(fit.A[:, :n], axis=0) > 1e-9 * max(np.linalg.norm(fit.A), 1.0)
+    s_geo, V_geo = _schur(fit.A, n, seen)
     identified = tuple(
         name for name, se, ps in zip(GEOMETRY_NAMES, std[:n], lay.std[:n], strict=True)
         if se < IDENTIFIED_SHARE * ps and name not in NOT_CLAIMED
