@@ -534,7 +534,7 @@ examples:
 
 
 def _cmd_identify(args: argparse.Namespace) -> int:
-    from .identify import IdentificationError, geometry_logs, identify_logs, is_locked
+    from .identify import IdentificationError, geometry_logs, identify_logs, is_locked, stages
     from .logmap import check_plausible
     from .params import dump_params
 
@@ -545,7 +545,8 @@ def _cmd_identify(args: argparse.Namespace) -> int:
     from . import io as uhp_io
 
     logs = [(str(path), uhp_io.read_log(path, logmap, p)) for path in args.logs]
-    with_reference = {n for n, _ in geometry_logs(logs, p)}
+    geometry = "geometry" in stages(args.what, logs)
+    with_reference = {n for n, _ in geometry_logs(logs, p)} if geometry else set()
     for name, log in logs:
         check_plausible(log, p, logmap or LogMap(), name)
         forced = {"F_Cn_x", "F_Cn_y", "F_Cn_z"} <= set(log.columns)
@@ -601,7 +602,8 @@ def _cmd_identify(args: argparse.Namespace) -> int:
         print(f"  fit residual {pi.rms_residual * 1e3:.3g} mN m over {pi.rows} rows")
         for note in pi.notes:
             print(f"  note: {note}")
-    print("\nvalidation on data not used for fitting (RMS prediction error):")
+    if res.validation:
+        print("\nvalidation on data not used for fitting (RMS prediction error):")
     for kind, v in res.validation.items():
         unit = "N m" if kind == "motor" else "N m (generalised force)"
         print(
@@ -616,11 +618,18 @@ def _cmd_identify(args: argparse.Namespace) -> int:
 def _print_geometry(cal) -> None:
     """The geometry calibration's estimates and its identifiability analysis."""
     print("\ngeometry (lengths and pulley radii): estimate ± standard error (tolerance)")
+    changed = cal.provenance
     for name, v, se, tol in zip(cal.names, cal.values, cal.std, cal.tolerance, strict=True):
         verdict = "identified" if name in cal.identified else "prior"
+        if verdict == "prior" and name in changed:
+            verdict = "fitted, no accuracy claimed"
         print(f"  {name:<16} = {v * 1e3:.4f} ± {se * 1e6:.2g} µm (±{tol * 1e6:.0f} µm)  {verdict}")
     verdict = "identified" if cal.L_C_identified else "not identified"
     print(f"  L_C = l4 + d1 + l7 = {cal.L_C * 1e3:.4f} mm ± {cal.L_C_std * 1e6:.2g} µm  {verdict}")
+    for log, rms in cal.rms.items():
+        units = {"jig": "µm", "lock": "µm", "inclinometer": "µrad"}
+        parts = [f"{k} {v * 1e6:.3g} {units[k]}" for k, v in rms.items() if np.isfinite(v)]
+        print(f"  fit residual (RMS) on {log}: " + ", ".join(parts))
     for note in cal.notes:
         if note.startswith(("not identifiable", "singular")):
             print(f"  note: {note}")

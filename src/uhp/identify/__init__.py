@@ -45,6 +45,7 @@ __all__ = [
     "geometry_logs",
     "identify_logs",
     "is_locked",
+    "stages",
 ]
 
 #: What :func:`identify_logs` can identify, in the order it does.
@@ -121,8 +122,9 @@ def geometry_logs(
     ]
 
 
-def _kinds(what: str | Collection[str], logs: list[tuple[str, pd.DataFrame]]) -> set[str]:
-    """The stages ``what`` asks for; ``"all"`` includes the geometry when a jig log is given."""
+def stages(what: str | Collection[str], logs: list[tuple[str, pd.DataFrame]]) -> set[str]:
+    """The stages of :data:`KINDS` that :func:`identify_logs` runs for ``what`` on ``logs``:
+    ``"all"`` is the motors and the Pantograph, and the geometry when a jig log is given."""
     if isinstance(what, str) and what == "all":
         jig = any(is_jig_log(g) for _, g in logs)
         return {"motor", "pantograph"} | ({"geometry"} if jig else set())
@@ -215,7 +217,7 @@ def identify_logs(
     IdentificationError
         No log of a kind that ``what`` needs, or a fit fails (its message says why).
     """
-    kinds = _kinds(what, logs)
+    kinds = stages(what, logs)
     locked = [(n, g) for n, g in logs if is_locked(g, p)]
     forced = [
         (n, g)

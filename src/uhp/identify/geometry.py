@@ -500,8 +500,10 @@ class GeometryCalibration:
     geometry_directions : (n, k) ndarray
     nuisance, nuisance_std : dict of str to float
         Bows [m] and biases [rad] per log, the inclinometer's time constant [s].
-    rms : dict of str to float
-        Residual RMS per log: the inclinometer's blocks [rad], the jig's points [m].
+    rms : dict of str to dict of str to float
+        Residual RMS per log over its blocks: ``"inclinometer"`` [rad] or, for a locked log,
+        ``"lock"`` (``P_Tr`` against 0) [m]; and ``"jig"``, the jig's points [m] (NaN where the
+        log has none).
     params : Params
         The parameter set with the calibrated geometry.
     notes : tuple of str
@@ -595,12 +597,19 @@ def _notes(cal: dict, std: np.ndarray, prior_std: np.ndarray, seen: np.ndarray) 
         "singular values of the geometry that the logs see (prior-scaled, after the "
         "nuisance): " + ", ".join(f"{v:.3g}" for v in s)
     )
-    unseen = [n.split(".")[-1] for n, ok in zip(names, seen, strict=True) if not ok]
-    if unseen:
+    unseen = [n for n, ok in zip(names, seen, strict=True) if not ok]
+    never = [n.split(".")[-1] for n in unseen if n not in L_C_NAMES]
+    if never:
         notes.append(
-            f"not identifiable: {', '.join(unseen)} enter neither P_Cn nor the bar's tilt (the "
+            f"not identifiable: {', '.join(never)} enter neither P_Cn nor the bar's tilt (the "
             "lower cables' pulleys and the four-bar), so no position reference sees them; "
             "kept at the parameter set's values"
+        )
+    if any(n in L_C_NAMES for n in unseen):
+        notes.append(
+            "not identifiable from these logs: l4, d1, l7 enter P_Cn (as their sum L_C) but not "
+            "the bar's tilt, and only a calibration-jig log sees P_Cn; kept at the parameter "
+            "set's values"
         )
     for k in np.flatnonzero(s < 1.0):
         notes.append(
@@ -685,7 +694,9 @@ def identify_geometry(
     for g, m, r in zip(prob.logs, prob.masks, fit.residuals, strict=True):
         nb = 2 * int(m.blocks.sum())
         rms[g.name] = {
-            "inclinometer": float(np.sqrt(np.mean(r[:nb] ** 2))) if nb else math.nan,
+            "lock" if g.locked else "inclinometer": (
+                float(np.sqrt(np.mean(r[:nb] ** 2))) if nb else math.nan
+            ),
             "jig": float(np.sqrt(np.mean(r[nb:] ** 2))) if len(r) > nb else math.nan,
         }
     return GeometryCalibration(
