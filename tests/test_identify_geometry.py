@@ -6,12 +6,14 @@ import dataclasses
 import math
 
 import numpy as np
+import pandas as pd
 import pytest
 
+from conftest import assert_error_line, run_cli
 from uhp import validation as va
 from uhp.identify import IdentificationError, identify_logs
 from uhp.identify import geometry as ig
-from uhp.params import nominal
+from uhp.params import load_params, nominal
 from uhp.twin.logs import simulate_log
 from uhp.twin.scenarios import (
     JIG_ACCURACY,
@@ -193,3 +195,39 @@ def test_the_kinematics_target(seeds):
     cal = np.median([e["calibrated"] for _, _, e in seeds.values()])
     nom = np.median([e["nominal"] for _, _, e in seeds.values()])
     assert cal < 0.6 * nom
+
+
+# ---------------------------------------------------------------------------------------------
+# the command line
+
+
+@pytest.mark.slow
+def test_cli_simulates_a_jig_and_calibrates(tmp_path, capsys):
+    """``uhp simulate calibration-jig`` writes the jig columns; ``uhp identify --what
+    geometry`` prints the calibration and writes a valid set with the calibrated ``L_C``."""
+    jig, ws = tmp_path / "jig.parquet", tmp_path / "ws.parquet"
+    code, text, err = run_cli(capsys, "simulate", "calibration-jig", "--duration", "26",
+                              "--out", str(jig), "--truth-seed", "4")  # fmt: skip
+    assert code == 0, err
+    assert {"jig_x", "jig_y"} <= set(pd.read_parquet(jig).columns)
+    code, _, err = run_cli(capsys, "simulate", "excite-workspace", "--duration", "20", "--out",
+                           str(ws), "--truth-seed", "4")  # fmt: skip
+    assert code == 0, err
+    out = tmp_path / "g.toml"
+    code, text, err = run_cli(capsys, "identify", str(ws), str(jig), "--what", "geometry",
+                              "-o", str(out))  # fmt: skip
+    assert code == 0, err
+    assert "L_C = l4 + d1 + l7" in text and "identified" in text and "jig 1" in text
+    p = load_params(out)
+    assert abs(p.L_C - truth_params(P, 4).params.L_C) < 0.1e-3  # nominal: 0.01 mm off on seed 4
+    assert p.pantograph.l3 != P.pantograph.l3 and p.drive.l2 == P.drive.l2
+
+
+def test_cli_geometry_needs_a_reference(tmp_path, capsys):
+    log = simulate_log(motor_excitation(P, duration=5.0), truth_params(P, None), IDEAL_SENSORS)
+    path = tmp_path / "f.parquet"
+    log.drop(columns=["incl_x", "incl_y"]).to_parquet(path)
+    code, _, err = run_cli(capsys, "identify", str(path), "--what", "geometry", "-o",
+                           str(tmp_path / "g.toml"))  # fmt: skip
+    assert code == 1
+    assert_error_line(err, "geometry calibration needs", "calibration-jig")
