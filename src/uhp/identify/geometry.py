@@ -4,7 +4,11 @@ The estimate of the handle's position, ``(q_m, n_SA, n_SB) -> P_Tr -> P_Cn``
 (:func:`uhp.estimate.estimate_kinematics`), depends on the drive's ``l1`` and ``r_p1`` (the
 upper cables' pulley: the potentiometers measure cables A and B only), on ``l3`` (the sphere of
 ``P_Tr``) and on ``L_C = l4 + d1 + l7`` (``P_Cn = P_E + L_C ê``); nothing else of the
-geometry enters it, nor the bar's tilt.  Two kinds of log give a position reference:
+geometry enters it, nor the bar's tilt.  Three kinds of log give a position reference:
+
+* **the locked Pantograph** (``locked=``: the motor excitation, ``uhp simulate
+  excite-motor``): ``P_Tr = 0`` while the drums move, so the potentiometers against the
+  encoders give ``r_p1`` (the slope the motor fit measures too);
 
 * **the inclinometer** on the actuated bar over a workspace sweep (any log with ``incl_x``,
   ``incl_y`` and a free Pantograph, e.g. ``uhp simulate excite-workspace``): the bar's
@@ -15,7 +19,7 @@ geometry enters it, nor the bar's tilt.  Two kinds of log give a position refere
   ``uhp simulate calibration-jig``): ``P_Cn`` itself at known points, to the jig's accuracy,
   so ``L_C / l3`` and, with the inclinometer, ``L_C``.
 
-:func:`identify_geometry` fits both by linearised (Gauss-Newton) least squares, with the
+:func:`identify_geometry` fits them together by linearised (Gauss-Newton) least squares, with the
 potentiometers' bows ``b (1 - (n/R)²)`` (spec §6; ``b`` per sensor and log, ``|b| <= 60 µm``)
 and the inclinometer's biases (per axis and log) and time constant as nuisance parameters, and
 the parameter set's values as a prior of the spec's tolerances (uniform bands: σ = band/√3),
@@ -99,7 +103,7 @@ FD_STEP = 0.05
 WEIGHT_FLOOR = 0.01
 #: Prior σ of the inclinometer's time constant [s] (the spec states 20 ms, no tolerance).
 LAG_PRIOR_STD = 5e-3
-#: Gauss-Newton (chord) iterations: the third step is below 1e-2 σ.
+#: Gauss-Newton (chord) iterations: after the third the estimates move by < 1e-3 σ.
 ITERATIONS = 4
 #: Rows after an invalid estimate left out of the inclinometer residuals [s]: five time
 #: constants of the lag restarted there.
@@ -411,7 +415,14 @@ def _weights(prob: _Problem, res: list[np.ndarray]) -> list[np.ndarray]:
     return out
 
 
-def _problem(logs, locked, p: Params, fixed, accuracy) -> _Problem:
+def _problem(
+    logs: Sequence[tuple[str, pd.DataFrame]],
+    locked: Sequence[tuple[str, pd.DataFrame]],
+    p: Params,
+    fixed: dict[str, float],
+    accuracy: float,
+) -> _Problem:
+    """The logs read, the unknowns laid out and the rows fitted (at the prior ``p``)."""
     data = [_read(name, log) for name, log in logs]
     data += [_read(name, log, locked=True) for name, log in locked]
     lay = _layout(p, data, fixed)
