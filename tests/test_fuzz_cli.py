@@ -219,7 +219,15 @@ numbers = st.one_of(
 @fuzz(30)
 @given(
     scenario=st.sampled_from(
-        ["whole", "kinematics", "excite-motor", "excite-pantograph", "excite-workspace", "x"]
+        [
+            "whole",
+            "kinematics",
+            "excite-motor",
+            "excite-pantograph",
+            "excite-workspace",
+            "calibration-jig",
+            "x",
+        ]
     ),
     duration=numbers,
     seed=st.sampled_from(["-1", "0", "3", "none", "x", "99999999999999999999"]),
@@ -245,7 +253,7 @@ def test_simulate_any_arguments(capsys, scenario, duration, seed, noise, ext):
 @fuzz(15)
 @given(
     texts=st.lists(csv_logs(), min_size=1, max_size=3),
-    what=st.sampled_from(["motor", "pantograph", "all"]),
+    what=st.sampled_from(["motor", "geometry", "pantograph", "all"]),
     out=st.sampled_from(["i.toml", "i.txt"]),
 )
 def test_identify_any_logs(capsys, texts, what, out):

@@ -210,7 +210,7 @@ def test_cli_simulates_a_jig_and_calibrates(tmp_path, capsys):
                               "--out", str(jig), "--truth-seed", "4")  # fmt: skip
     assert code == 0, err
     assert {"jig_x", "jig_y"} <= set(pd.read_parquet(jig).columns)
-    code, _, err = run_cli(capsys, "simulate", "excite-workspace", "--duration", "20", "--out",
+    code, _, err = run_cli(capsys, "simulate", "excite-workspace", "--duration", "10", "--out",
                            str(ws), "--truth-seed", "4")  # fmt: skip
     assert code == 0, err
     out = tmp_path / "g.toml"

@@ -393,6 +393,7 @@ columns) with the true signals in true_* columns, for use with `uhp estimate`.
 examples:
   uhp simulate whole --duration 20 --out whole.parquet
   uhp simulate pantograph --duration 5 --out p.csv --truth-seed 2
+  uhp simulate calibration-jig --duration 39 --out jig.parquet   # 13 points, 3 s each
 """
 
 

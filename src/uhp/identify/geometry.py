@@ -261,7 +261,9 @@ def _estimate(p: Params, g: _Log, bow: np.ndarray) -> _Estimate:
     e = estimate_kinematics(p, g.q_m, n[:, 0], n[:, 1])
     valid = (e.flags & int(INVALIDATING)) == 0
     tilt = np.stack([-e.phi1, e.alpha], axis=-1)
-    if not valid.all():  # the lag runs through invalid rows: fill them (they are not fitted)
+    if not valid.any():
+        tilt[:] = 0.0  # (nothing is fitted on such a log)
+    elif not valid.all():  # the lag runs through invalid rows: fill them (they are not fitted)
         idx = np.arange(len(tilt))
         for j in range(2):
             tilt[:, j] = np.interp(idx, idx[valid], tilt[valid, j])
