@@ -105,9 +105,12 @@ def test_what_no_log_sees_is_reported_and_kept(ideal):
     assert sum("only l4 + d1 + l7 enters P_Cn" in n for n in cal.notes) == 2
     assert not {"pantograph.l4", "pantograph.d1", "pantograph.l7"} & set(cal.identified)
     assert np.sum(cal.geometry_singular_values > 1.0) == 4  # r_p1, l3, L_C, l1
-    alone = ig.identify_geometry([("ws", ws)], P)
+    alone = ig.identify_geometry([("ws", ws)], P, prior_std={"pantograph.l3": 1e-9})
     assert not alone.L_C_identified
     assert any("L_C" in n and "needs a jig log" in n for n in alone.notes)
+    # a prior of its own holds l3 (a length measured otherwise): the data then move r_p1 alone
+    i = alone.names.index("pantograph.l3")
+    assert abs(alone.values[i] - P.pantograph.l3) < 1e-8 and "pantograph.l3" not in alone.identified
 
 
 def test_sensitivities_do_not_depend_on_the_step(ideal):
