@@ -445,6 +445,7 @@ examples:
   uhp simulate known-weights --duration 160 --out w.parquet --truth-seed 2 --robot-sensors
   uhp simulate tension-meter --duration 5 --out t.parquet --truth-seed 2 --robot-sensors
   uhp simulate cables-unhooked --duration 40 --out u.parquet --truth-seed 2 --robot-sensors
+  uhp simulate calibration-jig --duration 39 --out jig.parquet   # 13 points, 3 s each
 
 --robot-sensors gives every log of a truth seed the same sensor errors (one physical set of
 sensors), so that the force-sensor calibration of known-weights carries over to the others.
@@ -588,6 +589,7 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         "excite-motor": scenarios.motor_excitation,
         "excite-pantograph": scenarios.pantograph_excitation,
         "excite-workspace": scenarios.workspace_excitation,
+        "calibration-jig": scenarios.calibration_jig,
     }
     scenario = args.scenario
     err = robot_sensor_errors(seed, SPEC_SENSORS) if args.robot_sensors else None
@@ -617,7 +619,10 @@ Identifies parameters from logs (CSV or Parquet, spec §8 columns): the motors' 
 (`uhp simulate excite-motor` on the twin), and the Pantograph's base inertial parameters, the
 pretension T0 and the spring split from logs with the handle's force sensor and a free
 Pantograph (`uhp simulate excite-workspace` separates T0 from gravity, `uhp simulate
-excite-pantograph` adds the user's force).  Logs with F_known_x/y/z (known weights, drums
+excite-pantograph` adds the user's force), and the geometry (l1, r_p1, l3, L_C = l4 + d1 + l7)
+from logs with a position reference: a calibration jig's (columns jig_x, jig_y: the stated
+point on the clamped rows; `uhp simulate calibration-jig`) and the inclinometer's (incl_x,
+incl_y, free Pantograph).  Logs with F_known_x/y/z (known weights, drums
 held: `uhp simulate known-weights`) and with T_meter_A (a tension meter at rest: `uhp simulate
 tension-meter`) fix the absolute scales: the spring sums, T0, the force sensor's gains (which
 then correct the Pantograph logs) and with them k_t; logs with cables_hooked = 0 (`uhp
@@ -631,11 +636,19 @@ of --params.
 examples:
   uhp identify motor1.parquet motor2.parquet --what motor -o identified.toml
   uhp identify m1.parquet m2.parquet w1.parquet p1.parquet p2.parquet -o identified.toml
+  uhp identify m1.parquet m2.parquet w1.parquet p1.parquet p2.parquet jig.parquet -o id.toml
 """
 
 
 def _cmd_identify(args: argparse.Namespace) -> int:
-    from .identify import IdentificationError, annex, identify_logs, is_locked
+    from .identify import (
+        IdentificationError,
+        annex,
+        geometry_logs,
+        identify_logs,
+        is_locked,
+        stages,
+    )
     from .identify.scales import is_tension_log, is_weight_log
     from .identify.unhooked import is_unhooked_log
     from .logmap import check_plausible
@@ -648,14 +661,18 @@ def _cmd_identify(args: argparse.Namespace) -> int:
     from . import io as uhp_io
 
     logs = [(str(path), uhp_io.read_log(path, logmap, p)) for path in args.logs]
+    geometry = "geometry" in stages(args.what, logs)
+    with_reference = {n for n, _ in geometry_logs(logs, p)} if geometry else set()
     for name, log in logs:
         check_plausible(log, p, logmap or LogMap(), name)
         if is_weight_log(log) or is_tension_log(log) or is_unhooked_log(log):
             continue
-        if not is_locked(log, p) and not {"F_Cn_x", "F_Cn_y", "F_Cn_z"} <= set(log.columns):
+        forced = {"F_Cn_x", "F_Cn_y", "F_Cn_z"} <= set(log.columns)
+        if not is_locked(log, p) and not forced and name not in with_reference:
             print(
                 f"note: {name}: not used: neither taken with the Pantograph locked at P0 (motor "
-                "identification) nor carrying F_Cn_x/y/z (Pantograph identification)"
+                "identification) nor carrying F_Cn_x/y/z (Pantograph identification) nor a "
+                "position reference (geometry)"
             )
     try:
         res = identify_logs(logs, p, args.what)
@@ -693,6 +710,8 @@ def _cmd_identify(args: argparse.Namespace) -> int:
             )
         for note in res.motor.notes:
             print(f"  note: {note}")
+    if res.geometry is not None:
+        _print_geometry(res.geometry)
     if res.pantograph is not None:
         pi = res.pantograph
         print("\nPantograph base parameters: estimate ± standard error")
@@ -720,7 +739,8 @@ def _cmd_identify(args: argparse.Namespace) -> int:
             print(f"  note: {note}")
     for note in res.notes:
         print(f"note: {note}")
-    print("\nvalidation on data not used for fitting (RMS prediction error):")
+    if res.validation:
+        print("\nvalidation on data not used for fitting (RMS prediction error):")
     for kind, v in res.validation.items():
         unit = "N m" if kind == "motor" else "N m (generalised force)"
         print(
@@ -730,6 +750,26 @@ def _cmd_identify(args: argparse.Namespace) -> int:
     args.output.write_text(dump_params(res.params, annex(res)), encoding="utf-8")
     print(f"\nwrote {args.output} (a complete, valid parameter set)")
     return 0
+
+
+def _print_geometry(cal) -> None:
+    """The geometry calibration's estimates and its identifiability analysis."""
+    print("\ngeometry (lengths and pulley radii): estimate ± standard error (tolerance)")
+    changed = cal.provenance
+    for name, v, se, tol in zip(cal.names, cal.values, cal.std, cal.tolerance, strict=True):
+        verdict = "identified" if name in cal.identified else "prior"
+        if verdict == "prior" and name in changed:
+            verdict = "fitted, no accuracy claimed"
+        print(f"  {name:<16} = {v * 1e3:.4f} ± {se * 1e6:.2g} µm (±{tol * 1e6:.0f} µm)  {verdict}")
+    verdict = "identified" if cal.L_C_identified else "not identified"
+    print(f"  L_C = l4 + d1 + l7 = {cal.L_C * 1e3:.4f} mm ± {cal.L_C_std * 1e6:.2g} µm  {verdict}")
+    for log, rms in cal.rms.items():
+        units = {"jig": "µm", "lock": "µm", "inclinometer": "µrad"}
+        parts = [f"{k} {v * 1e6:.3g} {units[k]}" for k, v in rms.items() if np.isfinite(v)]
+        print(f"  fit residual (RMS) on {log}: " + ", ".join(parts))
+    for note in cal.notes:
+        if note.startswith(("not identifiable", "singular")):
+            print(f"  note: {note}")
 
 
 def _add_params(verbs: argparse._SubParsersAction) -> None:
@@ -1054,14 +1094,17 @@ def _add_simulate(verbs: argparse._SubParsersAction) -> None:
             "known-weights",
             "tension-meter",
             "cables-unhooked",
+            "calibration-jig",
         ),
         metavar="SCENARIO",
         help="kinematics, drive, pantograph, whole (spec §7), the identification "
         "excitations excite-motor (Pantograph locked), excite-pantograph (the user moves the "
-        "handle) and excite-workspace (the drums sweep the workspace, nobody at the handle), "
-        "or the absolute-scale procedures known-weights (weights pull the handle, drums held; "
-        "adds F_known_x/y/z), tension-meter (at rest; adds T_meter_A) and cables-unhooked (a hand "
-        "moves the handle, the drive's cables off the transmission point; adds cables_hooked = 0)",
+        "handle), excite-workspace (the drums sweep the workspace, nobody at the handle) and "
+        "calibration-jig (the handle clamped to a jig's 13 points in turn, --duration shared "
+        "among them; the log's jig_x, jig_y give the points), or the absolute-scale procedures "
+        "known-weights (weights pull the handle, drums held; adds F_known_x/y/z), tension-meter "
+        "(at rest; adds T_meter_A) and cables-unhooked (a hand moves the handle, the drive's "
+        "cables off the transmission point; adds cables_hooked = 0)",
     )
     sim.add_argument(
         "--duration", type=float, required=True, metavar="S",
@@ -1086,8 +1129,8 @@ def _add_identify(verbs: argparse._SubParsersAction) -> None:
     """``uhp identify``."""
     ide = verbs.add_parser(
         "identify",
-        help="identify motor and Pantograph parameters from logs",
-        description="Identify motor and Pantograph parameters from logs.",
+        help="identify motor, geometry and Pantograph parameters from logs",
+        description="Identify motor, geometry and Pantograph parameters from logs.",
         epilog=_EPILOG_IDENTIFY,
         formatter_class=_Formatter,
     )
@@ -1095,8 +1138,10 @@ def _add_identify(verbs: argparse._SubParsersAction) -> None:
         "logs", nargs="+", type=Path, metavar="LOG", help="logs (.csv/.parquet/.tdms/.mat)"
     )
     ide.add_argument(
-        "--what", choices=("motor", "pantograph", "all"), default="all", help="what to identify"
-    )
+        "--what", choices=("motor", "geometry", "pantograph", "all"), default="all",
+        help="what to identify (all: motor and pantograph, and geometry when a calibration-jig "
+        "log is given)",
+    )  # fmt: skip
     ide.add_argument("-o", "--output", type=Path, required=True, metavar="PARAMS.toml")
     ide.add_argument("--params", type=Path, metavar="FILE", help="starting parameter set")
     ide.add_argument(

@@ -8,6 +8,8 @@
   ``T0``) from known-weights and tension-meter logs, which the two fits above cannot separate.
 * :mod:`uhp.identify.unhooked`: the Pantograph's gravity and inertia from logs with the
   drive's cables unhooked (no pretension), the pose from the inclinometer.
+* :mod:`uhp.identify.geometry`: the lengths and pulley radii that ``P_Cn`` is sensitive to,
+  from logs with a position reference (the inclinometer over a sweep, a calibration jig).
 * :func:`identify_logs`: all of them, from a list of logs sorted by kind, each validated on a
   log (or the part of one) not used for fitting; this is what ``uhp identify`` runs.
 """
@@ -16,12 +18,14 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Collection
 from dataclasses import dataclass, field
 
 import numpy as np
 import pandas as pd
 
 from ..params import Params
+from .geometry import GeometryCalibration, identify_geometry, is_jig_log
 from .motor import (
     IdentificationError,
     MotorIdentification,
@@ -47,6 +51,8 @@ from .scales import (
 from .unhooked import UnhookedIdentification, identify_unhooked, is_unhooked_log
 
 __all__ = [
+    "KINDS",
+    "GeometryCalibration",
     "IdentificationError",
     "IdentifyResult",
     "MotorIdentification",
@@ -54,9 +60,14 @@ __all__ = [
     "ScaleIdentification",
     "UnhookedIdentification",
     "annex",
+    "geometry_logs",
     "identify_logs",
     "is_locked",
+    "stages",
 ]
+
+#: What :func:`identify_logs` can identify, in the order it does.
+KINDS = ("motor", "geometry", "pantograph")
 
 #: A log is "locked" (Pantograph held at P0) when the potentiometers follow the drums,
 #: ``n_S ≈ r_p1 q_m``, to this RMS [m]: ten times the potentiometer's noise and bow (spec §6),
@@ -91,6 +102,7 @@ class IdentifyResult:
     unhooked: UnhookedIdentification | None = None
     T0: float = math.nan  #: [N] the set's pretension when a procedure measured it
     T0_se: float = math.nan  #: [N] its standard error
+    geometry: GeometryCalibration | None = None
     validation: dict[str, dict[str, float]] = field(default_factory=dict)
     notes: list[str] = field(default_factory=list)
 
@@ -119,6 +131,31 @@ def _split_many(
     return [fit], val
 
 
+def geometry_logs(
+    logs: list[tuple[str, pd.DataFrame]], p: Params
+) -> list[tuple[str, pd.DataFrame]]:
+    """The logs with a position reference, for :func:`~uhp.identify.geometry.identify_geometry`:
+    calibration-jig logs (:func:`~uhp.identify.geometry.is_jig_log`) and logs with the
+    inclinometer and a free Pantograph (not :func:`is_locked`)."""
+    return [
+        (n, g)
+        for n, g in logs
+        if is_jig_log(g) or ({"incl_x", "incl_y"} <= set(g.columns) and not is_locked(g, p))
+    ]
+
+
+def stages(what: str | Collection[str], logs: list[tuple[str, pd.DataFrame]]) -> set[str]:
+    """The stages of :data:`KINDS` that :func:`identify_logs` runs for ``what`` on ``logs``:
+    ``"all"`` is the motors and the Pantograph, and the geometry when a jig log is given."""
+    if isinstance(what, str) and what == "all":
+        jig = any(is_jig_log(g) for _, g in logs)
+        return {"motor", "pantograph"} | ({"geometry"} if jig else set())
+    kinds = {what} if isinstance(what, str) else set(what)
+    if not kinds or not kinds <= set(KINDS):
+        raise ValueError(f"what must be all or some of {', '.join(KINDS)}, got {what!r}")
+    return kinds
+
+
 def _procedure(log: pd.DataFrame) -> bool:
     return is_weight_log(log) or is_tension_log(log) or is_unhooked_log(log)
 
@@ -130,10 +167,11 @@ def _sort(logs: list[tuple[str, pd.DataFrame]], p: Params) -> tuple[list, ...]:
     tension = [(n, g) for n, g in logs if is_tension_log(g) and not is_weight_log(g)]
     unhooked = [(n, g) for n, g in logs if is_unhooked_log(g) and not is_weight_log(g)]
     rest = [(n, g) for n, g in logs if not _procedure(g)]
+    forced_ok = [(n, g) for n, g in rest if not is_jig_log(g)]
     locked = [(n, g) for n, g in rest if is_locked(g, p)]
     forced = [
         (n, g)
-        for n, g in rest
+        for n, g in forced_ok
         if not is_locked(g, p) and {"F_Cn_x", "F_Cn_y", "F_Cn_z"} <= set(g.columns)
     ]
     return locked, forced, weights, tension, unhooked
@@ -161,6 +199,37 @@ def _motor_stage(res: IdentifyResult, locked: list, p: Params) -> None:
         "fit": fn,
     }
     res.params = p_new
+
+
+def _geometry_stage(
+    res: IdentifyResult,
+    logs: list[tuple[str, pd.DataFrame]],
+    locked: list[tuple[str, pd.DataFrame]],
+) -> None:
+    """The geometry after the motors, from every log with a position reference, the locked
+    ones included (``P_Tr = 0``: the drum radius, which the motor fit measured from the same
+    potentiometer slope); the motor fit's products ``g r_p1² k`` stay as identified: with the
+    known weights' spring sums, ``k_t`` follows the new radius; without them, the springs are
+    rescaled by ``(r_old / r_new)²``."""
+    glogs = geometry_logs(logs, res.params)
+    if not glogs:
+        raise IdentificationError(
+            "geometry calibration needs a calibration-jig log (columns jig_x, jig_y; e.g. "
+            "`uhp simulate calibration-jig`) or an inclinometer log with a free Pantograph "
+            "(e.g. `uhp simulate excite-workspace`)"
+        )
+    res.geometry = identify_geometry(glogs, res.params, locked=locked)
+    p_new = res.geometry.params
+    absolute = res.scales is not None and bool(np.all(np.isfinite(res.scales.spring_sums)))
+    if res.motor is not None and absolute:  # the springs are the weights': k_t takes r_p1
+        p_new = apply_motor(p_new, res.motor, drive=False)
+    elif res.motor is not None:
+        scale = (res.params.drive.r_p1 / p_new.drive.r_p1) ** 2
+        k_S = tuple(float(k * scale) for k in p_new.drive.k_S)
+        p_new = dataclasses.replace(p_new, drive=dataclasses.replace(p_new.drive, k_S=k_S))
+    if not res.geometry.L_C_identified:
+        res.notes.append("geometry: L_C = l4 + d1 + l7 not identified (no calibration-jig log)")
+    res.params = p_new.validated()
 
 
 def _pantograph_stage(res: IdentifyResult, forced: list) -> None:
@@ -233,7 +302,7 @@ def _combine_pretension(res: IdentifyResult, p_new: Params) -> Params:
 def identify_logs(
     logs: list[tuple[str, pd.DataFrame]],
     p: Params,
-    what: str = "all",
+    what: str | Collection[str] = "all",
 ) -> IdentifyResult:
     """Identify from ``logs`` (``(name, DataFrame)``) and return the identified parameter set.
 
@@ -252,40 +321,46 @@ def identify_logs(
       workspace (``uhp simulate excite-workspace``), and the gravity terms then carry the
       prior of the parameter set's bodies (``pretension="gravity-prior"`` of
       :func:`~uhp.identify.pantograph.identify_pantograph`; its notes say how much the logs
-      added).
-
+      added);
     * logs with the cables unhooked (column ``cables_hooked`` = 0,
       :func:`uhp.identify.unhooked.is_unhooked_log`) give the Pantograph's gravity without the
       pretension (:func:`uhp.identify.unhooked.identify_unhooked`), which replaces the bodies'
-      prior in the Pantograph's fit.
+      prior in the Pantograph's fit;
+    * logs with a position reference serve the geometry calibration (:func:`geometry_logs`:
+      calibration-jig logs, which carry the columns ``jig_x, jig_y``, and logs with the
+      inclinometer; the locked logs too, whose reference is ``P_Tr = 0``).
 
-    The motor fit uses the first locked log and is validated on the second; the Pantograph fit
-    uses every log with the force sensor but the last, which validates it.  A kind with one log
-    is fitted on its first 70 % and validated on the rest.
+    The stages run in the order of :data:`KINDS` after the scales: the motors, then the
+    geometry (which refines the motors' drum radius with the other logs), then the Pantograph
+    (``P_Tr`` and ``F_Tr`` of its fit depend on the geometry).  The motor fit uses the first
+    locked log and is validated on the second; the Pantograph fit uses every log with the force
+    sensor but the last (and but jig logs), which validates it.  A kind with one log is fitted
+    on its first 70 % and validated on the rest.  The geometry uses every log with a position
+    reference (no held-out log: the jig's points are few).
 
     Parameters
     ----------
-    what : {"motor", "pantograph", "all"}
+    what : "all", one of :data:`KINDS`, or a collection of them
+        ``"all"``: the motors and the Pantograph, and the geometry when a jig log is given.
 
     Raises
     ------
     IdentificationError
         No log of a kind that ``what`` needs, or a fit fails (its message says why).
     """
-    if what not in ("motor", "pantograph", "all"):
-        raise ValueError(f"what must be motor, pantograph or all, got {what!r}")
+    kinds = stages(what, logs)
     locked, forced, weights, tension, unhooked = _sort(logs, p)
     res = IdentifyResult(params=p)
     if weights or tension:
         p_geom = p
-        if locked and what != "pantograph":  # the motor fit's drum radius for the statics
+        if locked and "motor" in kinds:  # the motor fit's drum radius for the statics
             res.motor = identify_motor(_split(locked)[0][1], p)
             p_geom = apply_motor(p, res.motor)
         res.scales = identify_scales([g for _, g in weights], [g for _, g in tension], p_geom)
         res.params = apply_scales(p, res.scales)
         if res.scales.T0_measured:
             res.T0, res.T0_se = res.scales.T0, res.scales.T0_se
-    if unhooked and what != "motor":
+    if unhooked and "pantograph" in kinds:
         sc = res.scales
         gain = sc.force_gain if sc is not None and np.all(np.isfinite(sc.force_gain)) else None
         gain_se = sc.force_gain_se if gain is not None else None
@@ -295,9 +370,11 @@ def identify_logs(
         res.unhooked = identify_unhooked(
             [g for _, g in unhooked], p, gain, gain_se, incl_bias=bias, incl_bias_se=bias_se
         )
-    if what in ("motor", "all"):
+    if "motor" in kinds:
         _motor_stage(res, locked, p)
-    if what in ("pantograph", "all"):
+    if "geometry" in kinds:
+        _geometry_stage(res, [(n, g) for n, g in logs if not _procedure(g)], locked)
+    if "pantograph" in kinds:
         _pantograph_stage(res, forced)
     return res
 
