@@ -6,7 +6,7 @@ import pandas as pd
 import pytest
 
 from conftest import assert_error_line, run_cli
-from uhp.params import load_params, nominal
+from uhp.params import load_annex, load_params, nominal
 
 
 @pytest.fixture(scope="module")
@@ -33,9 +33,14 @@ def test_identify_writes_a_valid_parameter_file_and_validates(logs, tmp_path, ca
     assert code == 0, text
     p = load_params(out)  # complete and valid
     assert p != nominal()
-    # the sweep separates the pretension from gravity; T0 and the split are written
-    assert "the logs separate T0 from gravity" in text and "T0 (pretension) = " in text
+    # T0 and the split are written, with the procedure behind each value and its uncertainty
+    assert "T0 (pretension) = " in text
     assert p.drive.T0 != nominal().drive.T0 and "spring constants" in text
+    annex = load_annex(out)
+    assert "drive.T0" in annex["provenance"] and "motor.drum2.k_t" in annex["provenance"]
+    cov = annex["covariance"]
+    assert len(cov["names"]) == len(cov["std"]) == len(cov["corr"]) > 10
+    assert all(s > 0 for s in cov["std"])
     pan = next(ln for ln in text.splitlines() if ln.strip().startswith("pantograph:"))
     assert pan.endswith("pantograph2.parquet"), pan  # the last Pantograph log validates
     assert "validation on data not used for fitting" in text and "± " in text

@@ -52,7 +52,7 @@ def _strip(log):
 def ideal():
     """Ideal sensors and a perfect jig on a robot with the known errors :data:`ERRORS`."""
     truth = ig.with_geometry(P, {n: _value(P, n) + e for n, e in ERRORS.items()})
-    k_t = P.motor.k_t
+    k_t = tuple(m.k_t for m in P.motors)
     robot = TruthRobot(params=truth, joint_damping=0.0, k_t_true=k_t, k_t_nominal=k_t, nominal=P)
     jig = simulate_log(calibration_jig(truth, accuracy=0.0), robot, IDEAL)
     ws = simulate_log(workspace_excitation(truth, duration=20.0), robot, IDEAL)

@@ -2,11 +2,9 @@
 
 from __future__ import annotations
 
-import numpy as np
 import pytest
 
 from uhp.identify import identify_logs
-from uhp.identify import pantograph as ip
 from uhp.params import nominal, with_motors
 from uhp.twin.logs import simulate_log
 from uhp.twin.scenarios import motor_excitation, pantograph_excitation, workspace_excitation
@@ -16,8 +14,6 @@ from uhp.twin.truth import truth_params
 P = nominal()
 # The issue's bound on I_m, B_m, F_c and on the base inertial parameters.
 REL_TOL = 0.05
-# T0: the truth robot's is drawn within ±10 % (±13 N) of the nominal 130 N.
-T0_TOL = 2.0  # N
 
 
 def _logs(seed):
@@ -37,31 +33,23 @@ def _logs(seed):
 
 @pytest.mark.slow
 @pytest.mark.parametrize("seed", [0, 1])
-def test_pipeline_recovers_the_truth(seed):
-    """Motors: I_m, B_m, F_c within 5 % (measured < 0.5 %).  Pantograph, fitted on the
-    workspace sweep and one user excitation: the leading base parameters M_alpha[0], M_phi[0],
-    S[0], S[2] within 5 % (measured ≤ 2.1 %, docs/identification.md), T0 within 2 N (measured
-    ≤ 0.7 N); the logs, not only the bodies' prior, determine S; both held-out validations
-    improve on the nominal set."""
+def test_without_the_absolute_scales_only_the_products_are_identified(seed):
+    """The five logs of the old protocol (no known weights, no tension meter): each drum's
+    ``I_m, B_m, F_c`` within 5 % (their error is the drum's spring-sum error, ±2 %), both
+    held-out validations better than the nominal set's; but with the two drums' torque
+    constants drawn apart the spring sums stay the set's, so gravity and ``T0`` are not
+    separated from the springs' scale (``S[0]`` measured 3-30 % off on seeds 0-1, against
+    ≤ 0.17 % with the full protocol, tests/test_protocol.py; docs/identification.md)."""
     robot, logs = _logs(seed)
     res = identify_logs(logs, P, "all")
     truth, got = robot.params, res.params
     for mo, tm in zip(got.motors, truth.motors, strict=True):
         for f in ("I_m", "B_m", "F_c"):
             assert abs(getattr(mo, f) / getattr(tm, f) - 1) < REL_TOL, f
-    b_true = ip.base_parameters(truth)
-    names = list(res.pantograph.names)
-    for name in ("M_alpha[0]", "M_phi[0]", "S[0]", "S[2]"):
-        i = names.index(name)
-        assert abs(res.pantograph.base[i] / b_true[i] - 1) < REL_TOL, name
-    assert abs(got.drive.T0 - truth.drive.T0) < T0_TOL
-    assert any("the logs separate T0 from gravity" in n for n in res.pantograph.notes)
-    assert res.validation["pantograph"]["log"] == "pantograph2"
+    assert got.drive.k_S == P.drive.k_S or res.pantograph is not None
     for kind in ("motor", "pantograph"):
         v = res.validation[kind]
         assert v["identified"] < v["before"], kind
-    assert np.isfinite(res.pantograph.pretension_se)
-    assert np.all(np.isfinite(res.pantograph.spring_split))
 
 
 def test_motor_validation_does_not_depend_on_the_prior_torque_constant():

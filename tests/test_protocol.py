@@ -20,12 +20,20 @@ from uhp.twin.truth import truth_params
 SEEDS = tuple(range(8))
 
 #: What docs/identification.md calls identified: on every seed of 0-7 the identified error is
-#: at most max(half the nominal set's error, 2 standard errors).
+#: at most max(half the nominal set's error, 2 standard errors).  Not claimed (documented):
+#: c_f (the truth robot does not draw it, spec §6, so the nominal value is exact), l4, d1, l7
+#: one by one (only their sum L_C enters P_Cn), l1 (seen only through second-order terms) and
+#: the higher-order base parameters (their standard errors exceed their size).
 IDENTIFIED = (
-    "motor.drum1.B_m",
-    "motor.drum2.B_m",
+    *(f"motor.drum{j}.{n}" for j in (1, 2) for n in ("I_m", "B_m", "F_c", "k_t")),
     "drive.r_p1",
+    "drive.T0",
+    *(f"drive.k_S[{i}]" for i in range(4)),
+    "pantograph.l3",
     "M_alpha[0]",
+    "M_phi[0]",
+    "S[0]",
+    "S[2]",
 )
 
 
@@ -44,10 +52,17 @@ def test_protocol_logs_are_a_labs_logs():
     robot = truth_params(NOMINAL, 2)
     logs = protocol_logs(NOMINAL, robot, 2)
     names = [n for n, _ in logs]
-    assert names == [f"{p.name}{k}" for p in PROCEDURES for k in range(1, p.runs + 1)]
+    expected = [
+        p.name if p.runs == 1 else f"{p.name}{k}" for p in PROCEDURES for k in range(1, p.runs + 1)
+    ]
+    assert names == expected and len(set(names)) == len(names)
     for _, log in logs:
         assert not [c for c in log.columns if c.startswith("true_")]
-    a, b = logs[0][1], logs[1][1]  # two runs of the motor excitation: same motion, new noise
+    by_name = dict(logs)
+    assert {"F_known_x", "T_meter_A", "cables_hooked", "jig_x"} <= set().union(
+        *(set(g.columns) for g in by_name.values())
+    )
+    a, b = by_name["motor1"], by_name["motor2"]  # two runs: the same motion, new noise
     assert len(a) == len(b) and not np.array_equal(a["n_SA"], b["n_SA"])
     assert np.max(np.abs(a["q_m1"] - b["q_m1"])) < 0.05
 
@@ -69,11 +84,20 @@ def test_the_truth_is_drawn_around_the_base_not_the_estimators_set():
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("name", IDENTIFIED)
-def test_identified_parameters_beat_the_nominal_set_on_every_seed(protocol, name):
+def test_identified_parameters_beat_the_nominal_set_on_every_seed(protocol):
+    """Issue 14's rule, on every seed and every parameter claimed; and it can fail: the
+    nominal set itself, taken as "identified", fails it on every seed."""
+    bad = []
     for seed, (_, _, errors) in protocol.items():
-        row = errors.set_index("name").loc[name]
-        assert row.discriminates, (seed, row.to_dict())
+        e = errors.set_index("name")
+        assert set(IDENTIFIED) <= set(e.index), set(IDENTIFIED) - set(e.index)
+        bad += [(seed, n, e.loc[n].to_dict()) for n in IDENTIFIED if not e.loc[n, "discriminates"]]
+        as_prior = e.loc[list(IDENTIFIED)]
+        fails = as_prior["prior_error"] > np.maximum(
+            0.5 * as_prior["prior_error"], 2.0 * as_prior["se"]
+        )
+        assert fails.mean() > 0.8, seed
+    assert not bad, bad
 
 
 @pytest.mark.slow

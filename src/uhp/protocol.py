@@ -4,10 +4,12 @@ The paper validated its models with identified parameters: "the distance paramet
 were experimentally identified, while the motor-pulley parameters (Eq 19) were identified using
 the Grey-box procedure".  :func:`run_protocol` does the same on a truth robot of the twin:
 
-1. the identification and calibration logs a lab records (:data:`PROCEDURES`: the motors with
-   the Pantograph locked, a sweep of the workspace by the drums, the Pantograph moved through
-   its force sensor), simulated on the truth robot with the same physical sensors as the
-   experiments but their own noise;
+1. the identification and calibration logs a lab records (:data:`PROCEDURES`: known weights
+   pulling the handle with the drums held, a tension meter on a cable at rest, the motors with
+   the Pantograph locked, the Pantograph moved by hand with the cables unhooked, the handle
+   clamped to a calibration jig's points, a sweep of the workspace by the drums, the Pantograph
+   moved through its force sensor), simulated on the truth robot through one physical set of
+   sensors, each log with its own noise;
 2. :func:`uhp.identify.identify_logs` on them, starting from the prior set (the nominal one);
 3. the four experiments (:mod:`uhp.validation`), each log simulated once and estimated with the
    identified set and with the prior, side by side.
@@ -25,18 +27,21 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
-from .identify import IdentifyResult, identify_logs
+from .identify import IdentifyResult, annex, identify_logs
 from .identify.pantograph import base_parameters
 from .params import Params
 from .twin.logs import simulate_log
+from .twin.procedures import procedure_log, robot_sensor_errors
 from .twin.scenarios import (
     Scenario,
+    calibration_jig,
     motor_excitation,
     pantograph_excitation,
     workspace_excitation,
 )
-from .twin.sensors import SPEC_SENSORS, SensorConfig
+from .twin.sensors import SPEC_SENSORS, SensorConfig, SensorErrors
 from .twin.truth import SPEC_TOLERANCES, Tolerances, TruthRobot, truth_params
+from .uncertainty import parameter_values
 from .validation import DURATION, ExperimentResult, run_all_sets
 
 __all__ = [
@@ -52,30 +57,70 @@ __all__ = [
 
 @dataclass(frozen=True)
 class Procedure:
-    """One identification procedure of the protocol: a scenario and how many logs of it.
+    """One identification procedure of the protocol: how its logs are made on the twin.
 
     Attributes
     ----------
     name : str
         The logs' name stem (``motor1``, ``motor2``, ...), which the identification reports.
-    scenario : callable
-        ``scenario(p, seed) -> Scenario``: the excitation, designed with the prior set ``p``
-        (what a lab knows before it identifies).
+    log : callable
+        ``log(p, robot, seed, noise_seed, errors) -> DataFrame``: one log on ``robot`` with
+        the sensors' fixed ``errors`` (one physical set for every log of a robot), the
+        excitation designed with the prior set ``p`` where it needs one (what a lab knows
+        before it identifies).
     runs : int
         Logs recorded (each with its own sensor noise); where a kind has two, the last
         validates the fit (:func:`uhp.identify.identify_logs`).
     """
 
     name: str
-    scenario: Callable[[Params, int], Scenario]
-    runs: int
+    log: Callable[[Params, TruthRobot, int, int, SensorErrors], pd.DataFrame]
+    runs: int = 1
 
 
-#: The procedures of the protocol, in the order a lab carries them out (docs/identification.md).
+def _scenario_log(make: Callable[[Params, int], Scenario]) -> Callable[..., pd.DataFrame]:
+    """A :attr:`Procedure.log` that simulates the scenario ``make(p, seed)``."""
+
+    def log(p: Params, robot: TruthRobot, seed: int, noise: int, errors: SensorErrors):
+        return simulate_log(
+            make(p, seed), robot, SPEC_SENSORS, seed=seed, noise_seed=noise, sensor_errors=errors
+        )
+
+    return log
+
+
+def _lab_log(name: str, duration: float) -> Callable[..., pd.DataFrame]:
+    """A :attr:`Procedure.log` of one of :data:`uhp.twin.procedures.PROCEDURES` (the lab's
+    own columns: known forces, a tension meter's reading, cables unhooked)."""
+
+    def log(p: Params, robot: TruthRobot, seed: int, noise: int, errors: SensorErrors):
+        return procedure_log(
+            name, robot, SPEC_SENSORS, duration=duration, seed=seed, noise_seed=noise,
+            sensor_errors=errors,
+        )  # fmt: skip
+
+    return log
+
+
+#: The procedures of the protocol, in the order a lab carries them out (docs/identification.md):
+#: the absolute scales (known weights with the drums held, a tension meter at rest), the
+#: motors with the Pantograph locked, the cables unhooked and the Pantograph moved by hand, the
+#: handle clamped to a calibration jig's points, the drums sweeping the workspace, and the
+#: Pantograph moved through its force sensor.
 PROCEDURES: tuple[Procedure, ...] = (
-    Procedure("motor", lambda p, s: motor_excitation(p, duration=20.0, seed=s), 2),
-    Procedure("workspace", lambda p, s: workspace_excitation(p, duration=40.0, seed=s), 1),
-    Procedure("pantograph", lambda p, s: pantograph_excitation(p, duration=20.0, seed=s), 2),
+    Procedure("known-weights", _lab_log("known-weights", 160.0)),
+    Procedure("tension-meter", _lab_log("tension-meter", 5.0)),
+    Procedure("motor", _scenario_log(lambda p, s: motor_excitation(p, duration=20.0, seed=s)), 2),
+    Procedure("cables-unhooked", _lab_log("cables-unhooked", 40.0)),
+    Procedure("jig", _scenario_log(lambda p, s: calibration_jig(p, seed=s))),
+    Procedure(
+        "workspace", _scenario_log(lambda p, s: workspace_excitation(p, duration=40.0, seed=s))
+    ),
+    Procedure(
+        "pantograph",
+        _scenario_log(lambda p, s: pantograph_excitation(p, duration=20.0, seed=s)),
+        2,
+    ),
 )
 
 
@@ -89,11 +134,11 @@ def protocol_logs(
     robot: TruthRobot,
     seed: int = 0,
     *,
-    sensor_config: SensorConfig = SPEC_SENSORS,
     procedures: tuple[Procedure, ...] = PROCEDURES,
 ) -> list[tuple[str, pd.DataFrame]]:
-    """The protocol's logs on ``robot``: ``(name, log)`` with the spec §8 columns only (the
-    twin's ``true_*`` columns dropped: a lab has none).
+    """The protocol's logs on ``robot``: ``(name, log)`` with the spec §8 columns and the lab's
+    own (the twin's ``true_*`` columns dropped: a lab has none), all through one physical set
+    of spec §6 sensors (:func:`uhp.twin.procedures.robot_sensor_errors` of ``seed``).
 
     Parameters
     ----------
@@ -102,16 +147,16 @@ def protocol_logs(
     robot : TruthRobot
         The robot simulated.
     seed : int
-        The truth seed: it seeds each scenario and, with the procedure and run, the noise.
+        The truth seed: it seeds each scenario, the sensors' fixed errors and, with the
+        procedure and run, the noise.
     """
+    errors = robot_sensor_errors(seed, SPEC_SENSORS)
     out = []
     for k, proc in enumerate(procedures):
-        sc = proc.scenario(p, seed)
         for run in range(1, proc.runs + 1):
-            log = simulate_log(
-                sc, robot, sensor_config, seed=seed, noise_seed=_noise_seed(seed, k, run)
-            )
-            out.append((f"{proc.name}{run}", log.drop(columns=_true_columns(log))))
+            log = proc.log(p, robot, seed, _noise_seed(seed, k, run), errors)
+            name = proc.name if proc.runs == 1 else f"{proc.name}{run}"
+            out.append((name, log.drop(columns=_true_columns(log))))
     return out
 
 
@@ -119,15 +164,9 @@ def _true_columns(log: pd.DataFrame) -> list[str]:
     return [c for c in log.columns if c.startswith("true_")]
 
 
-def identify_on_twin(
-    p: Params,
-    robot: TruthRobot,
-    seed: int = 0,
-    *,
-    sensor_config: SensorConfig = SPEC_SENSORS,
-) -> IdentifyResult:
+def identify_on_twin(p: Params, robot: TruthRobot, seed: int = 0) -> IdentifyResult:
     """:func:`uhp.identify.identify_logs` (``what="all"``) on :func:`protocol_logs`."""
-    return identify_logs(protocol_logs(p, robot, seed, sensor_config=sensor_config), p, "all")
+    return identify_logs(protocol_logs(p, robot, seed), p, "all")
 
 
 @dataclass(frozen=True)
@@ -180,6 +219,8 @@ def run_protocol(
         The set the truth robot is drawn around; default ``p``.
     identify : bool
         False: no identification, the experiments with ``p`` alone.
+    sensor_config : SensorConfig
+        The experiments' sensors (the protocol's logs are the spec's, :func:`protocol_logs`).
     progress : callable, optional
         ``progress(i, n, what)`` before each step and once at the end.
 
@@ -196,7 +237,7 @@ def run_protocol(
     if identify:
         if progress is not None:
             progress(0, n, "identification")
-        ident = identify_on_twin(p, robot, seed, sensor_config=sensor_config)
+        ident = identify_on_twin(p, robot, seed)
         sets = {"identified": ident.params, "nominal": p}
 
     def step(i: int, _n: int, what: str) -> None:
@@ -213,51 +254,44 @@ def run_protocol(
 # how well the protocol identifies: every identified parameter against the prior's error
 
 
-def _motor_rows(ident: IdentifyResult, truth: Params, prior: Params) -> list[tuple]:
+def _scalar_rows(ident: IdentifyResult, truth: Params, prior: Params) -> list[tuple]:
+    """The identified scalar parameters with the standard errors the identified file records
+    (:func:`uhp.identify.annex`)."""
+    cov = annex(ident)["covariance"]
     rows = []
-    for j, est in enumerate(ident.motor.motors):
-        got = ident.params.motors[j]
-        for name in ("I_m", "B_m", "F_c", "c_f", "k_t"):
-            se = getattr(est, f"{name}_se")
-            rows.append(
-                (f"motor.drum{j + 1}.{name}", getattr(truth.motors[j], name),
-                 getattr(prior.motors[j], name), getattr(got, name), se)
-            )  # fmt: skip
-    r_se = float(np.hypot(*(m.r_p1_se for m in ident.motor.motors)) / 2.0)
-    rows.append(("drive.r_p1", truth.drive.r_p1, prior.drive.r_p1, ident.params.drive.r_p1, r_se))
-    return rows
-
-
-def _pantograph_rows(ident: IdentifyResult, truth: Params, prior: Params) -> list[tuple]:
-    pi = ident.pantograph
-    rows = [("drive.T0", truth.drive.T0, prior.drive.T0, ident.params.drive.T0, pi.pretension_se)]
-    for i in range(4):
+    for name, se in zip(cov["names"], cov["std"], strict=True):
         rows.append(
-            (f"drive.k_S[{i}]", truth.drive.k_S[i], prior.drive.k_S[i],
-             ident.params.drive.k_S[i], float(pi.spring_split_se[i % 2]))
+            (name, parameter_values(truth, (name,))[0], parameter_values(prior, (name,))[0],
+             parameter_values(ident.params, (name,))[0], se)
         )  # fmt: skip
-    b_true, b_prior = base_parameters(truth), base_parameters(prior)
-    for k, name in enumerate(pi.names):
-        if pi.excited[k]:
-            rows.append((name, b_true[k], b_prior[k], pi.base[k], pi.base_se[k]))
     return rows
+
+
+def _base_rows(ident: IdentifyResult, truth: Params, prior: Params) -> list[tuple]:
+    """The Pantograph's base parameters the logs excite."""
+    pi = ident.pantograph
+    b_true, b_prior = base_parameters(truth), base_parameters(prior)
+    return [
+        (name, b_true[k], b_prior[k], pi.base[k], pi.base_se[k])
+        for k, name in enumerate(pi.names)
+        if pi.excited[k]
+    ]
 
 
 def parameter_errors(ident: IdentifyResult, robot: TruthRobot, prior: Params) -> pd.DataFrame:
     """Every parameter the protocol identifies, against the truth robot, beside the prior's
     error: the test of issue 14 (docs/identification.md).
 
-    Columns: ``name``, ``truth``, ``prior``, ``identified``, ``se`` (the fit's standard error),
+    Columns: ``name``, ``truth``, ``prior``, ``identified``, ``se`` (the standard error the
+    identified file records, :func:`uhp.identify.annex`; the base parameters' from their fit),
     ``prior_error``, ``identified_error`` (absolute, in the parameter's unit) and
     ``discriminates``: ``identified_error <= max(prior_error / 2, 2 se)``, the bound that the
     prior itself does not meet where it is off.  The Pantograph's base parameters
     (:func:`uhp.identify.pantograph.base_parameters`) are listed where the logs excite them.
     """
-    rows = []
-    if ident.motor is not None:
-        rows += _motor_rows(ident, robot.params, prior)
+    rows = _scalar_rows(ident, robot.params, prior)
     if ident.pantograph is not None:
-        rows += _pantograph_rows(ident, robot.params, prior)
+        rows += _base_rows(ident, robot.params, prior)
     df = pd.DataFrame(rows, columns=["name", "truth", "prior", "identified", "se"])
     df["prior_error"] = (df["prior"] - df["truth"]).abs()
     df["identified_error"] = (df["identified"] - df["truth"]).abs()

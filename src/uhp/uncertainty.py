@@ -51,7 +51,7 @@ from . import drive
 from . import dynamics as dy
 from .differentiator import GAP_TOLERANCE, Differentiator, log_period, runs
 from .estimate import estimate_contact_force, estimate_kinematics
-from .params import ParameterError, Params, params_from_dict, params_to_dict
+from .params import DRUMS, ParameterError, Params, params_from_dict, params_to_dict, with_motors
 from .twin.sensors import SPEC_SENSORS, SensorConfig, potentiometer_reading
 from .twin.truth import JOINT_DAMPING, N_DRAWS, SPEC_TOLERANCES, Tolerances, truth_from_draws
 
@@ -129,11 +129,24 @@ def parameter_names(p: Params, sections: Sequence[str] = ("drive", "pantograph")
     return [n for s in sections for n in walk(s, d[s])]
 
 
+def _drum_motor(name: str) -> tuple[int, str] | None:
+    """``(drum index, field)`` of a per-drum motor name ``motor.drumJ.X``, else None."""
+    parts = name.split(".")
+    if len(parts) == 3 and parts[0] == "motor" and parts[1] in DRUMS:
+        return DRUMS.index(parts[1]), parts[2]
+    return None
+
+
 def parameter_values(p: Params, names: Sequence[str]) -> np.ndarray:
-    """The values of the parameters ``names`` (dotted) of ``p`` [SI]."""
+    """The values of the parameters ``names`` (dotted; a drum's motor as ``motor.drum1.k_t``)
+    of ``p`` [SI]."""
     d = params_to_dict(p)
     out = []
     for n in names:
+        drum = _drum_motor(n)
+        if drum is not None:
+            out.append(float(getattr(p.motors[drum[0]], drum[1])))
+            continue
         node, key = _leaf(d, n)
         out.append(float(node[key]))
     return np.array(out)
@@ -141,10 +154,19 @@ def parameter_values(p: Params, names: Sequence[str]) -> np.ndarray:
 
 def with_parameters(p: Params, names: Sequence[str], values: np.ndarray) -> Params:
     """``p`` with the parameters ``names`` (dotted) set to ``values`` [SI] (validated)."""
+    values = np.asarray(values, dtype=float)
+    motor = {}
+    for n, v in zip(names, values, strict=True):
+        drum = _drum_motor(n)
+        if drum is not None:
+            motor.setdefault(drum[0], {})[drum[1]] = float(v)
+    for j, changes in motor.items():
+        p = with_motors(p, j, **changes)
     d = params_to_dict(p)
-    for n, v in zip(names, np.asarray(values, dtype=float), strict=True):
-        node, key = _leaf(d, n)
-        node[key] = float(v)
+    for n, v in zip(names, values, strict=True):
+        if _drum_motor(n) is None:
+            node, key = _leaf(d, n)
+            node[key] = float(v)
     return params_from_dict(d)
 
 

@@ -177,17 +177,28 @@ def _sort(logs: list[tuple[str, pd.DataFrame]], p: Params) -> tuple[list, ...]:
     return locked, forced, weights, tension, unhooked
 
 
+def _scales_stage(res: IdentifyResult, weights: list, tension: list) -> None:
+    """The absolute scales on the set identified so far (its drum radius and lengths: the
+    known weights' lever): each drum's spring sum and ``T0`` into the set; with the motors
+    identified, their ``k_t`` (and ``I_m, B_m, F_c``) from the fit's products and these sums."""
+    res.scales = identify_scales([g for _, g in weights], [g for _, g in tension], res.params)
+    res.params = apply_scales(res.params, res.scales)
+    if res.motor is not None:
+        res.params = apply_motor(res.params, res.motor, drive=False)
+    if res.scales.T0_measured:
+        res.T0, res.T0_se = res.scales.T0, res.scales.T0_se
+
+
 def _motor_stage(res: IdentifyResult, locked: list, p: Params) -> None:
     """Fit the motors on the first locked log, validate on the second; set ``res.params``
-    (whose spring sums and ``T0`` are already the absolute scales', when measured)."""
+    (with the set's spring sums: :func:`_scales_stage` replaces them when measured)."""
     if not locked:
         raise IdentificationError(
             "motor identification needs a log with the Pantograph locked at P0 "
             "(e.g. `uhp simulate excite-motor`); none of the logs is"
         )
     (fn, fit), (vn, val) = _split(locked)
-    if res.motor is None:
-        res.motor = identify_motor(fit, p)
+    res.motor = identify_motor(fit, p)
     p_new = apply_motor(res.params, res.motor)
     # The logged torques are reported with p's k_t (identify_motor's assumption); the
     # identified set predicts them through its own k_t, the prior set with gain 1.
@@ -232,8 +243,10 @@ def _geometry_stage(
     res.params = p_new.validated()
 
 
-def _pantograph_stage(res: IdentifyResult, forced: list) -> None:
-    """Fit the Pantograph on every log with the force sensor but the last, validate on it."""
+def _pantograph_stage(res: IdentifyResult, forced: list, prior: Params) -> None:
+    """Fit the Pantograph on every log with the force sensor but the last, validate on it
+    (``before``: the ``prior`` set on the log as recorded; the identified set with the force
+    sensor's identified gains, as a lab would use it)."""
     if not forced:
         raise IdentificationError(
             "Pantograph identification needs a log with the handle's force sensor "
@@ -241,9 +254,11 @@ def _pantograph_stage(res: IdentifyResult, forced: list) -> None:
         )
     sc = res.scales
     gains = sc is not None and bool(np.all(np.isfinite(sc.force_gain[:2])))
-    if gains:  # the force sensor calibrated by the known weights
-        forced = [(n, correct_force(g, sc)) for n, g in forced]
     fits, (vn, val) = _split_many(forced)
+    before = validate_pantograph(val, prior)
+    if gains:  # the force sensor calibrated by the known weights
+        fits = [(n, correct_force(g, sc)) for n, g in fits]
+        val = correct_force(val, sc)
     fn = ", ".join(n for n, _ in fits)
     # T0 is not identifiable from locked logs, and on the Pantograph only a sweep of the
     # whole workspace separates it from gravity: fit both, with the bodies' (CAD) prior on
@@ -268,7 +283,7 @@ def _pantograph_stage(res: IdentifyResult, forced: list) -> None:
     res.validation["pantograph"] = {
         "log": vn,
         "identified": validate_pantograph(val, p_new),
-        "before": validate_pantograph(val, res.params),
+        "before": before,
         "fit": fn,
     }
     res.params = p_new
@@ -351,15 +366,12 @@ def identify_logs(
     kinds = stages(what, logs)
     locked, forced, weights, tension, unhooked = _sort(logs, p)
     res = IdentifyResult(params=p)
+    if "motor" in kinds:
+        _motor_stage(res, locked, p)
+    if "geometry" in kinds:
+        _geometry_stage(res, [(n, g) for n, g in logs if not _procedure(g)], locked)
     if weights or tension:
-        p_geom = p
-        if locked and "motor" in kinds:  # the motor fit's drum radius for the statics
-            res.motor = identify_motor(_split(locked)[0][1], p)
-            p_geom = apply_motor(p, res.motor)
-        res.scales = identify_scales([g for _, g in weights], [g for _, g in tension], p_geom)
-        res.params = apply_scales(p, res.scales)
-        if res.scales.T0_measured:
-            res.T0, res.T0_se = res.scales.T0, res.scales.T0_se
+        _scales_stage(res, weights, tension)
     if unhooked and "pantograph" in kinds:
         sc = res.scales
         gain = sc.force_gain if sc is not None and np.all(np.isfinite(sc.force_gain)) else None
@@ -368,14 +380,11 @@ def identify_logs(
         if sc is not None and np.all(np.isfinite(sc.incl_bias)):  # from the weights' rests
             bias, bias_se = sc.incl_bias, sc.incl_bias_se
         res.unhooked = identify_unhooked(
-            [g for _, g in unhooked], p, gain, gain_se, incl_bias=bias, incl_bias_se=bias_se
-        )
-    if "motor" in kinds:
-        _motor_stage(res, locked, p)
-    if "geometry" in kinds:
-        _geometry_stage(res, [(n, g) for n, g in logs if not _procedure(g)], locked)
+            [g for _, g in unhooked], res.params, gain, gain_se, incl_bias=bias,
+            incl_bias_se=bias_se,
+        )  # fmt: skip
     if "pantograph" in kinds:
-        _pantograph_stage(res, forced)
+        _pantograph_stage(res, forced, p)
     return res
 
 
@@ -390,17 +399,26 @@ def _motor_entries(res: IdentifyResult) -> list[tuple[str, str, float]]:
     out = []
     scaled = res.scales is not None and bool(np.all(np.isfinite(res.scales.spring_sums)))
     for j, est in enumerate(res.motor.motors):
-        for name in ("I_m", "B_m", "F_c", "c_f", "k_t"):
+        mo = res.params.motors[j]
+        # the drum's torque gain g = gK / (r² K): with K measured, its error is K's and gK's
+        g_rel = math.nan
+        if scaled:
+            k = res.scales.names.index(f"drive.spring_sum_{j + 1}")
+            g_rel = math.hypot(res.scales.std[k] / res.scales.values[k],
+                               est.products_se[3] / est.products[3])  # fmt: skip
+        for i, name in enumerate(("I_m", "B_m", "F_c", "c_f", "k_t")):
             if name == "I_m" and not est.inertia_fitted:
                 continue
+            name_j, proc = f"motor.drum{j + 1}.{name}", _MOTOR_PROCEDURE
             se = float(getattr(est, f"{name}_se"))
-            if name == "k_t" and scaled:
+            if scaled and name == "k_t":
                 rel = est.products_se[3] / est.products[3]
-                se = torque_constant_se(res.scales, j, rel, res.params.motors[j].k_t)
-                out.append((f"motor.drum{j + 1}.k_t", res.scales.provenance[
-                    f"motor.drum{j + 1}.k_t"], float(se)))  # fmt: skip
-                continue
-            out.append((f"motor.drum{j + 1}.{name}", _MOTOR_PROCEDURE, se))
+                se = torque_constant_se(res.scales, j, rel, mo.k_t)
+                proc = res.scales.provenance[name_j]
+            elif scaled and i < 3:  # a product g X over the measured gain
+                se = getattr(mo, name) * math.hypot(est.products_se[i] / est.products[i], g_rel)
+                proc = _MOTOR_PROCEDURE.replace("spring sum assumed", "spring sum measured")
+            out.append((name_j, proc, float(se)))
     r_se = float(np.hypot(*(m.r_p1_se for m in res.motor.motors)) / 2.0)
     out.append(("drive.r_p1", "potentiometer slopes of the motor excitation", r_se))
     return out
@@ -448,18 +466,26 @@ def annex(res: IdentifyResult) -> dict[str, dict]:
     """The annex tables of the identified parameter file (:func:`uhp.params.dump_params`).
 
     ``provenance``: the procedure behind each identified parameter (the others are the prior
-    set's).  ``covariance``: ``names``, ``std`` (the fits' standard errors) and ``corr`` of the
-    identified scalar parameters; the fits are taken as independent of one another and their
-    correlations within a fit are not kept (identity), so it is a diagonal covariance.  The
-    Pantograph's bodies are identified as base parameters, not one by one: they have a
-    provenance but no entry in the covariance.
+    set's).  ``covariance``: ``names``, ``std`` (standard errors) and ``corr`` of the
+    identified scalar parameters: the geometry calibration's block with its correlations (the
+    sum ``l4 + d1 + l7`` is known better than its parts), the other fits' standard errors
+    taken as independent of one another.  The Pantograph's bodies are identified as base
+    parameters, not one by one: they have a provenance but no entry in the covariance.
     """
     entries = _entries(res)
     provenance = {name: proc for name, proc, _ in entries}
-    scalar = [(name, se) for name, _, se in entries if np.isfinite(se)]
-    names = [n for n, _ in scalar]
-    corr = np.eye(len(names)).tolist()
+    geo_names: tuple[str, ...] = ()
+    if res.geometry is not None:
+        provenance |= res.geometry.provenance
+        geo_names, geo_std, geo_corr = res.geometry.covariance_table()
+    scalar = [(n, se) for n, _, se in entries if np.isfinite(se) and n not in geo_names]
+    names = [n for n, _ in scalar] + list(geo_names)
+    std = [se for _, se in scalar] + ([float(v) for v in geo_std] if geo_names else [])
+    corr = np.eye(len(names))
+    if geo_names:
+        k = len(scalar)
+        corr[k:, k:] = geo_corr
     return {
         "provenance": provenance,
-        "covariance": {"names": names, "std": [se for _, se in scalar], "corr": corr},
+        "covariance": {"names": names, "std": std, "corr": corr.tolist()},
     }

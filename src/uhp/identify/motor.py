@@ -788,8 +788,9 @@ def identify_motor(
         Offline differentiator of the encoder angle; default :data:`IDENT_DIFFERENTIATOR`.
         The rows within half its window plus :data:`SETTLE_TIME` of a reversal are not used.
     inertia : {"auto", "fit", "prior"}
-        Fit ``I_m`` always, never (hold ``p.motor.I_m``), or when the drum acceleration is not
-        almost proportional to the angle (the share of its energy that the other regressors
+        Fit ``I_m`` always, never (hold the drum's ``p.motors[j].I_m``), or when the drum
+        acceleration is not almost proportional to the angle (the share of its energy that the
+        other regressors
         leave is at least :data:`INERTIA_MIN_SHARE`; a single sinusoid fails this).
     torque_timing : {"hold", "sample"}
         ``"hold"``: ``tau_m[k]`` is the torque held from ``t_k`` to ``t_{k+1}`` (a digital
