@@ -18,6 +18,7 @@ spectral radius of its one-period map is below 1; :func:`linear_stability_limit`
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 from scipy.linalg import expm
@@ -29,20 +30,37 @@ from ..params import Params
 from .controller import DEFAULT_FORCE_LOOP, DEFAULT_SEA, ForceLoop
 from .sea import SEAGains
 
-__all__ = ["closed_loop_map", "linear_stability_limit", "spectral_radius"]
+__all__ = [
+    "INPUTS",
+    "N_STATE",
+    "LoopMatrices",
+    "closed_loop_map",
+    "linear_stability_limit",
+    "loop_matrices",
+    "spectral_radius",
+]
 
 _X, _V, _Q, _QD, _W1, _W2, _E, _I, _FO, _QP, _QDM = range(11)
 _N = 11
+N_STATE = _N  #: the linearised loop's states: handle, drum, filters
+#: the inputs after the states in :class:`LoopMatrices`: the position estimate's error [m],
+#: the encoder's [rad], the force sensor's [N], an external tangential force on the handle [N]
+INPUTS = ("eta", "e_q", "n_F", "F_ext")
+_ETA, _EQ, _FN, _FX = range(_N, _N + 4)
+_S = _N + 4
+#: the state slots by name (the handle's position and rate, the drum's angle and rate)
+SLOTS = {"x": _X, "v": _V, "q": _Q, "q_dot": _QD}
 
 
 def _e(i: int) -> np.ndarray:
-    v = np.zeros(_N)
+    v = np.zeros(_S)
     v[i] = 1.0
     return v
 
 
 def _plant(p: Params, arm: tuple[float, float, float], dt: float):
-    """The handle and the drum: ``z = (x, v, q, q')``, one period of ZOH torque."""
+    """The handle and the drum: ``z = (x, v, q, q')``, one period of ZOH drum torque and of
+    ZOH external force on the handle (their columns)."""
     pp, d = p.pantograph, p.drive
     c, r = p.c, d.r_p1
     m_bar = float(dy.mass_matrix(p, np.zeros(2))[0, 0]) / (c * pp.l3) ** 2
@@ -57,15 +75,34 @@ def _plant(p: Params, arm: tuple[float, float, float], dt: float):
         [0.0, 0.0, 0.0, 1.0],
         [k_tors * g_k / I_m, 0.0, -k_tors / I_m, -B_m / I_m],
     ])  # fmt: skip
-    B = np.array([0.0, 0.0, 0.0, 1.0 / I_m])
-    Maug = np.zeros((5, 5))
-    Maug[:4, :4], Maug[:4, 4] = A * dt, B * dt
+    B = np.array([[0.0, 0.0], [0.0, 1.0 / m_tot], [0.0, 0.0], [1.0 / I_m, 0.0]])
+    Maug = np.zeros((6, 6))
+    Maug[:4, :4], Maug[:4, 4:] = A * dt, B * dt
     E = expm(Maug)
     consts = dict(m_bar=m_bar, m_tot=m_tot, k_tors=k_tors, g_k=g_k, K_F=K_F, B_m=B_m)
-    return E[:4, :4], E[:4, 4], consts
+    return (E[:4, :4], E[:4, 4], E[:4, 5]), consts
 
 
-def closed_loop_map(
+class LoopMatrices(NamedTuple):
+    """The linearised loop split at its nonlinearities: for the state and inputs ``s`` (the
+    :data:`N_STATE` states, then the inputs of :data:`INPUTS`), the commanded handle force is
+    ``F_cmd = f_cmd @ s`` [N], the drum torque ``tau = tau_s @ s + tau_F F_cmd`` [N·m], the
+    force loop's next integral ``i_row @ s`` [N] and the next state ``A @ s + b_tau tau``.
+    Without limits, the one-period map is ``A + outer(b_tau, tau_s + tau_F f_cmd)``."""
+
+    A: np.ndarray  #: (N_STATE, N_STATE + len(INPUTS)) the map at zero torque
+    b_tau: np.ndarray  #: (N_STATE,) the torque's column [1/(N·m)]
+    f_cmd: np.ndarray  #: (N_STATE + len(INPUTS),) the commanded force's row
+    tau_s: np.ndarray  #: (N_STATE + len(INPUTS),) the torque's row beside F_cmd
+    tau_F: float  #: [N·m/N] the torque per newton of commanded force
+    i_row: np.ndarray  #: (N_STATE + len(INPUTS),) the integral's row (anti-windup)
+
+    def linear_map(self) -> np.ndarray:
+        """The one-period map on the states and inputs, no limits (N_STATE, N_STATE + 4)."""
+        return self.A + np.outer(self.b_tau, self.tau_s + self.tau_F * self.f_cmd)
+
+
+def loop_matrices(
     p: Params,
     K_v: float,
     feedback: str,
@@ -75,41 +112,57 @@ def closed_loop_map(
     force_loop: ForceLoop | None = DEFAULT_FORCE_LOOP,
     sea: SEAGains = DEFAULT_SEA,
     dt: float = 1e-3,
-) -> np.ndarray:
-    """The one-period map (11 x 11) of the linearised loop (module docstring); ``arm`` is
-    (mass [kg], stiffness [N/m], damping [N·s/m]) of the rigid contact."""
-    Phi, Gam, k = _plant(p, arm, dt)
+) -> LoopMatrices:
+    """The linearised loop (module docstring) with its inputs: the position estimate's error
+    ``eta`` [m] (``virtual`` and ``sensor``: the online estimator's, which also makes its drive
+    force ``K_F (q_meas - g_k x_est)``), the encoder's error ``e_q`` [rad], the force sensor's
+    noise ``n_F`` [N] (``sensor``) and an external tangential force ``F_ext`` [N] on the
+    handle; ``arm`` is (mass [kg], stiffness [N/m], damping [N·s/m]) of the rigid contact."""
+    (Phi, Gam, Gam_F), k = _plant(p, arm, dt)
+    x_m = _e(_X) + (0.0 if feedback == "truth" else _e(_ETA))  # the position fed back
+    q_m = _e(_Q) + _e(_EQ)  # the encoder's reading
     _, b_v, b_a, a = TrackingFilter().coefficients(dt)
-    w = _e(_X) - a[1] * _e(_W1) - a[2] * _e(_W2)  # the filter's state at k (direct form II)
+    w = x_m - a[1] * _e(_W1) - a[2] * _e(_W2)  # the filter's state at k (direct form II)
     v_hat = b_v[0] * w + b_v[1] * _e(_W1) + b_v[2] * _e(_W2)
     a_hat = b_a[0] * w + b_a[1] * _e(_W1) + b_a[2] * _e(_W2)
     v_fb = _e(_V) if feedback == "truth" else v_hat
     F_drive = k["K_F"] * (_e(_Q) - k["g_k"] * _e(_X))
-    xdd = (F_drive - arm[1] * _e(_X) - arm[2] * _e(_V)) / k["m_tot"]
+    xdd = (F_drive - arm[1] * _e(_X) - arm[2] * _e(_V) + _e(_FX)) / k["m_tot"]
     a_o = math.exp(-MOMENTUM_GAIN * dt)
-    F_obs = a_o * _e(_FO) + (1.0 - a_o) * (F_drive - k["m_bar"] * a_hat)
-    F_meas = F_obs if feedback == "virtual" else F_drive - k["m_bar"] * xdd
-    F_des = -K_v * _e(_X) - B_v * v_fb
+    F_est = k["K_F"] * (q_m - k["g_k"] * x_m)  # the estimator's drive force
+    F_obs = a_o * _e(_FO) + (1.0 - a_o) * (F_est - k["m_bar"] * a_hat)
+    F_meas = F_obs if feedback == "virtual" else F_drive - k["m_bar"] * xdd + _e(_FN)
+    F_des = -K_v * x_m - B_v * v_fb
     if force_loop is None:
-        e_new, i_new, F_cmd = np.zeros(_N), np.zeros(_N), F_des
+        e_new, i_new, F_cmd = np.zeros(_S), np.zeros(_S), F_des
     else:
         a_f = math.exp(-2.0 * math.pi * force_loop.cutoff * dt)
         e_new = a_f * _e(_E) + (1.0 - a_f) * (F_des - F_meas)
         i_new = _e(_I) + force_loop.K_i * dt * e_new
         F_cmd = F_des + force_loop.K_f * e_new + i_new
-    q_des = k["g_k"] * _e(_X) + F_cmd / k["K_F"]
     qd_des = k["g_k"] * v_fb
     a_r = math.exp(-dt / sea.rate_time_constant)
-    qdm = a_r * _e(_QDM) + (1.0 - a_r) * (_e(_Q) - _e(_QP)) / dt
-    tau = (k["k_tors"] * F_cmd / k["K_F"] + k["B_m"] * qd_des + sea.Kp * (q_des - _e(_Q))
-           + sea.Kd * (qd_des - qdm))  # fmt: skip
-    T = np.zeros((_N, _N))
-    T[:4, :4] = Phi
-    T[:4] += np.outer(Gam, tau)
-    T[_W1], T[_W2], T[_E], T[_I] = w, _e(_W1), e_new, i_new
-    T[_FO] = F_obs if feedback == "virtual" else 0.0
-    T[_QP], T[_QDM] = _e(_Q), qdm
-    return T
+    qdm = a_r * _e(_QDM) + (1.0 - a_r) * (q_m - _e(_QP)) / dt
+    # tau = tau_S(q_des) + B_m qd_des + Kp (q_des - q_m) + Kd (qd_des - qdm), q_des = g_k x_m
+    # + F_cmd / K_F: the part in F_cmd is tau_F F_cmd
+    # (tau_S(q_des) = k_tors F_cmd / K_F: the springs' deflection at the set point)
+    tau_s = k["B_m"] * qd_des + sea.Kp * (k["g_k"] * x_m - q_m) + sea.Kd * (qd_des - qdm)
+    A = np.zeros((_N, _S))
+    A[:4, :4] = Phi
+    A[:4] += np.outer(Gam_F, _e(_FX))
+    A[_W1], A[_W2], A[_E], A[_I] = w, _e(_W1), e_new, i_new
+    A[_FO] = F_obs if feedback == "virtual" else 0.0
+    A[_QP], A[_QDM] = q_m, qdm
+    b_tau = np.zeros(_N)
+    b_tau[:4] = Gam
+    tau_F = (k["k_tors"] + sea.Kp) / k["K_F"]
+    return LoopMatrices(A, b_tau, F_cmd, tau_s, tau_F, i_new)
+
+
+def closed_loop_map(p: Params, K_v: float, feedback: str, **kw) -> np.ndarray:
+    """The one-period map (11 x 11) of the linearised loop on its states (module docstring;
+    keywords as :func:`loop_matrices`)."""
+    return loop_matrices(p, K_v, feedback, **kw).linear_map()[:, :_N]
 
 
 def spectral_radius(T: np.ndarray) -> float:
