@@ -114,6 +114,20 @@ def _feedback_at(P, V=(0.0, 0.0, 0.0), F_h=(0.0, 0.0, 0.0)):
     return Feedback(P, np.asarray(V, float), tangential(np.asarray(F_h, float), e), e)
 
 
+@pytest.mark.parametrize("feedback, want", [("virtual", 0.0), ("sensor", -3.0),
+                                             ("sensor-inclinometer", -3.0)])  # fmt: skip
+def test_feedback_takes_the_force_from_its_source(feedback, want):
+    """At rest with a force sensor reading 3 N along x (the handle static, so the estimator
+    sees no force): `sensor` feeds back the sensor's F_h = -F_Cn, `virtual` the estimate's."""
+    ctrl = InteractionController(NOMINAL, Transparency(), feedback=feedback)
+    ctrl.reset()
+    r = dict(q_m1=0.0, q_m2=0.0, n_SA=0.0, n_SB=0.0, incl_x=0.0, incl_y=0.0, F_Cn_x=3.0,
+             F_Cn_y=0.0, F_Cn_z=0.0, tau_m1=0.0, tau_m2=0.0)  # fmt: skip
+    for k in range(300):
+        ctrl.step(k * 1e-3, dict(r, t=k * 1e-3))
+    assert ctrl.log()["fb_F_h_x"][-1] == pytest.approx(want, abs=1e-6)  # exact inputs
+
+
 def test_assist_is_zero_in_the_tunnel_and_pulls_outside():
     from uhp.control import AssistAsNeeded
 

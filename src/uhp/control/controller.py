@@ -179,14 +179,14 @@ class InteractionController:
             ang = (o[i["alpha"]], o[i["phi1"]], o[i["alpha_dot"]], o[i["phi1_dot"]])
             P = o[i["P_Cn_x"] : i["P_Cn_x"] + 3].copy()
             V = o[i["P_Cn_dot_x"] : i["P_Cn_dot_x"] + 3].copy()
-            if self.feedback != "virtual":
+            if self.feedback == "virtual":
+                F = o[i["F_Cn_est_x"] : i["F_Cn_est_x"] + 3].copy()
+            else:
                 F = np.array([r["F_Cn_x"], r["F_Cn_y"], r["F_Cn_z"]])
             if self.feedback == "sensor-inclinometer":  # the bar's tilt: alpha, -phi1
                 P = pg.contact_from_transmission(
                     self.params, pg.P_Tr_from_angles(self.params, r["incl_y"], -r["incl_x"])
                 )
-            else:
-                F = o[i["F_Cn_est_x"] : i["F_Cn_est_x"] + 3].copy()
             bad = bool(int(o[i["flag"]]) & BAD_FLAGS) or not math.isfinite(float(F @ F))
         d = P - self._P_E
         r = math.sqrt(float(d @ d))
