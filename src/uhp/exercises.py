@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Iterable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 import pandas as pd
@@ -30,6 +30,7 @@ from .control import (
     PathReference,
     Transparency,
 )
+from .control.describing import LoopNoise, estimate_noise
 from .params import Params
 from .twin.physics import TRUTH_COLUMNS
 from .twin.scenarios import PREROLL
@@ -50,6 +51,7 @@ __all__ = [
     "FAULTS",
     "ExerciseRun",
     "Fault",
+    "loop_noise",
     "run_all",
     "run_exercise",
     "run_fault",
@@ -340,16 +342,17 @@ def _holding(p: Params, arm, pulse: bool) -> UserModel:
     return UserModel("holding", arm, signals)
 
 
-def pulse_response(p, robot, feedback, K_v, *, seed=0, end=8.0):
-    """The response to the pulse with stiffness ``K_v`` [N/m]: (stable, peak-to-peak [m],
-    saturated, tripped, log)."""
+def pulse_response(p, robot, feedback, K_v, *, seed=0, end=8.0, pulse=True,
+                   sensors=SPEC_SENSORS):  # fmt: skip
+    """The response to the pulse (none if not ``pulse``) with stiffness ``K_v`` [N/m] and the
+    ``sensors``: (stable, peak-to-peak [m], saturated, tripped, log)."""
     n, t0 = _grid(end, 0.5)
     ref = PathReference(t0, DT, np.tile([0.0, 0.0, p.pantograph.l3 + p.L_C], (n, 1)),
                         np.zeros((n, 3)))  # fmt: skip
     ctrl = _make(p, Impedance(ref, K_v=K_v, B_v=10.0), feedback)
     user = rigid_contact_user(robot.params)
-    res, log = simulate_control(robot, ctrl, _holding(robot.params, user.arm, True), n, t0=t0,
-                                seed=seed)  # fmt: skip
+    res, log = simulate_control(robot, ctrl, _holding(robot.params, user.arm, pulse), n, t0=t0,
+                                seed=seed, sensors=sensors)  # fmt: skip
     last = res.t >= end - 5.0
     P = _true(res, "P_Cn")[last]
     p2p = float(np.max(np.ptp(P, axis=0))) if np.all(np.isfinite(P)) else math.inf
@@ -381,16 +384,35 @@ def stability_sweep(p, robot, feedback, *, seed=0, rel_tol=0.05, end=8.0, trials
     return lo, False, bad_log
 
 
+def loop_noise(p: Params, feedback: str, sensors: SensorConfig = SPEC_SENSORS) -> LoopNoise:
+    """The errors the linearised loop's inputs carry with ``sensors`` on ``feedback``
+    (:func:`uhp.control.describing.estimate_noise`: the online estimator's position error,
+    measured on it; the encoder's quantisation; the force sensor's noise on ``sensor``)."""
+    counts = sensors.encoder_cpt * sensors.encoder_edges * sensors.encoder_gear
+    pot_step = 2.0 * sensors.pot_range / 2**sensors.adc_bits if sensors.pot_quantise else 0.0
+    noise = estimate_noise(p, pot_std=sensors.pot_noise_std, pot_step=pot_step,
+                           enc_step=2.0 * math.pi / counts if sensors.encoder_quantise else 0.0)  # fmt: skip
+    return replace(noise, eta=0.0 if feedback == "truth" else noise.eta,
+                   n_F=sensors.force_noise_std if feedback == "sensor" else 0.0)  # fmt: skip
+
+
 def coupled_stability(p, robot, feedback, *, seed=0):
-    """CONTROL.md §5 ``coupled_stability``."""
+    """CONTROL.md §5 ``coupled_stability``: the sweep on the twin, the linearised loop's
+    small-signal limit, and the sweep's figure predicted without the twin (the linearised loop
+    with the torque and force limits on the sweep's criterion, and where the estimate's noise
+    alone would cross it: :mod:`uhp.control.describing`)."""
+    from .control.describing import predicted_limit
     from .control.linear import linear_stability_limit
 
     trials: list[tuple[float, float, bool]] = []
     K, censored, log = stability_sweep(p, robot, feedback, seed=seed, trials=trials)
     K_lin, _ = linear_stability_limit(p, feedback, K_range=K_RANGE)
+    K_pred, _, _, K_noise = predicted_limit(p, feedback, loop_noise(p, feedback), K_range=K_RANGE)
     run = ExerciseRun("coupled_stability", "impedance", feedback, "",
                       [("max_stable_stiffness", K, "N/m"),
-                       ("linear_stable_stiffness", K_lin, "N/m")],
+                       ("linear_stable_stiffness", K_lin, "N/m"),
+                       ("predicted_stable_stiffness", K_pred, "N/m"),
+                       ("noise_stable_stiffness", K_noise, "N/m")],
                       log if log is not None else pd.DataFrame())  # fmt: skip
     run.sweep = trials
     if censored:

@@ -48,8 +48,9 @@ N_STATE = _N  #: the linearised loop's states: handle, drum, filters
 INPUTS = ("eta", "e_q", "n_F", "F_ext")
 _ETA, _EQ, _FN, _FX = range(_N, _N + 4)
 _S = _N + 4
-#: the state slots by name (the handle's position and rate, the drum's angle and rate)
-SLOTS = {"x": _X, "v": _V, "q": _Q, "q_dot": _QD}
+#: the state slots by name (the handle's position and rate, the drum's angle and rate, the
+#: force loop's integral)
+SLOTS = {"x": _X, "v": _V, "q": _Q, "q_dot": _QD, "i": _I}
 
 
 def _e(i: int) -> np.ndarray:

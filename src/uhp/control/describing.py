@@ -1,0 +1,261 @@
+"""The coupled-stability sweep predicted without the twin: the linearised loop with its limits
+and its noise (CONTROL.md §5 ``coupled_stability``, docs/control.md §3).
+
+The sweep's criterion (a 5 N, 50 ms pulse; stable if the handle's peak-to-peak motion in the
+last 5 s is under 0.5 mm, with no capped force in that window) is not the small-signal
+stability that :func:`uhp.control.linear.linear_stability_limit` computes, for two measured
+reasons, each predicted here from :func:`uhp.control.linear.loop_matrices` alone:
+
+* **the limits**: the pulse drives the drum torque into its peak and continuous rating
+  (:class:`uhp.control.safety.SafetyLimits`), and the commanded force into its cap.
+  :func:`reduced_pulse_response` runs the linearised loop (its one-period matrices, no
+  twin) with the safety layer's own force cap, anti-windup and torque limits in it
+  (:class:`uhp.control.safety.SafetyLayer`), and :func:`saturated_stability_limit`
+  bisects ``K_v`` on the sweep's criterion;
+* **the noise**: the estimate's error (the potentiometers' noise and quantisation through the
+  online estimator's solve, :func:`estimate_noise`, measured on the estimator itself) drives
+  the handle through the loop; :func:`noise_peak_to_peak` is the expected peak-to-peak motion
+  in the criterion's window of the linear loop driven by it, and :func:`noise_limit` the
+  ``K_v`` where it crosses the criterion's 0.5 mm.
+
+The sweep's figure is predicted as the smaller of the two limits (:func:`predicted_limit`).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import NamedTuple
+
+import numpy as np
+
+from .. import drive
+from .. import pantograph as pg
+from ..online import COLUMNS, OnlineEstimator
+from ..params import Params
+from .linear import INPUTS, N_STATE, SLOTS, LoopMatrices, loop_matrices
+from .safety import SafetyLayer, SafetyLimits
+
+__all__ = [
+    "CRITERION",
+    "LoopNoise",
+    "PulseCriterion",
+    "ReducedResponse",
+    "estimate_noise",
+    "noise_limit",
+    "noise_peak_to_peak",
+    "predicted_limit",
+    "reduced_pulse_response",
+    "saturated_stability_limit",
+]
+
+_IN = {name: N_STATE + i for i, name in enumerate(INPUTS)}
+_X, _I = SLOTS["x"], SLOTS["i"]
+
+
+@dataclass(frozen=True)
+class PulseCriterion:
+    """The sweep's test (CONTROL.md §5): a ``size`` [N] tangential pulse of ``length`` [s] at
+    ``at`` [s], the run from ``start`` to ``end`` [s]; stable when the handle's peak-to-peak
+    motion in the last ``window`` [s] is under ``p2p`` [m] with no capped force there."""
+
+    size: float = 5.0
+    length: float = 0.050
+    at: float = 2.0
+    start: float = -0.5
+    end: float = 8.0
+    window: float = 5.0
+    p2p: float = 0.5e-3
+
+
+CRITERION = PulseCriterion()
+
+
+@dataclass(frozen=True)
+class LoopNoise:
+    """White errors per control period (standard deviations): the position estimate's along
+    the loop's axis ``eta`` [m], the encoder's ``e_q`` [rad], the force sensor's ``n_F`` [N]."""
+
+    eta: float = 0.0
+    e_q: float = 0.0
+    n_F: float = 0.0
+
+    def draw(self, rng: np.random.Generator, shape: tuple[int, ...]) -> np.ndarray:
+        """Errors of ``shape + (len(INPUTS),)`` in the order of ``INPUTS`` (``F_ext`` zero)."""
+        sd = np.array([self.eta, self.e_q, self.n_F, 0.0])
+        return rng.standard_normal(shape + (len(INPUTS),)) * sd
+
+
+def estimate_noise(
+    p: Params,
+    *,
+    pot_std: float,
+    pot_step: float,
+    enc_step: float,
+    n: int = 20000,
+    seed: int = 0,
+) -> LoopNoise:
+    """The noise the loop's inputs carry, measured on the online estimator at the rest pose.
+
+    The estimator (:class:`uhp.online.OnlineEstimator`, the ``virtual`` and ``sensor``
+    feedbacks' position) is fed the rest pose's readings with the potentiometers' white noise
+    ``pot_std`` [m] and their quantisation to ``pot_step`` [m]; ``eta`` is the standard
+    deviation of its tangential handle position along ``x`` (the loop's axis) [m].  The
+    encoder's error is its quantisation, ``enc_step / sqrt(12)`` [rad] (uniform error: the drums
+    move by many counts in the sweep's responses).  ``n_F`` is left 0: the caller adds the force
+    sensor's noise.
+    """
+    P_Tr = pg.P_Tr_from_angles(p, np.array(0.0), np.array(0.0))
+    n_S = drive.spring_elongations(p, P_Tr, np.zeros(2))
+    rng = np.random.default_rng(seed)
+    nA, nB = (pot_step * np.round((n_S[j] + pot_std * rng.standard_normal(n)) / pot_step)
+              for j in (0, 1))  # fmt: skip
+    zeros = np.zeros(n)
+    out = OnlineEstimator(p).step_many(np.arange(n) * 1e-3, zeros, zeros, nA, nB)
+    x = out[n // 10 :, COLUMNS.index("P_Cn_x")]  # after the filters' start
+    return LoopNoise(eta=float(np.std(x)), e_q=enc_step / math.sqrt(12.0))
+
+
+class ReducedResponse(NamedTuple):
+    """The reduced-order loop's pulse response."""
+
+    t: np.ndarray  #: (n,) [s]
+    x: np.ndarray  #: (n,) the handle's tangential position [m]
+    tau: np.ndarray  #: (n,) the drum torque applied [N·m]
+    capped: np.ndarray  #: (n,) the commanded force was capped (bool)
+    p2p: float  #: [m] peak-to-peak of ``x`` in the criterion's window
+    stable: bool  #: the sweep's criterion
+
+
+def _step(L: LoopMatrices, s: np.ndarray, safety: SafetyLayer) -> tuple[np.ndarray, float, bool]:
+    """One period with the safety layer's limits: the next states, the torque, capped."""
+    i_new = float(L.i_row @ s)
+    F = float(L.f_cmd @ s)
+    windup = abs(i_new) > safety.limits.force_max  # the integral stops (as the controller's)
+    if windup:
+        F -= i_new - s[_I]
+    F_cap, capped = safety.cap_force(np.array([F, 0.0, 0.0]))
+    tau = safety.limit_torque(np.array([float(L.tau_s @ s) + L.tau_F * F_cap[0], 0.0]))[0]
+    z = L.A @ s + L.b_tau * tau
+    if windup:
+        z[_I] = s[_I]
+    return z, tau, capped
+
+
+def reduced_pulse_response(
+    p: Params,
+    K_v: float,
+    feedback: str,
+    *,
+    noise: LoopNoise | None = None,
+    limits: SafetyLimits | None = None,
+    criterion: PulseCriterion = CRITERION,
+    seed: int = 0,
+    dt: float = 1e-3,
+    **kw,
+) -> ReducedResponse:
+    """The pulse response of the linearised loop (:func:`uhp.control.linear.loop_matrices`,
+    keywords passed on) with the safety layer's force cap and torque limits in it, driven by
+    ``noise`` (none by default); the sweep's criterion on it."""
+    c = criterion
+    L = loop_matrices(p, K_v, feedback, dt=dt, **kw)
+    safety = SafetyLayer(limits, dt=dt)
+    t = c.start + dt * np.arange(round((c.end - c.start) / dt))
+    inputs = (noise or LoopNoise()).draw(np.random.default_rng(seed), t.shape)
+    inputs[:, _IN["F_ext"] - N_STATE] = np.where((t >= c.at) & (t < c.at + c.length), c.size, 0)
+    x, tau, capped = np.empty(t.size), np.empty(t.size), np.zeros(t.size, bool)
+    s = np.zeros(N_STATE + len(INPUTS))
+    for k in range(t.size):
+        s[N_STATE:] = inputs[k]
+        x[k] = s[_X]
+        s[:N_STATE], tau[k], capped[k] = _step(L, s, safety)
+    last = t >= c.end - c.window
+    p2p = float(np.ptp(x[last])) if np.all(np.isfinite(x[last])) else math.inf
+    return ReducedResponse(t, x, tau, capped, p2p, p2p < c.p2p and not np.any(capped[last]))
+
+
+def _bisect(stable, K_range: tuple[float, float], rel_tol: float) -> tuple[float, bool]:
+    """The largest ``K`` in ``K_range`` with ``stable(K)`` (geometric bisection, as the
+    sweep's), and whether it is censored (stable at the top)."""
+    lo, hi = K_range
+    if stable(hi):
+        return hi, True
+    if not stable(lo):
+        return lo, False
+    while hi / lo > 1.0 + rel_tol:
+        mid = math.sqrt(lo * hi)
+        lo, hi = (mid, hi) if stable(mid) else (lo, mid)
+    return lo, False
+
+
+def saturated_stability_limit(
+    p: Params,
+    feedback: str,
+    *,
+    K_range: tuple[float, float] = (50.0, 3000.0),
+    rel_tol: float = 0.01,
+    **kw,
+) -> tuple[float, bool]:
+    """The largest ``K_v`` [N/m] that passes the sweep's criterion on the reduced-order loop
+    with its limits (:func:`reduced_pulse_response`, keywords passed on; noise-free by
+    default), and whether it is censored."""
+    return _bisect(lambda K: reduced_pulse_response(p, K, feedback, **kw).stable, K_range,
+                   rel_tol)  # fmt: skip
+
+
+def noise_peak_to_peak(
+    p: Params,
+    K_v: float,
+    feedback: str,
+    noise: LoopNoise,
+    *,
+    window: float = CRITERION.window,
+    settle: float = 2.0,
+    draws: int = 64,
+    seed: int = 0,
+    dt: float = 1e-3,
+    **kw,
+) -> float:
+    """The expected peak-to-peak handle motion [m] in a ``window`` [s] of the linear loop
+    driven by ``noise`` alone (the mean over ``draws`` windows after ``settle`` [s]; keywords
+    to :func:`uhp.control.linear.loop_matrices`); ``inf`` if the loop is unstable."""
+    T = loop_matrices(p, K_v, feedback, dt=dt, **kw).linear_map()
+    if np.max(np.abs(np.linalg.eigvals(T[:, :N_STATE]))) >= 1.0:
+        return math.inf
+    n_settle, n_win = round(settle / dt), round(window / dt)
+    u = noise.draw(np.random.default_rng(seed), (n_settle + n_win, draws))
+    z = np.zeros((draws, N_STATE))
+    x = np.empty((n_win, draws))
+    A, B = T[:, :N_STATE].T, T[:, N_STATE:].T
+    for k in range(n_settle + n_win):
+        if k >= n_settle:
+            x[k - n_settle] = z[:, _X]
+        z = z @ A + u[k] @ B
+    return float(np.mean(np.ptp(x, axis=0)))
+
+
+def noise_limit(
+    p: Params,
+    feedback: str,
+    noise: LoopNoise,
+    *,
+    threshold: float = CRITERION.p2p,
+    K_range: tuple[float, float] = (50.0, 3000.0),
+    rel_tol: float = 0.01,
+    **kw,
+) -> tuple[float, bool]:
+    """The ``K_v`` [N/m] where the noise's expected peak-to-peak motion
+    (:func:`noise_peak_to_peak`, keywords passed on, the same draws at every ``K_v``) crosses
+    ``threshold`` [m], and whether it stays below it up to the top of ``K_range``."""
+    return _bisect(lambda K: noise_peak_to_peak(p, K, feedback, noise, **kw) < threshold,
+                   K_range, rel_tol)  # fmt: skip
+
+
+def predicted_limit(
+    p: Params, feedback: str, noise: LoopNoise, **kw
+) -> tuple[float, bool, float, float]:
+    """The sweep's figure predicted: (the smaller of the saturated and the noise limits
+    [N/m], censored, the saturated limit, the noise limit)."""
+    K_sat, c_sat = saturated_stability_limit(p, feedback, **kw)
+    K_noise, c_noise = noise_limit(p, feedback, noise)
+    return min(K_sat, K_noise), c_sat and c_noise, K_sat, K_noise
