@@ -325,6 +325,101 @@ def test_linearised_limit_is_the_twins_small_signal_limit(feedback, monkeypatch)
         assert (late > early or tripped) == grows, (factor, early, late, tripped)
 
 
+_NO_LIMITS = SafetyLimits(force_max=1e4, tau_peak=1e4, tau_rms=1e4, tau_rate=1e9)
+
+
+def test_reduced_loop_without_limits_is_the_linear_map():
+    """The reduced-order loop (uhp.control.describing) with its limits lifted and no noise is
+    the linear map stepped (rounding only); with the limits, at K_v = 2000 N/m on truth, the
+    pulse drives it into the torque limits and a self-sustained oscillation (over 10 mm peak
+    to peak, capped force) where the linear map decays."""
+    from uhp.control.describing import CRITERION, reduced_pulse_response
+    from uhp.control.linear import N_STATE, loop_matrices
+
+    r = reduced_pulse_response(NOMINAL, 1000.0, "virtual", limits=_NO_LIMITS)
+    T = loop_matrices(NOMINAL, 1000.0, "virtual").linear_map()
+    s, x = np.zeros(T.shape[1]), []
+    pulse = (r.t >= CRITERION.at) & (r.t < CRITERION.at + CRITERION.length)
+    for on in pulse:
+        s[-1] = CRITERION.size if on else 0.0  # F_ext, the last input
+        x.append(s[0])
+        s[:N_STATE] = T @ s
+    np.testing.assert_allclose(r.x, x, rtol=0, atol=1e-12)
+    assert not r.capped.any() and np.ptp(r.x) > 1e-3  # the pulse moved it
+    sat = reduced_pulse_response(NOMINAL, 2000.0, "truth")
+    lin = reduced_pulse_response(NOMINAL, 2000.0, "truth", limits=_NO_LIMITS)
+    assert sat.p2p > 10e-3 and sat.capped[sat.t >= 3.0].any() and np.max(np.abs(sat.tau)) == 4.0
+    late, early = (np.ptp(lin.x[(lin.t >= a) & (lin.t < a + 1.0)]) for a in (7.0, 3.0))
+    assert late < 0.5 * early
+
+
+def test_estimate_noise_is_the_propagated_potentiometer_noise():
+    """The online estimator's handle position error at rest (measured) is the potentiometers'
+    noise and quantisation through the lever: c (sigma² + step²/12)^½ along x (each drum's
+    potentiometer moves the handle c = 3.2 times its elongation at the rest pose); 20000
+    samples estimate a standard deviation to 0.5 %, so 3 %."""
+    from uhp.control.describing import estimate_noise
+
+    sd, step = 20e-6, 60e-3 / 4096
+    noise = estimate_noise(NOMINAL, pot_std=sd, pot_step=step, enc_step=0.0)
+    assert noise.eta == pytest.approx(NOMINAL.c * math.sqrt(sd**2 + step**2 / 12), rel=0.03)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("feedback", ["virtual", "sensor", "truth"])
+def test_sweep_agrees_with_the_prediction(feedback):
+    """The sweep's figure on truth seeds 0-3 is within 20 % of the prediction made without
+    the twin (uhp.control.describing: the linearised loop with the torque and force limits on
+    the sweep's criterion, or the noise's crossing if lower): the twin passes the criterion at
+    0.8 of the prediction and fails it at 1.2 (the criterion is monotone in K_v over the
+    range, as the sweep's bisection assumes), so the bisected figure lies within 20 %."""
+    from uhp.control.describing import predicted_limit
+
+    K_pred, censored, _, _ = predicted_limit(NOMINAL, feedback, ex.loop_noise(NOMINAL, feedback))
+    assert not censored
+    for seed in range(4):
+        robot = truth_params(NOMINAL, seed)
+        for factor, want in ((0.8, True), (1.2, False)):
+            stable, p2p, *_ = ex.pulse_response(NOMINAL, robot, feedback, factor * K_pred)
+            assert stable == want, (seed, factor, K_pred, p2p)
+
+
+@pytest.mark.slow
+def test_virtual_sweep_figure_is_a_settling_time():
+    """On virtual the sweep's figure is neither an instability nor the noise: at K_v = 1000
+    N/m (1.3 times the figure, half the linear limit) the 8 s run fails the criterion with the
+    spec's sensors and as much without any sensor noise (within 15 %), without a capped
+    force or a trip, yet the response decays (its last second under a fifth of its first in
+    the window) and a 16 s run (the same criterion on its last 5 s) passes."""
+    from uhp.twin.sensors import SensorConfig
+
+    runs = [ex.pulse_response(NOMINAL, ROBOT, "virtual", 1000.0, sensors=s)
+            for s in (ex.SPEC_SENSORS, SensorConfig.noiseless())]  # fmt: skip
+    (stable, p2p, sat, tripped, log), (stable_0, p2p_0, *_) = runs
+    assert not stable and not stable_0 and not sat and not tripped
+    assert p2p_0 == pytest.approx(p2p, rel=0.15)
+    x, t = log["true_P_Cn_x"].to_numpy(), log["t"].to_numpy()
+    assert np.ptp(x[t >= 7.0]) < 0.2 * np.ptp(x[(t >= 3.0) & (t < 4.0)])
+    assert ex.pulse_response(NOMINAL, ROBOT, "virtual", 1000.0, end=16.0)[0]
+
+
+@pytest.mark.slow
+def test_noise_response_is_the_twins():
+    """Without the pulse, at the virtual sweep's figure (700 N/m), the twin's handle moves by
+    what the linear loop driven by the estimate's noise predicts (uhp.control.describing):
+    within 30 % per seed (one 5 s window's peak-to-peak scatters by 12.5 %, 1 sigma, in the
+    linear loop), and by under a fifth of the criterion's 0.5 mm."""
+    from uhp.control.describing import noise_peak_to_peak
+
+    want = noise_peak_to_peak(NOMINAL, 700.0, "virtual", ex.loop_noise(NOMINAL, "virtual"))
+    for seed in (0, 1):
+        log = ex.pulse_response(NOMINAL, truth_params(NOMINAL, seed), "virtual", 700.0,
+                                seed=seed, pulse=False)[-1]  # fmt: skip
+        x, t = log["true_P_Cn_x"].to_numpy(), log["t"].to_numpy()
+        assert np.ptp(x[t >= 3.0]) == pytest.approx(want, rel=0.3)
+    assert want < 0.2 * ex.STABLE_P2P
+
+
 @pytest.mark.slow
 def test_compiled_impedance_equals_the_python_controller():
     """The jitclass port gives the Python controller's torques (rounding only) with the spec's

@@ -2,9 +2,9 @@
 
 Figures (PNG, ``DIR/figures/``): the handle's path against the target per feedback
 (``guidance``), the handle force against its set point, the felt force in ``transparency``, the
-stiffness sweep (peak-to-peak response against ``K_v``, with the linearised loop's limit), and
-the fault responses (torque and safety mode around each injection).  ``DIR/report.html`` shows
-them with the comparison table.
+stiffness sweep (peak-to-peak response against ``K_v``, with the linearised loop's limit and the
+prediction of :mod:`uhp.control.describing`), and the fault responses (torque and safety mode
+around each injection).  ``DIR/report.html`` shows them with the comparison table.
 """
 
 from __future__ import annotations
@@ -87,11 +87,13 @@ def _sweep(runs, ax) -> None:
         K, p2p, _ = (np.array(v) for v in zip(*sorted(run.sweep), strict=True))
         c = _COLOURS.get(run.feedback, "C3")
         ax.semilogy(K, 1e3 * p2p, "o-", color=c, ms=3, lw=0.8, label=run.feedback)
-        lin = dict((m, v) for m, v, _ in run.metrics).get("linear_stable_stiffness")
-        if lin is not None:
-            ax.axvline(lin, color=c, ls=":", lw=1)
+        metrics = {m: v for m, v, _ in run.metrics}
+        for name, ls in (("linear_stable_stiffness", ":"), ("predicted_stable_stiffness", "-.")):
+            if name in metrics:
+                ax.axvline(metrics[name], color=c, ls=ls, lw=1)
     ax.axhline(1e3 * STABLE_P2P, color="k", lw=0.8, ls="--", label="stable below")
-    ax.set_title("stiffness sweep (dotted: linearised loop's limit)")
+    ax.set_title("stiffness sweep (dotted: linearised loop's limit; dash-dot: predicted)",
+                 fontsize=9)  # fmt: skip
     ax.set_xlabel("K_v [N/m]")
     ax.set_ylabel("peak-to-peak, last 5 s [mm]")
     _legend(ax, fontsize=7)

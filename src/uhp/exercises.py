@@ -390,10 +390,11 @@ def loop_noise(p: Params, feedback: str, sensors: SensorConfig = SPEC_SENSORS) -
     measured on it; the encoder's quantisation; the force sensor's noise on ``sensor``)."""
     counts = sensors.encoder_cpt * sensors.encoder_edges * sensors.encoder_gear
     pot_step = 2.0 * sensors.pot_range / 2**sensors.adc_bits if sensors.pot_quantise else 0.0
-    noise = estimate_noise(p, pot_std=sensors.pot_noise_std, pot_step=pot_step,
-                           enc_step=2.0 * math.pi / counts if sensors.encoder_quantise else 0.0)  # fmt: skip
-    return replace(noise, eta=0.0 if feedback == "truth" else noise.eta,
-                   n_F=sensors.force_noise_std if feedback == "sensor" else 0.0)  # fmt: skip
+    enc_step = 2.0 * math.pi / counts if sensors.encoder_quantise else 0.0
+    noise = estimate_noise(p, pot_std=sensors.pot_noise_std, pot_step=pot_step, enc_step=enc_step)
+    eta = 0.0 if feedback == "truth" else noise.eta  # truth: the twin's own position
+    n_F = sensors.force_noise_std if feedback == "sensor" else 0.0
+    return replace(noise, eta=eta, n_F=n_F)
 
 
 def coupled_stability(p, robot, feedback, *, seed=0):

@@ -28,6 +28,7 @@ from dataclasses import dataclass
 from typing import NamedTuple
 
 import numpy as np
+from scipy.linalg import solve_discrete_lyapunov
 
 from .. import drive
 from .. import pantograph as pg
@@ -44,6 +45,7 @@ __all__ = [
     "estimate_noise",
     "noise_limit",
     "noise_peak_to_peak",
+    "noise_std",
     "predicted_limit",
     "reduced_pulse_response",
     "saturated_stability_limit",
@@ -80,10 +82,13 @@ class LoopNoise:
     e_q: float = 0.0
     n_F: float = 0.0
 
+    def draw_std(self) -> np.ndarray:
+        """The standard deviations in the order of ``INPUTS`` (``F_ext`` zero)."""
+        return np.array([self.eta, self.e_q, self.n_F, 0.0])
+
     def draw(self, rng: np.random.Generator, shape: tuple[int, ...]) -> np.ndarray:
         """Errors of ``shape + (len(INPUTS),)`` in the order of ``INPUTS`` (``F_ext`` zero)."""
-        sd = np.array([self.eta, self.e_q, self.n_F, 0.0])
-        return rng.standard_normal(shape + (len(INPUTS),)) * sd
+        return rng.standard_normal(shape + (len(INPUTS),)) * self.draw_std()
 
 
 def estimate_noise(
@@ -232,6 +237,18 @@ def noise_peak_to_peak(
             x[k - n_settle] = z[:, _X]
         z = z @ A + u[k] @ B
     return float(np.mean(np.ptp(x, axis=0)))
+
+
+def noise_std(p: Params, K_v: float, feedback: str, noise: LoopNoise, **kw) -> float:
+    """The stationary standard deviation [m] of the handle's position of the linear loop
+    driven by ``noise`` alone (the discrete Lyapunov equation; keywords to
+    :func:`uhp.control.linear.loop_matrices`); ``inf`` if the loop is unstable."""
+    T = loop_matrices(p, K_v, feedback, **kw).linear_map()
+    A, B = T[:, :N_STATE], T[:, N_STATE:]
+    if np.max(np.abs(np.linalg.eigvals(A))) >= 1.0:
+        return math.inf
+    W = B @ np.diag(noise.draw_std() ** 2) @ B.T
+    return float(math.sqrt(max(solve_discrete_lyapunov(A, W)[_X, _X], 0.0)))
 
 
 def noise_limit(
