@@ -408,15 +408,21 @@ def test_noise_response_is_the_twins():
     """Without the pulse, at the virtual sweep's figure (700 N/m), the twin's handle moves by
     what the linear loop driven by the estimate's noise predicts (uhp.control.describing):
     within 30 % per seed (one 5 s window's peak-to-peak scatters by 12.5 %, 1 sigma, in the
-    linear loop), and by under a fifth of the criterion's 0.5 mm."""
-    from uhp.control.describing import noise_peak_to_peak
+    linear loop), and by under a fifth of the criterion's 0.5 mm; its drum torques chatter by
+    the predicted RMS within 20 % (5 s of 1 kHz samples: a sampling error of a few %; the
+    linear loop leaves out the friction and the torque's rate limit)."""
+    from uhp.control.describing import noise_peak_to_peak, noise_torque_std
 
-    want = noise_peak_to_peak(NOMINAL, 700.0, "virtual", ex.loop_noise(NOMINAL, "virtual"))
+    noise = ex.loop_noise(NOMINAL, "virtual")
+    want = noise_peak_to_peak(NOMINAL, 700.0, "virtual", noise)
+    tau_sd = noise_torque_std(NOMINAL, 700.0, "virtual", noise)
     for seed in (0, 1):
         log = ex.pulse_response(NOMINAL, truth_params(NOMINAL, seed), "virtual", 700.0,
                                 seed=seed, pulse=False)[-1]  # fmt: skip
-        x, t = log["true_P_Cn_x"].to_numpy(), log["t"].to_numpy()
-        assert np.ptp(x[t >= 3.0]) == pytest.approx(want, rel=0.3)
+        last = log["t"].to_numpy() >= 3.0
+        assert np.ptp(log["true_P_Cn_x"].to_numpy()[last]) == pytest.approx(want, rel=0.3)
+        for j in (1, 2):
+            assert np.std(log[f"true_tau_m{j}"].to_numpy()[last]) == pytest.approx(tau_sd, rel=0.2)
     assert want < 0.2 * ex.STABLE_P2P
 
 

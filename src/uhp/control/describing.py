@@ -16,7 +16,8 @@ reasons, each predicted here from :func:`uhp.control.linear.loop_matrices` alone
   online estimator's solve, :func:`estimate_noise`, measured on the estimator itself) drives
   the handle through the loop; :func:`noise_peak_to_peak` is the expected peak-to-peak motion
   in the criterion's window of the linear loop driven by it, and :func:`noise_limit` the
-  ``K_v`` where it crosses the criterion's 0.5 mm.
+  ``K_v`` where it crosses the criterion's 0.5 mm; :func:`noise_torque_std` is the drum
+  torque's chatter the same noise causes.
 
 The sweep's figure is predicted as the smaller of the two limits (:func:`predicted_limit`).
 """
@@ -46,6 +47,7 @@ __all__ = [
     "noise_limit",
     "noise_peak_to_peak",
     "noise_std",
+    "noise_torque_std",
     "predicted_limit",
     "reduced_pulse_response",
     "saturated_stability_limit",
@@ -239,16 +241,36 @@ def noise_peak_to_peak(
     return float(np.mean(np.ptp(x, axis=0)))
 
 
-def noise_std(p: Params, K_v: float, feedback: str, noise: LoopNoise, **kw) -> float:
-    """The stationary standard deviation [m] of the handle's position of the linear loop
-    driven by ``noise`` alone (the discrete Lyapunov equation; keywords to
-    :func:`uhp.control.linear.loop_matrices`); ``inf`` if the loop is unstable."""
-    T = loop_matrices(p, K_v, feedback, **kw).linear_map()
+def _stationary(L: LoopMatrices, noise: LoopNoise) -> tuple[np.ndarray, np.ndarray] | None:
+    """The stationary covariances of the linear loop's states and of one period's inputs
+    driven by ``noise`` (the discrete Lyapunov equation); None if the loop is unstable."""
+    T = L.linear_map()
     A, B = T[:, :N_STATE], T[:, N_STATE:]
     if np.max(np.abs(np.linalg.eigvals(A))) >= 1.0:
+        return None
+    S_u = np.diag(noise.draw_std() ** 2)
+    return solve_discrete_lyapunov(A, B @ S_u @ B.T), S_u
+
+
+def noise_std(p: Params, K_v: float, feedback: str, noise: LoopNoise, **kw) -> float:
+    """The stationary standard deviation [m] of the handle's position of the linear loop
+    driven by ``noise`` alone (keywords to :func:`uhp.control.linear.loop_matrices`); ``inf``
+    if the loop is unstable."""
+    cov = _stationary(loop_matrices(p, K_v, feedback, **kw), noise)
+    return math.inf if cov is None else float(math.sqrt(max(cov[0][_X, _X], 0.0)))
+
+
+def noise_torque_std(p: Params, K_v: float, feedback: str, noise: LoopNoise, **kw) -> float:
+    """The stationary standard deviation [N·m] of the drum torque the linear loop commands
+    when driven by ``noise`` alone, no limits (the torque's chatter; keywords to
+    :func:`uhp.control.linear.loop_matrices`); ``inf`` if the loop is unstable."""
+    L = loop_matrices(p, K_v, feedback, **kw)
+    cov = _stationary(L, noise)
+    if cov is None:
         return math.inf
-    W = B @ np.diag(noise.draw_std() ** 2) @ B.T
-    return float(math.sqrt(max(solve_discrete_lyapunov(A, W)[_X, _X], 0.0)))
+    r = L.tau_s + L.tau_F * L.f_cmd  # the torque's row on the states and this period's inputs
+    r_z, r_u = r[:N_STATE], r[N_STATE:]
+    return float(math.sqrt(r_z @ cov[0] @ r_z + r_u @ cov[1] @ r_u))
 
 
 def noise_limit(
