@@ -386,26 +386,26 @@ def test_sweep_agrees_with_the_prediction(feedback):
 
 @pytest.mark.slow
 def test_virtual_sweep_figure_is_a_settling_time():
-    """On virtual the sweep's figure is neither an instability nor the noise: at K_v = 1000
-    N/m (1.3 times the figure, half the linear limit) the 8 s run fails the criterion with the
+    """On virtual the sweep's figure is neither an instability nor the noise: at K_v = 1300
+    N/m (1.4 times the figure, 0.6 of the linear limit) the 8 s run fails the criterion with the
     spec's sensors and as much without any sensor noise (within 15 %), without a capped
     force or a trip, yet the response decays (its last second under a fifth of its first in
     the window) and a 16 s run (the same criterion on its last 5 s) passes."""
     from uhp.twin.sensors import SensorConfig
 
-    runs = [ex.pulse_response(NOMINAL, ROBOT, "virtual", 1000.0, sensors=s)
+    runs = [ex.pulse_response(NOMINAL, ROBOT, "virtual", 1300.0, sensors=s)
             for s in (ex.SPEC_SENSORS, SensorConfig.noiseless())]  # fmt: skip
     (stable, p2p, sat, tripped, log), (stable_0, p2p_0, *_) = runs
     assert not stable and not stable_0 and not sat and not tripped
     assert p2p_0 == pytest.approx(p2p, rel=0.15)
     x, t = log["true_P_Cn_x"].to_numpy(), log["t"].to_numpy()
     assert np.ptp(x[t >= 7.0]) < 0.2 * np.ptp(x[(t >= 3.0) & (t < 4.0)])
-    assert ex.pulse_response(NOMINAL, ROBOT, "virtual", 1000.0, end=16.0)[0]
+    assert ex.pulse_response(NOMINAL, ROBOT, "virtual", 1300.0, end=16.0)[0]
 
 
 @pytest.mark.slow
 def test_noise_response_is_the_twins():
-    """Without the pulse, at the virtual sweep's figure (700 N/m), the twin's handle moves by
+    """Without the pulse, near the virtual sweep's figure (900 N/m), the twin's handle moves by
     what the linear loop driven by the estimate's noise predicts (uhp.control.describing):
     within 30 % per seed (one 5 s window's peak-to-peak scatters by 12.5 %, 1 sigma, in the
     linear loop), and by under a fifth of the criterion's 0.5 mm; its drum torques chatter by
@@ -414,10 +414,10 @@ def test_noise_response_is_the_twins():
     from uhp.control.describing import noise_peak_to_peak, noise_torque_std
 
     noise = ex.loop_noise(NOMINAL, "virtual")
-    want = noise_peak_to_peak(NOMINAL, 700.0, "virtual", noise)
-    tau_sd = noise_torque_std(NOMINAL, 700.0, "virtual", noise)
+    want = noise_peak_to_peak(NOMINAL, 900.0, "virtual", noise)
+    tau_sd = noise_torque_std(NOMINAL, 900.0, "virtual", noise)
     for seed in (0, 1):
-        log = ex.pulse_response(NOMINAL, truth_params(NOMINAL, seed), "virtual", 700.0,
+        log = ex.pulse_response(NOMINAL, truth_params(NOMINAL, seed), "virtual", 900.0,
                                 seed=seed, pulse=False)[-1]  # fmt: skip
         last = log["t"].to_numpy() >= 3.0
         assert np.ptp(log["true_P_Cn_x"].to_numpy()[last]) == pytest.approx(want, rel=0.3)

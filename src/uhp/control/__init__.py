@@ -18,7 +18,8 @@ FAULTS = ("nan-pot", "stuck-pot", "encoder-jump", "push-60N")
 #: Public name -> submodule: loaded on first use (PEP 562), so that the names above (which the
 #: command line's parser reads) cost no Numba import.
 _LAZY = {
-    "LOG_SIGNALS": "controller", "ForceLoop": "controller", "InteractionController": "controller",
+    "LOG_SIGNALS": "controller", "OBSERVER_GAIN": "controller", "ForceLoop": "controller",
+    "InteractionController": "controller",
     "Admittance": "laws", "AssistAsNeeded": "laws", "Feedback": "laws", "Impedance": "laws",
     "PathReference": "laws", "Transparency": "laws", "tangential": "laws",
     "Mode": "safety", "SafetyLayer": "safety", "SafetyLimits": "safety",

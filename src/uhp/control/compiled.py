@@ -20,7 +20,14 @@ from numba.experimental import jitclass
 from .. import _online_kernels as OK
 from ..online import OnlineEstimator
 from ..params import Params
-from .controller import BAD_FLAGS, DEFAULT_FORCE_LOOP, DEFAULT_LIMITS, DEFAULT_SEA, ForceLoop
+from .controller import (
+    BAD_FLAGS,
+    DEFAULT_FORCE_LOOP,
+    DEFAULT_LIMITS,
+    DEFAULT_SEA,
+    OBSERVER_GAIN,
+    ForceLoop,
+)
 from .laws import Impedance
 from .safety import Mode, SafetyLimits
 from .sea import N_SETPOINT, SEAGains, drum_setpoints, model_vector
@@ -229,11 +236,12 @@ def compiled_impedance(
     force_loop: ForceLoop = DEFAULT_FORCE_LOOP,
     sea: SEAGains = DEFAULT_SEA,
     limits: SafetyLimits = DEFAULT_LIMITS,
+    observer_gain: float = OBSERVER_GAIN,
     dt: float = 1e-3,
 ):
     """A compiled impedance controller on ``virtual`` feedback (module docstring), with the
     same settings as :class:`~uhp.control.controller.InteractionController`."""
-    est = OnlineEstimator(p, dt=dt)
+    est = OnlineEstimator(p, dt=dt, gain=observer_gain)
     ref = law.reference
     a_f = math.exp(-2.0 * math.pi * force_loop.cutoff * dt)
     a_r = math.exp(-dt / sea.rate_time_constant)

@@ -38,6 +38,7 @@ from .sea import N_SETPOINT, SEAGains, drum_setpoints, model_vector
 __all__ = [
     "BAD_FLAGS",
     "LOG_SIGNALS",
+    "OBSERVER_GAIN",
     "ForceLoop",
     "InteractionController",
     "Law",
@@ -90,6 +91,12 @@ class ForceLoop:
 DEFAULT_SEA = SEAGains()
 DEFAULT_LIMITS = SafetyLimits()
 DEFAULT_FORCE_LOOP = ForceLoop()
+#: [1/s] The momentum observer's gain on ``virtual`` feedback, below the estimation default
+#: (:data:`uhp.estimate.MOMENTUM_GAIN`, 300 1/s): the observer's inertia term carries the
+#: tracking filter's acceleration of the position noise into the force loop, which at 300 1/s
+#: makes the drum torque chatter (1.35 N·m RMS in ``guidance``, seed 0); at 100 1/s (a 10 ms
+#: time constant) it is halved with the same force errors (docs/control.md §4).
+OBSERVER_GAIN = 100.0
 
 
 class Law(Protocol):
@@ -117,6 +124,8 @@ class InteractionController:
         The closed force loop; None: open loop (the SEA loop alone tracks the set point).
     sea : SEAGains
     limits : SafetyLimits
+    observer_gain : float
+        The online estimator's momentum-observer gain [1/s] (``virtual``'s force).
     dt : float
         Control period [s].
     """
@@ -130,6 +139,7 @@ class InteractionController:
         force_loop: ForceLoop | None = DEFAULT_FORCE_LOOP,
         sea: SEAGains = DEFAULT_SEA,
         limits: SafetyLimits = DEFAULT_LIMITS,
+        observer_gain: float = OBSERVER_GAIN,
         dt: float = 1e-3,
     ) -> None:
         if feedback not in FEEDBACKS:
@@ -138,7 +148,7 @@ class InteractionController:
         self.force_loop, self.sea, self.dt = force_loop, sea, float(dt)
         self.wants_truth = feedback == "truth"
         self.safety = SafetyLayer(limits, dt=dt)
-        self.estimator = OnlineEstimator(p, dt=dt)
+        self.estimator = OnlineEstimator(p, dt=dt, gain=observer_gain)
         self._P = model_vector(p)
         self._P_E = np.array([0.0, 0.0, p.pantograph.l3])
         self._sp = np.empty(N_SETPOINT)

@@ -25,9 +25,8 @@ from scipy.linalg import expm
 
 from .. import dynamics as dy
 from ..differentiator import TrackingFilter
-from ..estimate import MOMENTUM_GAIN
 from ..params import Params
-from .controller import DEFAULT_FORCE_LOOP, DEFAULT_SEA, ForceLoop
+from .controller import DEFAULT_FORCE_LOOP, DEFAULT_SEA, OBSERVER_GAIN, ForceLoop
 from .sea import SEAGains
 
 __all__ = [
@@ -112,13 +111,15 @@ def loop_matrices(
     arm: tuple[float, float, float] = (1.5, 2000.0, 20.0),
     force_loop: ForceLoop | None = DEFAULT_FORCE_LOOP,
     sea: SEAGains = DEFAULT_SEA,
+    observer_gain: float = OBSERVER_GAIN,
     dt: float = 1e-3,
 ) -> LoopMatrices:
     """The linearised loop (module docstring) with its inputs: the position estimate's error
     ``eta`` [m] (``virtual`` and ``sensor``: the online estimator's, which also makes its drive
     force ``K_F (q_meas - g_k x_est)``), the encoder's error ``e_q`` [rad], the force sensor's
     noise ``n_F`` [N] (``sensor``) and an external tangential force ``F_ext`` [N] on the
-    handle; ``arm`` is (mass [kg], stiffness [N/m], damping [N·s/m]) of the rigid contact."""
+    handle; ``arm`` is (mass [kg], stiffness [N/m], damping [N·s/m]) of the rigid contact;
+    the other keywords are the controller's (:class:`uhp.control.InteractionController`)."""
     (Phi, Gam, Gam_F), k = _plant(p, arm, dt)
     x_m = _e(_X) + (0.0 if feedback == "truth" else _e(_ETA))  # the position fed back
     q_m = _e(_Q) + _e(_EQ)  # the encoder's reading
@@ -129,7 +130,7 @@ def loop_matrices(
     v_fb = _e(_V) if feedback == "truth" else v_hat
     F_drive = k["K_F"] * (_e(_Q) - k["g_k"] * _e(_X))
     xdd = (F_drive - arm[1] * _e(_X) - arm[2] * _e(_V) + _e(_FX)) / k["m_tot"]
-    a_o = math.exp(-MOMENTUM_GAIN * dt)
+    a_o = math.exp(-observer_gain * dt)
     F_est = k["K_F"] * (q_m - k["g_k"] * x_m)  # the estimator's drive force
     F_obs = a_o * _e(_FO) + (1.0 - a_o) * (F_est - k["m_bar"] * a_hat)
     F_meas = F_obs if feedback == "virtual" else F_drive - k["m_bar"] * xdd + _e(_FN)
