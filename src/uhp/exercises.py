@@ -249,6 +249,8 @@ def guidance(p, robot, feedback, *, closed=True, duration=DURATION, preroll=PRER
         ("force_error_mean", float(np.mean(ferr)), "N"),
         ("force_error_max", float(np.max(ferr)), "N"),
         ("stiffness_error", float(100.0 * (KB[0] - law.K_v) / law.K_v), "%"),
+        # the larger drum's: the estimate's noise makes it chatter (docs/control.md §4)
+        ("drum_torque_rms", float(np.max(np.sqrt(np.mean(res.tau_m[k] ** 2, axis=0)))), "N m"),
     ]
     for j, a in enumerate("xyz"):
         log[f"ref_P_Cn_{a}"] = ref.P[:, j]
