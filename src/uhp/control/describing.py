@@ -1,17 +1,20 @@
 """The coupled-stability sweep predicted without the twin: the linearised loop with its limits
-and its noise (CONTROL.md §5 ``coupled_stability``, docs/control.md §3).
+and its noise (CONTROL.md §5 ``coupled_stability``, docs/control.md §3).  Instead of a
+describing function of the saturation, a reduced-order nonlinear simulation: the linearised
+loop's matrices with the safety layer's limits in them.
 
-The sweep's criterion (a 5 N, 50 ms pulse; stable if the handle's peak-to-peak motion in the
-last 5 s is under 0.5 mm, with no capped force in that window) is not the small-signal
-stability that :func:`uhp.control.linear.linear_stability_limit` computes, for two measured
-reasons, each predicted here from :func:`uhp.control.linear.loop_matrices` alone:
+The sweep's criterion (a 5 N, 50 ms pulse at 2 s; stable if the handle's peak-to-peak motion
+in the last 5 s of an 8 s run is under 0.5 mm, with no capped force there) is not the
+small-signal stability that :func:`uhp.control.linear.linear_stability_limit` computes.  Each
+candidate cause is predicted here from :func:`uhp.control.linear.loop_matrices` alone:
 
-* **the limits**: the pulse drives the drum torque into its peak and continuous rating
-  (:class:`uhp.control.safety.SafetyLimits`), and the commanded force into its cap.
-  :func:`reduced_pulse_response` runs the linearised loop (its one-period matrices, no
-  twin) with the safety layer's own force cap, anti-windup and torque limits in it
-  (:class:`uhp.control.safety.SafetyLayer`), and :func:`saturated_stability_limit`
-  bisects ``K_v`` on the sweep's criterion;
+* **the limits and the window**: :func:`reduced_pulse_response` runs the linearised loop (its
+  one-period matrices, no twin) through the pulse with the safety layer's own force cap,
+  anti-windup and torque limits (:class:`uhp.control.safety.SafetyLayer`: peak and
+  continuous rating) and judges it by the sweep's criterion; :func:`saturated_stability_limit`
+  bisects ``K_v`` on it.  On ``sensor`` and ``truth`` the pulse starts a self-sustained
+  oscillation at the torque's rating; on ``virtual`` the loop's slow decay is still above the
+  criterion one second after the pulse (a settling time: no limit is reached);
 * **the noise**: the estimate's error (the potentiometers' noise and quantisation through the
   online estimator's solve, :func:`estimate_noise`, measured on the estimator itself) drives
   the handle through the loop; :func:`noise_peak_to_peak` is the expected peak-to-peak motion
