@@ -329,14 +329,16 @@ _NO_LIMITS = SafetyLimits(force_max=1e4, tau_peak=1e4, tau_rms=1e4, tau_rate=1e9
 
 
 def test_reduced_loop_without_limits_is_the_linear_map():
-    """The reduced-order loop (uhp.control.describing) with its limits lifted and no noise is
-    the linear map stepped (rounding only); with the limits, at K_v = 2000 N/m on truth, the
+    """The reduced-order loop (uhp.control.describing) with its limits lifted, no noise and no
+    friction is the linear map stepped (rounding only); the drum's Coulomb friction (which the
+    linear loop takes as cancelled by its feedforward) slows the pulse's decay on virtual;
+    with the limits, at K_v = 2000 N/m on truth, the
     pulse drives it into the torque limits and a self-sustained oscillation (over 10 mm peak
     to peak, capped force) where the linear map decays."""
     from uhp.control.describing import CRITERION, reduced_pulse_response
     from uhp.control.linear import N_STATE, loop_matrices
 
-    r = reduced_pulse_response(NOMINAL, 1000.0, "virtual", limits=_NO_LIMITS)
+    r = reduced_pulse_response(NOMINAL, 1000.0, "virtual", limits=_NO_LIMITS, friction=False)
     T = loop_matrices(NOMINAL, 1000.0, "virtual").linear_map()
     s, x = np.zeros(T.shape[1]), []
     pulse = (r.t >= CRITERION.at) & (r.t < CRITERION.at + CRITERION.length)
@@ -346,8 +348,9 @@ def test_reduced_loop_without_limits_is_the_linear_map():
         s[:N_STATE] = T @ s
     np.testing.assert_allclose(r.x, x, rtol=0, atol=1e-12)
     assert not r.capped.any() and np.ptp(r.x) > 1e-3  # the pulse moved it
+    assert reduced_pulse_response(NOMINAL, 1000.0, "virtual", limits=_NO_LIMITS).p2p > r.p2p
     sat = reduced_pulse_response(NOMINAL, 2000.0, "truth")
-    lin = reduced_pulse_response(NOMINAL, 2000.0, "truth", limits=_NO_LIMITS)
+    lin = reduced_pulse_response(NOMINAL, 2000.0, "truth", limits=_NO_LIMITS, friction=False)
     assert sat.p2p > 10e-3 and sat.capped[sat.t >= 3.0].any() and np.max(np.abs(sat.tau)) == 4.0
     late, early = (np.ptp(lin.x[(lin.t >= a) & (lin.t < a + 1.0)]) for a in (7.0, 3.0))
     assert late < 0.5 * early
@@ -369,16 +372,23 @@ def test_estimate_noise_is_the_propagated_potentiometer_noise():
 @pytest.mark.parametrize("feedback", ["virtual", "sensor", "truth"])
 def test_sweep_agrees_with_the_prediction(feedback):
     """The sweep's figure on truth seeds 0-3 is within 20 % of the prediction made without
-    the twin (uhp.control.describing: the linearised loop with the torque and force limits on
-    the sweep's criterion, or the noise's crossing if lower): the twin passes the criterion at
-    0.8 of the prediction and fails it at 1.2 (the criterion is monotone in K_v over the
-    range, as the sweep's bisection assumes), so the bisected figure lies within 20 %."""
+    the twin (uhp.control.describing: the linearised loop with the torque and force limits and
+    the drum's friction on the sweep's criterion, or the noise's crossing if lower).  On
+    sensor and truth the criterion jumps (a limit cycle), so two runs bracket the figure: the
+    twin passes at 0.8 of the prediction and fails at 1.2.  On virtual the peak-to-peak rises
+    slowly with K_v and the noise moves it across 0.5 mm back and forth near the figure (seed
+    1 fails at 848 N/m and passes at 881 with 0.493 mm): there the sweep itself runs, as
+    ``uhp control`` does, and its figure is compared."""
     from uhp.control.describing import predicted_limit
 
     K_pred, censored, _, _ = predicted_limit(NOMINAL, feedback, ex.loop_noise(NOMINAL, feedback))
     assert not censored
     for seed in range(4):
         robot = truth_params(NOMINAL, seed)
+        if feedback == "virtual":
+            K = ex.stability_sweep(NOMINAL, robot, feedback, seed=seed)[0]
+            assert abs(K / K_pred - 1.0) <= 0.2, (seed, K, K_pred)
+            continue
         for factor, want in ((0.8, True), (1.2, False)):
             stable, p2p, *_ = ex.pulse_response(NOMINAL, robot, feedback, factor * K_pred)
             assert stable == want, (seed, factor, K_pred, p2p)

@@ -38,7 +38,8 @@ from .. import drive
 from .. import pantograph as pg
 from ..online import COLUMNS, OnlineEstimator
 from ..params import Params
-from .linear import INPUTS, N_STATE, SLOTS, LoopMatrices, loop_matrices
+from .controller import DEFAULT_SEA
+from .linear import ARM, INPUTS, N_STATE, SLOTS, LoopMatrices, loop_matrices, plant_matrices
 from .safety import SafetyLayer, SafetyLimits
 
 __all__ = [
@@ -137,16 +138,40 @@ class ReducedResponse(NamedTuple):
     stable: bool  #: the sweep's criterion
 
 
-def _step(L: LoopMatrices, s: np.ndarray, safety: SafetyLayer) -> tuple[np.ndarray, float, bool]:
-    """One period with the safety layer's limits: the next states, the torque, capped."""
+class _Friction(NamedTuple):
+    """The drum's Coulomb friction ``F_c tanh(c_f q')`` (Eq 19), stepped in ``n`` sub-periods
+    of the plant (``Phi, Gam, Gam_F``), and the controller's feedforward of it on the set
+    point's rate (if ``feedforward``)."""
+
+    F_c: float
+    c_f: float
+    feedforward: bool
+    n: int
+    Phi: np.ndarray
+    Gam: np.ndarray
+    Gam_F: np.ndarray
+
+
+def _step(L: LoopMatrices, s: np.ndarray, safety: SafetyLayer, fr: _Friction | None):
+    """One period with the safety layer's limits (and the friction): the next states, the
+    torque, capped."""
     i_new = float(L.i_row @ s)
     F = float(L.f_cmd @ s)
     windup = abs(i_new) > safety.limits.force_max  # the integral stops (as the controller's)
     if windup:
         F -= i_new - s[_I]
     F_cap, capped = safety.cap_force(np.array([F, 0.0, 0.0]))
-    tau = safety.limit_torque(np.array([float(L.tau_s @ s) + L.tau_F * F_cap[0], 0.0]))[0]
+    tau = float(L.tau_s @ s) + L.tau_F * F_cap[0]
+    if fr is not None and fr.feedforward:
+        tau += fr.F_c * math.tanh(fr.c_f * float(L.qd_des @ s))
+    tau = safety.limit_torque(np.array([tau, 0.0]))[0]
     z = L.A @ s + L.b_tau * tau
+    if fr is not None:  # the plant again, in sub-periods with the friction's torque
+        zp = s[:4].copy()
+        for _ in range(fr.n):
+            zp = fr.Phi @ zp + fr.Gam * (tau - fr.F_c * math.tanh(fr.c_f * zp[3]))
+            zp += fr.Gam_F * s[_IN["F_ext"]]
+        z[:4] = zp
     if windup:
         z[_I] = s[_I]
     return z, tau, capped
@@ -160,16 +185,25 @@ def reduced_pulse_response(
     noise: LoopNoise | None = None,
     limits: SafetyLimits | None = None,
     criterion: PulseCriterion = CRITERION,
+    friction: bool = True,
     seed: int = 0,
     dt: float = 1e-3,
     **kw,
 ) -> ReducedResponse:
     """The pulse response of the linearised loop (:func:`uhp.control.linear.loop_matrices`,
     keywords passed on) with the safety layer's force cap and torque limits in it, driven by
-    ``noise`` (none by default); the sweep's criterion on it."""
+    ``noise`` (none by default), and (``friction``) the drum's Coulomb friction and its
+    feedforward, which the linear loop takes as cancelled (their tanh is linear only below
+    ``1/c_f``, 0.02 rad/s: the pulse's tail); the sweep's criterion on it."""
     c = criterion
     L = loop_matrices(p, K_v, feedback, dt=dt, **kw)
     safety = SafetyLayer(limits, dt=dt)
+    fr = None
+    if friction:
+        n_sub = 10  # sub-periods: the friction's slope F_c c_f over I_m is ~1 ms
+        (Phi, Gam, Gam_F), _ = plant_matrices(p, kw.get("arm", ARM), dt / n_sub)
+        sea = kw.get("sea", DEFAULT_SEA)
+        fr = _Friction(p.motor.F_c, p.motor.c_f, sea.coulomb_feedforward, n_sub, Phi, Gam, Gam_F)
     t = c.start + dt * np.arange(round((c.end - c.start) / dt))
     inputs = (noise or LoopNoise()).draw(np.random.default_rng(seed), t.shape)
     inputs[:, _IN["F_ext"] - N_STATE] = np.where((t >= c.at) & (t < c.at + c.length), c.size, 0)
@@ -178,7 +212,7 @@ def reduced_pulse_response(
     for k in range(t.size):
         s[N_STATE:] = inputs[k]
         x[k] = s[_X]
-        s[:N_STATE], tau[k], capped[k] = _step(L, s, safety)
+        s[:N_STATE], tau[k], capped[k] = _step(L, s, safety, fr)
     last = t >= c.end - c.window
     p2p = float(np.ptp(x[last])) if np.all(np.isfinite(x[last])) else math.inf
     return ReducedResponse(t, x, tau, capped, p2p, p2p < c.p2p and not np.any(capped[last]))

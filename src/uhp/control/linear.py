@@ -30,12 +30,14 @@ from .controller import DEFAULT_FORCE_LOOP, DEFAULT_SEA, OBSERVER_GAIN, ForceLoo
 from .sea import SEAGains
 
 __all__ = [
+    "ARM",
     "INPUTS",
     "N_STATE",
     "LoopMatrices",
     "closed_loop_map",
     "linear_stability_limit",
     "loop_matrices",
+    "plant_matrices",
     "spectral_radius",
 ]
 
@@ -47,6 +49,8 @@ N_STATE = _N  #: the linearised loop's states: handle, drum, filters
 INPUTS = ("eta", "e_q", "n_F", "F_ext")
 _ETA, _EQ, _FN, _FX = range(_N, _N + 4)
 _S = _N + 4
+#: the rigid contact's arm (CONTROL.md §4): mass [kg], stiffness [N/m], damping [N·s/m]
+ARM = (1.5, 2000.0, 20.0)
 #: the state slots by name (the handle's position and rate, the drum's angle and rate, the
 #: force loop's integral)
 SLOTS = {"x": _X, "v": _V, "q": _Q, "q_dot": _QD, "i": _I}
@@ -58,9 +62,10 @@ def _e(i: int) -> np.ndarray:
     return v
 
 
-def _plant(p: Params, arm: tuple[float, float, float], dt: float):
-    """The handle and the drum: ``z = (x, v, q, q')``, one period of ZOH drum torque and of
-    ZOH external force on the handle (their columns)."""
+def plant_matrices(p: Params, arm: tuple[float, float, float], dt: float):
+    """The handle and the drum, ``z = (x, v, q, q')``, over ``dt`` [s] of zero-order-held drum
+    torque and external force on the handle: ``((Phi (4, 4), Gam (4,) per N·m, Gam_F (4,) per
+    N), constants)``; ``arm`` as in :func:`loop_matrices`."""
     pp, d = p.pantograph, p.drive
     c, r = p.c, d.r_p1
     m_bar = float(dy.mass_matrix(p, np.zeros(2))[0, 0]) / (c * pp.l3) ** 2
@@ -96,6 +101,7 @@ class LoopMatrices(NamedTuple):
     tau_s: np.ndarray  #: (N_STATE + len(INPUTS),) the torque's row beside F_cmd
     tau_F: float  #: [N·m/N] the torque per newton of commanded force
     i_row: np.ndarray  #: (N_STATE + len(INPUTS),) the integral's row (anti-windup)
+    qd_des: np.ndarray  #: (N_STATE + len(INPUTS),) the drum rate set point's row [rad/s]
 
     def linear_map(self) -> np.ndarray:
         """The one-period map on the states and inputs, no limits (N_STATE, N_STATE + 4)."""
@@ -108,7 +114,7 @@ def loop_matrices(
     feedback: str,
     *,
     B_v: float = 10.0,
-    arm: tuple[float, float, float] = (1.5, 2000.0, 20.0),
+    arm: tuple[float, float, float] = ARM,
     force_loop: ForceLoop | None = DEFAULT_FORCE_LOOP,
     sea: SEAGains = DEFAULT_SEA,
     observer_gain: float = OBSERVER_GAIN,
@@ -120,7 +126,7 @@ def loop_matrices(
     noise ``n_F`` [N] (``sensor``) and an external tangential force ``F_ext`` [N] on the
     handle; ``arm`` is (mass [kg], stiffness [N/m], damping [N·s/m]) of the rigid contact;
     the other keywords are the controller's (:class:`uhp.control.InteractionController`)."""
-    (Phi, Gam, Gam_F), k = _plant(p, arm, dt)
+    (Phi, Gam, Gam_F), k = plant_matrices(p, arm, dt)
     x_m = _e(_X) + (0.0 if feedback == "truth" else _e(_ETA))  # the position fed back
     q_m = _e(_Q) + _e(_EQ)  # the encoder's reading
     _, b_v, b_a, a = TrackingFilter().coefficients(dt)
@@ -158,7 +164,7 @@ def loop_matrices(
     b_tau = np.zeros(_N)
     b_tau[:4] = Gam
     tau_F = (k["k_tors"] + sea.Kp) / k["K_F"]
-    return LoopMatrices(A, b_tau, F_cmd, tau_s, tau_F, i_new)
+    return LoopMatrices(A, b_tau, F_cmd, tau_s, tau_F, i_new, qd_des)
 
 
 def closed_loop_map(p: Params, K_v: float, feedback: str, **kw) -> np.ndarray:
