@@ -114,6 +114,20 @@ def _feedback_at(P, V=(0.0, 0.0, 0.0), F_h=(0.0, 0.0, 0.0)):
     return Feedback(P, np.asarray(V, float), tangential(np.asarray(F_h, float), e), e)
 
 
+@pytest.mark.parametrize("feedback, want", [("virtual", 0.0), ("sensor", -3.0),
+                                             ("sensor-inclinometer", -3.0)])  # fmt: skip
+def test_feedback_takes_the_force_from_its_source(feedback, want):
+    """At rest with a force sensor reading 3 N along x (the handle static, so the estimator
+    sees no force): `sensor` feeds back the sensor's F_h = -F_Cn, `virtual` the estimate's."""
+    ctrl = InteractionController(NOMINAL, Transparency(), feedback=feedback)
+    ctrl.reset()
+    r = dict(q_m1=0.0, q_m2=0.0, n_SA=0.0, n_SB=0.0, incl_x=0.0, incl_y=0.0, F_Cn_x=3.0,
+             F_Cn_y=0.0, F_Cn_z=0.0, tau_m1=0.0, tau_m2=0.0)  # fmt: skip
+    for k in range(300):
+        ctrl.step(k * 1e-3, dict(r, t=k * 1e-3))
+    assert ctrl.log()["fb_F_h_x"][-1] == pytest.approx(want, abs=1e-6)  # exact inputs
+
+
 def test_assist_is_zero_in_the_tunnel_and_pulls_outside():
     from uhp.control import AssistAsNeeded
 
@@ -309,6 +323,117 @@ def test_linearised_limit_is_the_twins_small_signal_limit(feedback, monkeypatch)
         early = np.ptp(x[(t >= 3.0) & (t < 4.0)])
         late = np.ptp(x[(t >= 7.0) & (t < 8.0)])
         assert (late > early or tripped) == grows, (factor, early, late, tripped)
+
+
+_NO_LIMITS = SafetyLimits(force_max=1e4, tau_peak=1e4, tau_rms=1e4, tau_rate=1e9)
+
+
+def test_reduced_loop_without_limits_is_the_linear_map():
+    """The reduced-order loop (uhp.control.describing) with its limits lifted, no noise and no
+    friction is the linear map stepped (rounding only); the drum's Coulomb friction (which the
+    linear loop takes as cancelled by its feedforward) slows the pulse's decay on virtual;
+    with the limits, at K_v = 2000 N/m on truth, the
+    pulse drives it into the torque limits and a self-sustained oscillation (over 10 mm peak
+    to peak, capped force) where the linear map decays."""
+    from uhp.control.describing import CRITERION, reduced_pulse_response
+    from uhp.control.linear import N_STATE, loop_matrices
+
+    r = reduced_pulse_response(NOMINAL, 1000.0, "virtual", limits=_NO_LIMITS, friction=False)
+    T = loop_matrices(NOMINAL, 1000.0, "virtual").linear_map()
+    s, x = np.zeros(T.shape[1]), []
+    pulse = (r.t >= CRITERION.at) & (r.t < CRITERION.at + CRITERION.length)
+    for on in pulse:
+        s[-1] = CRITERION.size if on else 0.0  # F_ext, the last input
+        x.append(s[0])
+        s[:N_STATE] = T @ s
+    np.testing.assert_allclose(r.x, x, rtol=0, atol=1e-12)
+    assert not r.capped.any() and np.ptp(r.x) > 1e-3  # the pulse moved it
+    assert reduced_pulse_response(NOMINAL, 1000.0, "virtual", limits=_NO_LIMITS).p2p > r.p2p
+    sat = reduced_pulse_response(NOMINAL, 2000.0, "truth")
+    lin = reduced_pulse_response(NOMINAL, 2000.0, "truth", limits=_NO_LIMITS, friction=False)
+    assert sat.p2p > 10e-3 and sat.capped[sat.t >= 3.0].any() and np.max(np.abs(sat.tau)) == 4.0
+    late, early = (np.ptp(lin.x[(lin.t >= a) & (lin.t < a + 1.0)]) for a in (7.0, 3.0))
+    assert late < 0.5 * early
+
+
+def test_estimate_noise_is_the_propagated_potentiometer_noise():
+    """The online estimator's handle position error at rest (measured) is the potentiometers'
+    noise and quantisation through the lever: c (sigma² + step²/12)^½ along x (each drum's
+    potentiometer moves the handle c = 3.2 times its elongation at the rest pose); 20000
+    samples estimate a standard deviation to 0.5 %, so 3 %."""
+    from uhp.control.describing import estimate_noise
+
+    sd, step = 20e-6, 60e-3 / 4096
+    noise = estimate_noise(NOMINAL, pot_std=sd, pot_step=step, enc_step=0.0)
+    assert noise.eta == pytest.approx(NOMINAL.c * math.sqrt(sd**2 + step**2 / 12), rel=0.03)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("feedback", ["virtual", "sensor", "truth"])
+def test_sweep_agrees_with_the_prediction(feedback):
+    """The sweep's figure on truth seeds 0-3 is within 20 % of the prediction made without
+    the twin (uhp.control.describing: the linearised loop with the torque and force limits and
+    the drum's friction on the sweep's criterion, or the noise's crossing if lower).  On
+    sensor and truth the criterion jumps (a limit cycle), so two runs bracket the figure: the
+    twin passes at 0.8 of the prediction and fails at 1.2.  On virtual the peak-to-peak rises
+    slowly with K_v and the noise moves it across 0.5 mm back and forth near the figure (seed
+    1 fails at 848 N/m and passes at 881 with 0.493 mm): there the sweep itself runs, as
+    ``uhp control`` does, and its figure is compared."""
+    from uhp.control.describing import predicted_limit
+
+    K_pred, censored, _, _ = predicted_limit(NOMINAL, feedback, ex.loop_noise(NOMINAL, feedback))
+    assert not censored
+    for seed in range(4):
+        robot = truth_params(NOMINAL, seed)
+        if feedback == "virtual":
+            K = ex.stability_sweep(NOMINAL, robot, feedback, seed=seed)[0]
+            assert abs(K / K_pred - 1.0) <= 0.2, (seed, K, K_pred)
+            continue
+        for factor, want in ((0.8, True), (1.2, False)):
+            stable, p2p, *_ = ex.pulse_response(NOMINAL, robot, feedback, factor * K_pred)
+            assert stable == want, (seed, factor, K_pred, p2p)
+
+
+@pytest.mark.slow
+def test_virtual_sweep_figure_is_a_settling_time():
+    """On virtual the sweep's figure is neither an instability nor the noise: at K_v = 1300
+    N/m (1.4 times the figure, 0.6 of the linear limit) the 8 s run fails the criterion with the
+    spec's sensors and as much without any sensor noise (within 15 %), without a capped
+    force or a trip, yet the response decays (its last second under a fifth of its first in
+    the window) and a 16 s run (the same criterion on its last 5 s) passes."""
+    from uhp.twin.sensors import SensorConfig
+
+    runs = [ex.pulse_response(NOMINAL, ROBOT, "virtual", 1300.0, sensors=s)
+            for s in (ex.SPEC_SENSORS, SensorConfig.noiseless())]  # fmt: skip
+    (stable, p2p, sat, tripped, log), (stable_0, p2p_0, *_) = runs
+    assert not stable and not stable_0 and not sat and not tripped
+    assert p2p_0 == pytest.approx(p2p, rel=0.15)
+    x, t = log["true_P_Cn_x"].to_numpy(), log["t"].to_numpy()
+    assert np.ptp(x[t >= 7.0]) < 0.2 * np.ptp(x[(t >= 3.0) & (t < 4.0)])
+    assert ex.pulse_response(NOMINAL, ROBOT, "virtual", 1300.0, end=16.0)[0]
+
+
+@pytest.mark.slow
+def test_noise_response_is_the_twins():
+    """Without the pulse, near the virtual sweep's figure (900 N/m), the twin's handle moves by
+    what the linear loop driven by the estimate's noise predicts (uhp.control.describing):
+    within 30 % per seed (one 5 s window's peak-to-peak scatters by 12.5 %, 1 sigma, in the
+    linear loop), and by under a fifth of the criterion's 0.5 mm; its drum torques chatter by
+    the predicted RMS within 20 % (5 s of 1 kHz samples: a sampling error of a few %; the
+    linear loop leaves out the friction and the torque's rate limit)."""
+    from uhp.control.describing import noise_peak_to_peak, noise_torque_std
+
+    noise = ex.loop_noise(NOMINAL, "virtual")
+    want = noise_peak_to_peak(NOMINAL, 900.0, "virtual", noise)
+    tau_sd = noise_torque_std(NOMINAL, 900.0, "virtual", noise)
+    for seed in (0, 1):
+        log = ex.pulse_response(NOMINAL, truth_params(NOMINAL, seed), "virtual", 900.0,
+                                seed=seed, pulse=False)[-1]  # fmt: skip
+        last = log["t"].to_numpy() >= 3.0
+        assert np.ptp(log["true_P_Cn_x"].to_numpy()[last]) == pytest.approx(want, rel=0.3)
+        for j in (1, 2):
+            assert np.std(log[f"true_tau_m{j}"].to_numpy()[last]) == pytest.approx(tau_sd, rel=0.2)
+    assert want < 0.2 * ex.STABLE_P2P
 
 
 @pytest.mark.slow
