@@ -9,16 +9,14 @@ CONTROL.md §5.  About a minute per seed.
     python scripts/control_seeds.py 0 --params identified.toml
     python scripts/control_seeds.py --identified --exercise guidance,transparency
 
-``--identified`` identifies each seed's robot first from its twin logs, as
-scripts/identification_seeds.py does (uhp identify: motors, Pantograph, pretension), and runs
+``--identified`` identifies each seed's robot first by the paper's protocol on its twin logs
+(:func:`uhp.protocol.identify_on_twin`, what ``uhp control`` does by default), and runs
 the controllers on that set.
 """
 
 from __future__ import annotations
 
 import argparse
-import os
-import sys
 
 import pandas as pd
 
@@ -56,14 +54,12 @@ def combined(tables: dict) -> str:
 
 
 def _identified(seed: int):
-    """The parameter set ``uhp identify`` finds from seed ``seed``'s twin logs."""
-    sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-    from identification_seeds import logs_for
+    """The parameter set the paper's protocol identifies on truth seed ``seed`` (what ``uhp
+    validate`` and ``uhp control`` use by default)."""
+    from uhp.protocol import identify_on_twin
+    from uhp.twin.truth import truth_params
 
-    from uhp.identify import identify_logs
-
-    _, logs = logs_for(nominal(), seed)
-    return identify_logs(logs, nominal(), "all").params
+    return identify_on_twin(nominal(), truth_params(nominal(), seed), seed).params
 
 
 def main(argv: list[str] | None = None) -> int:

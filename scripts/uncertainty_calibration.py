@@ -15,8 +15,14 @@ Printed, per column: the fraction of samples within 2 standard uncertainties (ta
 mean uncertainty and each part's RMS, pooled over all seeds; and the spread of the per-seed
 fractions.
 
+With ``--identified`` each seed's set is instead the one the paper's protocol identifies on
+that truth robot (:func:`uhp.protocol.identify_on_twin`, what ``uhp validate`` estimates
+with), and its uncertainty the identified file's ``[covariance]`` (:func:`uhp.identify.annex`)
+completed by the tolerances of what it does not identify.
+
     PYTHONPATH=src python scripts/uncertainty_calibration.py --seeds 0:200
     PYTHONPATH=src python scripts/uncertainty_calibration.py --seeds 1000:1100   # tuning seeds
+    PYTHONPATH=src python scripts/uncertainty_calibration.py --seeds 0:100 --identified
 """
 
 from __future__ import annotations
@@ -51,11 +57,32 @@ def truth_of(p, log) -> np.ndarray:
     return np.column_stack([P, F, f.F_Cn_true])
 
 
-def one_seed(seed: int) -> dict:
+def identified(seed: int):
+    """The protocol's identified set on truth seed ``seed``, its covariance (the estimates'
+    parameters only: the motors do not enter them), and the truth robot."""
+    from uhp.identify import annex
+    from uhp.protocol import identify_on_twin
+
+    robot = truth_params(nominal(), seed)
+    ident = identify_on_twin(nominal(), robot, seed)
+    table = annex(ident)["covariance"]
+    keep = [i for i, n in enumerate(table["names"]) if not n.startswith("motor.")]
+    own = U.ParameterCovariance(
+        tuple(table["names"][i] for i in keep),
+        np.asarray(table["std"])[keep],
+        np.asarray(table["corr"])[np.ix_(keep, keep)],
+    )
+    return ident.params, own.merged(U.tolerance_covariance(ident.params)), robot
+
+
+def one_seed(seed: int, identify: bool = False) -> dict:
     """Sums over one seed's logs, per column: n, within 2 sigma, err², sigma, parts²."""
-    p = nominal()
-    cov = U.tolerance_covariance(p)
-    robot = truth_params(p, seed)
+    if identify:
+        p, cov, robot = identified(seed)
+    else:
+        p = nominal()
+        cov = U.tolerance_covariance(p)
+        robot = truth_params(p, seed)
     acc = {k: np.zeros(9) for k in ("n", "in2", "err2", "sd", *PARTS)}
     for name, blocks in JUDGED.items():
         log = simulate_log(name, robot, SPEC_SENSORS, seed=seed)
@@ -82,12 +109,11 @@ def one_seed(seed: int) -> dict:
     return {k: v.tolist() for k, v in acc.items()}
 
 
-def table(results: dict[int, dict]) -> str:
+def table(results: dict[int, dict], what: str = "nominal set, spec §6 tolerance covariance") -> str:
     tot = {k: np.sum([r[k] for r in results.values()], axis=0) for k in results[min(results)]}
     frac = np.array([np.array(r["in2"]) / np.maximum(r["n"], 1) for r in results.values()])
     lines = [
-        f"{len(results)} truth seeds ({min(results)}-{max(results)}), nominal set, spec §6 "
-        "tolerance covariance and sensors",
+        f"{len(results)} truth seeds ({min(results)}-{max(results)}), {what}, spec §6 sensors",
         "",
         "| column | samples | within 2σ | mean σ / RMS error | RMS error | mean σ | per-seed "
         "within 2σ: 5 % / median / 95 % | RMS of the parts: sensor, bow, parameters, model |",
@@ -113,6 +139,7 @@ def main() -> None:
     ap.add_argument("--seeds", default="0:200", help="start:stop of the truth seeds")
     ap.add_argument("--jobs", type=int, default=1, help="worker processes")
     ap.add_argument("--cache", type=Path, help="JSON file of per-seed sums (reused, extended)")
+    ap.add_argument("--identified", action="store_true", help="each seed's identified set")
     args = ap.parse_args()
     a, b = (int(x) for x in args.seeds.split(":"))
     results: dict[int, dict] = {}
@@ -121,12 +148,18 @@ def main() -> None:
     todo = [s for s in range(a, b) if s not in results]
     t0 = time.perf_counter()
     with ProcessPoolExecutor(args.jobs) as pool:
-        for seed, r in zip(todo, pool.map(one_seed, todo), strict=True):
+        runs = pool.map(one_seed, todo, [args.identified] * len(todo))
+        for seed, r in zip(todo, runs, strict=True):
             results[seed] = r
             if args.cache:
                 args.cache.write_text(json.dumps(results))
     results = {s: results[s] for s in range(a, b)}
-    print(table(results))
+    what = (
+        "the protocol's identified set per seed, its [covariance] and the tolerances of the rest"
+        if args.identified
+        else "nominal set, spec §6 tolerance covariance"
+    )
+    print(table(results, what))
     print(f"\n({len(todo)} seeds computed in {time.perf_counter() - t0:.0f} s)")
 
 

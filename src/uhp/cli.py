@@ -969,8 +969,9 @@ _EPILOG_CONTROL = """\
 Runs the interaction-control exercises of CONTROL.md §5 (guidance, transparency, admittance,
 assist, coupled_stability, safety) on the digital twin, each law on each feedback source
 (virtual: the online estimator alone; sensor: the handle's force sensor; truth: the twin's true
-signals, the bound), and prints the comparison table.  The controllers use --params (default:
-the built-in nominal set, which uhp validate estimates with); the truth robot is drawn around
+signals, the bound), and prints the comparison table.  The controllers use the set uhp
+validate estimates with: identified by the paper's protocol on the twin's logs of the truth
+robot (--no-identify: the built-in nominal set), or --params; the truth robot is drawn around
 --truth-params (default: the nominal set) with the spec's tolerances (--truth-seed).  Writes
 DIR/table.csv, DIR/table.md and DIR/logs/*.parquet (the true signals, the readings and the
 controller's set points, feedback and safety mode), DIR/figures/ and DIR/report.html.
@@ -1010,6 +1011,15 @@ def _cmd_control(args: argparse.Namespace) -> int:
         base, base_source = _load(args.truth_params)
     robot = truth_params(base, args.truth_seed)
     seed = 0 if args.truth_seed is None else args.truth_seed
+    if args.params is None and args.identify:  # what uhp validate estimates with
+        from .identify import IdentificationError
+        from .protocol import identify_on_twin
+
+        try:
+            p = identify_on_twin(p, robot, seed).params
+        except IdentificationError as exc:
+            raise _BadInput(f"the protocol's identification failed: {exc}") from exc
+        p_source = "identified on the twin's protocol logs of the truth robot (uhp validate's)"
     seed_text = "none (nominal robot)" if args.truth_seed is None else args.truth_seed
     print(f"controllers: {p_source}; truth robot: {base_source} with the spec's tolerances, "
           f"seed {seed_text}")  # fmt: skip
@@ -1046,6 +1056,13 @@ def _add_control(verbs: argparse._SubParsersAction) -> None:
         description="Interaction-control exercises on the digital twin (CONTROL.md).",
         epilog=_EPILOG_CONTROL,
         formatter_class=_Formatter,
+    )
+    ctl.add_argument(
+        "--no-identify",
+        dest="identify",
+        action="store_false",
+        help="without --params, the controllers use the nominal set instead of the set the "
+        "paper's protocol identifies on the truth robot",
     )
     ctl.add_argument(
         "--exercise", type=_csv_choice(EXERCISES, "exercise"), default=list(EXERCISES),

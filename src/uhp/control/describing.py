@@ -203,7 +203,9 @@ def reduced_pulse_response(
         n_sub = 10  # sub-periods: the friction's slope F_c c_f over I_m is ~1 ms
         (Phi, Gam, Gam_F), _ = plant_matrices(p, kw.get("arm", ARM), dt / n_sub)
         sea = kw.get("sea", DEFAULT_SEA)
-        fr = _Friction(p.motor.F_c, p.motor.c_f, sea.coulomb_feedforward, n_sub, Phi, Gam, Gam_F)
+        fr = _Friction(
+            p.motors[0].F_c, p.motors[0].c_f, sea.coulomb_feedforward, n_sub, Phi, Gam, Gam_F
+        )
     t = c.start + dt * np.arange(round((c.end - c.start) / dt))
     inputs = (noise or LoopNoise()).draw(np.random.default_rng(seed), t.shape)
     inputs[:, _IN["F_ext"] - N_STATE] = np.where((t >= c.at) & (t < c.at + c.length), c.size, 0)
