@@ -416,8 +416,10 @@ _EPILOG_VALIDATE = """\
 Runs the paper's protocol on the digital twin (spec §7, paper §5).  A truth robot is drawn
 around --truth-params (default: the built-in nominal set) with the spec's seeded tolerances
 (--truth-seed), and logged through the spec §6 sensors.  First the identification logs a lab
-records (the motors with the Pantograph locked, a sweep of the workspace, the Pantograph moved
-through its force sensor) are simulated on it and identified (uhp identify), starting from
+records (known weights pulling the handle with the drums held, a tension meter on a cable, the
+motors with the Pantograph locked, the cables unhooked and the handle moved by hand, a
+calibration jig, a sweep of the workspace, the Pantograph moved through its force sensor;
+docs/identification.md) are simulated on it and identified (uhp identify), starting from
 --params (default: the nominal set); then the four validation experiments (kinematics, drive,
 pantograph, whole) are estimated with the identified set and with --params, side by side.
 --no-identify skips the identification and estimates with --params alone; the truth robot is
