@@ -63,11 +63,12 @@ def test_validate_writes_everything(tmp_path, capsys):
 @pytest.mark.slow
 def test_validate_without_identification_judges_the_given_set(tmp_path, capsys):
     """--no-identify estimates with --params alone, on a truth robot drawn around the nominal
-    set (not around --params): a set with a wrong pretension shows its error."""
+    set (not around --params): a set with springs 5 % too stiff shows its error."""
     bad = tmp_path / "bad.toml"
     p = nominal()
+    stiff = tuple(1.05 * k for k in p.drive.k_S)
     bad.write_text(
-        dump_params(dataclasses.replace(p, drive=dataclasses.replace(p.drive, T0=150.0)))
+        dump_params(dataclasses.replace(p, drive=dataclasses.replace(p.drive, k_S=stiff)))
     )
     runs = {}
     for name, params in (("nominal", []), ("bad", ["--params", str(bad)])):
@@ -84,5 +85,5 @@ def test_validate_without_identification_judges_the_given_set(tmp_path, capsys):
     )
     assert (
         runs["bad"].loc[f_tr, "uhp_truth"].item()
-        > 3 * runs["nominal"].loc[f_tr, "uhp_truth"].item()
+        > 2 * runs["nominal"].loc[f_tr, "uhp_truth"].item()
     )

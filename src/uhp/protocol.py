@@ -78,12 +78,16 @@ class Procedure:
     runs: int = 1
 
 
-def _scenario_log(make: Callable[[Params, int], Scenario]) -> Callable[..., pd.DataFrame]:
-    """A :attr:`Procedure.log` that simulates the scenario ``make(p, seed)``."""
+def _scenario_log(
+    make: Callable[[Params, int], Scenario], *, on_truth: bool = False
+) -> Callable[..., pd.DataFrame]:
+    """A :attr:`Procedure.log` that simulates the scenario ``make(p, seed)`` (``on_truth``:
+    ``make(robot.params, seed)``, for a fixture that fits the real robot, not its model)."""
 
     def log(p: Params, robot: TruthRobot, seed: int, noise: int, errors: SensorErrors):
+        sc = make(robot.params if on_truth else p, seed)
         return simulate_log(
-            make(p, seed), robot, SPEC_SENSORS, seed=seed, noise_seed=noise, sensor_errors=errors
+            sc, robot, SPEC_SENSORS, seed=seed, noise_seed=noise, sensor_errors=errors
         )
 
     return log
@@ -112,7 +116,9 @@ PROCEDURES: tuple[Procedure, ...] = (
     Procedure("tension-meter", _lab_log("tension-meter", 5.0)),
     Procedure("motor", _scenario_log(lambda p, s: motor_excitation(p, duration=20.0, seed=s)), 2),
     Procedure("cables-unhooked", _lab_log("cables-unhooked", 40.0)),
-    Procedure("jig", _scenario_log(lambda p, s: calibration_jig(p, seed=s))),
+    # the jig's pins fix the handle's x, y and leave its height free: the twin's clamp (a stiff
+    # spring in 3-D) must hold it on the real robot's own sphere, not the model's
+    Procedure("jig", _scenario_log(lambda p, s: calibration_jig(p, seed=s), on_truth=True)),
     Procedure(
         "workspace", _scenario_log(lambda p, s: workspace_excitation(p, duration=40.0, seed=s))
     ),
