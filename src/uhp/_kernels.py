@@ -1050,3 +1050,10 @@ _mass_terms_i = _compiled(
 _eom_terms_i = _compiled(
     eom_terms, inline=True, mass_terms=_mass_terms_i, gravity_terms=_gravity_terms
 )
+
+
+def kernel_array(x: np.ndarray) -> np.ndarray:
+    """``x`` as the one array type every kernel is compiled for: float64, C-contiguous and
+    writeable (a read-only view, e.g. from ``np.broadcast_to`` or a DataFrame, would compile
+    each kernel a second time: seconds on a first run)."""
+    return np.require(x, np.float64, ("C", "W"))

@@ -294,10 +294,10 @@ def solve_transmission_point(
     a = np.broadcast_to(a, shape).ravel()
     b = np.broadcast_to(b, shape).ravel()
     P, flags, its = K.solve_drive(
-        np.ascontiguousarray(q[:, 0]),
-        np.ascontiguousarray(q[:, 1]),
-        np.ascontiguousarray(a),
-        np.ascontiguousarray(b),
+        K.kernel_array(q[:, 0]),
+        K.kernel_array(q[:, 1]),
+        K.kernel_array(a),
+        K.kernel_array(b),
         model(p),
         tol,
         max_iter,

@@ -96,10 +96,10 @@ def estimate_kinematics(
     shape = np.broadcast_shapes(q.shape[:-1], a.shape)
     q = np.broadcast_to(q, (*shape, 2)).reshape(-1, 2)
     OUT, flags = K.kinematic_chain(
-        np.ascontiguousarray(q[:, 0]),
-        np.ascontiguousarray(q[:, 1]),
-        np.ascontiguousarray(np.broadcast_to(a, shape).ravel()),
-        np.ascontiguousarray(np.broadcast_to(b, shape).ravel()),
+        K.kernel_array(q[:, 0]),
+        K.kernel_array(q[:, 1]),
+        K.kernel_array(np.broadcast_to(a, shape).ravel()),
+        K.kernel_array(np.broadcast_to(b, shape).ravel()),
         model(p),
         K.SOLVE_TOL,
         K.MAX_ITER,
