@@ -264,13 +264,9 @@ def _scalar_rows(ident: IdentifyResult, truth: Params, prior: Params) -> list[tu
     """The identified scalar parameters with the standard errors the identified file records
     (:func:`uhp.identify.annex`)."""
     cov = annex(ident)["covariance"]
-    rows = []
-    for name, se in zip(cov["names"], cov["std"], strict=True):
-        rows.append(
-            (name, parameter_values(truth, (name,))[0], parameter_values(prior, (name,))[0],
-             parameter_values(ident.params, (name,))[0], se)
-        )  # fmt: skip
-    return rows
+    names = cov["names"]
+    values = [parameter_values(q, names) for q in (truth, prior, ident.params)]
+    return list(zip(names, *values, cov["std"], strict=True))
 
 
 def _base_rows(ident: IdentifyResult, truth: Params, prior: Params) -> list[tuple]:

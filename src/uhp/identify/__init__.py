@@ -400,21 +400,20 @@ def _motor_entries(res: IdentifyResult) -> list[tuple[str, str, float]]:
     scaled = res.scales is not None and bool(np.all(np.isfinite(res.scales.spring_sums)))
     for j, est in enumerate(res.motor.motors):
         mo = res.params.motors[j]
-        # the drum's torque gain g = gK / (r² K): with K measured, its error is K's and gK's
-        g_rel = math.nan
+        # with the spring sum K measured, k_t = k_t_reported / g and the drum's torque gain
+        # g = gK / (r² K) share one relative error, K's and gK's (torque_constant_se)
+        k_t_se = g_rel = math.nan
         if scaled:
-            k = res.scales.names.index(f"drive.spring_sum_{j + 1}")
-            g_rel = math.hypot(res.scales.std[k] / res.scales.values[k],
-                               est.products_se[3] / est.products[3])  # fmt: skip
+            rel = est.products_se[3] / est.products[3]
+            k_t_se = torque_constant_se(res.scales, j, rel, mo.k_t)
+            g_rel = k_t_se / mo.k_t
         for i, name in enumerate(("I_m", "B_m", "F_c", "c_f", "k_t")):
             if name == "I_m" and not est.inertia_fitted:
                 continue
             name_j, proc = f"motor.drum{j + 1}.{name}", _MOTOR_PROCEDURE
             se = float(getattr(est, f"{name}_se"))
             if scaled and name == "k_t":
-                rel = est.products_se[3] / est.products[3]
-                se = torque_constant_se(res.scales, j, rel, mo.k_t)
-                proc = res.scales.provenance[name_j]
+                se, proc = k_t_se, res.scales.provenance[name_j]
             elif scaled and i < 3:  # a product g X over the measured gain
                 se = getattr(mo, name) * math.hypot(est.products_se[i] / est.products[i], g_rel)
                 proc = _MOTOR_PROCEDURE.replace("spring sum assumed", "spring sum measured")
