@@ -27,6 +27,7 @@ import types
 import numba
 import numpy as np
 
+from . import _jit_cache  # noqa: F401 (keys Numba's cache on this module's imports)
 from .model import CABLE_AXIS
 
 MAX_ITER = 30

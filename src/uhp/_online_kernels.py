@@ -29,6 +29,7 @@ from typing import NamedTuple, get_args, get_type_hints
 import numba
 import numpy as np
 
+from . import _jit_cache  # noqa: F401 (keys Numba's cache on this module's imports)
 from . import _kernels as K
 from ._kernels import (
     chain_fast,

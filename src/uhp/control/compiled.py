@@ -17,6 +17,7 @@ import numba
 import numpy as np
 from numba.experimental import jitclass
 
+from .. import _jit_cache  # noqa: F401 (keys Numba's cache on this module's imports)
 from .. import _online_kernels as OK
 from ..online import OnlineEstimator
 from ..params import Params

@@ -29,6 +29,7 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
+from .. import _jit_cache  # noqa: F401 (keys Numba's cache on this module's imports)
 from .. import _kernels as K
 from .. import _online_kernels as OK
 from ..model import CABLE_AXIS, model

@@ -33,6 +33,7 @@ from typing import NamedTuple
 import numba
 import numpy as np
 
+from .. import _jit_cache  # noqa: F401 (keys Numba's cache on this module's imports)
 from .. import _kernels as K
 
 __all__ = [

@@ -46,6 +46,7 @@ from typing import Any, NamedTuple
 import numba
 import numpy as np
 
+from .. import _jit_cache  # noqa: F401 (keys Numba's cache on this module's imports)
 from ..model import model
 from ..params import Params
 from .physics import N_SPRING, N_TRUTH, TRUTH_COLUMNS, TwinConstants, rhs, rk4_period, truth_row

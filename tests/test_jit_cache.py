@@ -1,0 +1,92 @@
+"""Numba's on-disk cache is keyed on every source a kernel imports (uhp._jit_cache).
+
+The failure it prevents was seen in CI: kernels of ``_online_kernels.py`` cached by an older
+install, whose ``_kernels.py`` had another Model layout, were loaded after an upgrade (Numba keys
+a kernel on its own file only), and every online estimate came out NaN.
+"""
+
+from __future__ import annotations
+
+import importlib
+import os
+import pkgutil
+import subprocess
+import sys
+from pathlib import Path
+
+from numba.core.registry import CPUDispatcher
+
+import uhp
+from uhp._jit_cache import sources_digest
+
+KERNEL = """\
+import numba
+from pathlib import Path
+
+from uhp._jit_cache import install
+
+install(Path(__file__).parent)
+
+from .constants import GAIN
+
+
+@numba.njit(cache=True)
+def f(x):
+    return GAIN * x
+"""
+
+
+def _run(root: Path) -> str:
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(root), *sys.path])}
+    code = "from pkg.kernel import f; print(f(1.0))"
+    done = subprocess.run(
+        [sys.executable, "-c", code], cwd=root, env=env, capture_output=True, text=True, check=True
+    )
+    return done.stdout.strip()
+
+
+def test_a_cached_kernel_is_recompiled_when_a_module_it_imports_changes(tmp_path):
+    # The kernel's own file is unchanged between the runs; only the constant it froze changes.
+    pkg = tmp_path / "pkg"
+    pkg.mkdir()
+    (pkg / "__init__.py").write_text("")
+    (pkg / "kernel.py").write_text(KERNEL)
+    (pkg / "constants.py").write_text("GAIN = 2.0\n")
+    assert _run(tmp_path) == "2.0"
+    assert any((pkg / "__pycache__").glob("kernel.f-*.nbi")) or os.environ.get("NUMBA_CACHE_DIR")
+    (pkg / "constants.py").write_text("GAIN = 3.0\n")
+    assert _run(tmp_path) == "3.0"
+
+
+def test_the_digest_follows_the_imports_transitively(tmp_path):
+    pkg = tmp_path / "pkg"
+    (pkg / "sub").mkdir(parents=True)
+    (pkg / "__init__.py").write_text("")
+    (pkg / "sub" / "__init__.py").write_text("")
+    (pkg / "a.py").write_text("from . import b\n")
+    (pkg / "b.py").write_text("from .sub.c import X\n")
+    (pkg / "sub" / "c.py").write_text("X = 1\n")
+    (pkg / "unrelated.py").write_text("Y = 1\n")
+    before = sources_digest.__wrapped__(pkg / "a.py", pkg)
+    (pkg / "unrelated.py").write_text("Y = 2\n")
+    assert sources_digest.__wrapped__(pkg / "a.py", pkg) == before
+    (pkg / "sub" / "c.py").write_text("X = 2\n")
+    assert sources_digest.__wrapped__(pkg / "a.py", pkg) != before
+
+
+def test_every_cached_uhp_kernel_is_keyed_on_its_imports():
+    # Imports every module of uhp, then checks each compiled function that Numba caches on disk.
+    # (Reads Numba's private ``_cache``: this is the check that a Numba release which changes
+    # the hook fails here rather than serving stale kernels.)
+    for info in pkgutil.walk_packages(uhp.__path__, "uhp."):
+        if info.name != "uhp.__main__":  # runs the CLI
+            importlib.import_module(info.name)
+    cached = {
+        (name, attr): type(value._cache._impl.locator).__module__
+        for name, module in list(sys.modules.items())
+        if name == "uhp" or name.startswith("uhp.")
+        for attr, value in vars(module).items()
+        if isinstance(value, CPUDispatcher) and type(value._cache).__name__ != "NullCache"
+    }
+    assert len(cached) > 50
+    assert {k: v for k, v in cached.items() if v != "uhp._jit_cache"} == {}
