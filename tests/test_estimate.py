@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from conftest import D1_ZERO, NOMINAL, on_sphere, random_workspace
+from fd import central_jacobian
 from uhp import drive, pantograph
 from uhp.estimate import estimate_kinematics
 from uhp.flags import INVALIDATING, Flag
@@ -42,6 +43,37 @@ def test_fused_chain_equals_composition_of_model_functions():
             )
         np.testing.assert_allclose(est.n_S, n, atol=1e-14)  # measured springs reproduced
         np.testing.assert_allclose(est.P_Tr, P, atol=1e-12)
+
+
+def test_estimated_f_tr_is_the_springs_energy_gradient_and_the_drive_balances_power():
+    """The estimator's F_Tr is -∂U_s/∂P_Tr by finite differences of the spring energy alone
+    (no formula of the estimator), and so, with tau_S = +∂U_s/∂q_m, the drive's power
+    balances: dU_s/dt = tau_S·q̇_m - F_Tr·Ṗ_Tr along a motion.  The span form of the spec's
+    estimators (-Σ T l̂) fails both by up to 0.2 N (docs/model.md, "Span or gradient form")."""
+    p = NOMINAL
+    P, q = random_workspace(p, 2000, seed=22, q_max=2.0)
+    n = drive.spring_elongations(p, P, q)
+    keep = np.all(np.abs(n) <= p.drive.n_max, axis=-1)
+    P, q, n = P[keep], q[keep], n[keep]
+    est = estimate_kinematics(p, q, n[:, 0], n[:, 1])
+    P_est = np.asarray(est.P_Tr)
+
+    # 1e-6 m: truncation ~1e-9 N, rounding ~1e-8 N
+    F_fd = -central_jacobian(lambda X: _spring_energy(p, X, q), P_est, 1e-6)
+    np.testing.assert_allclose(est.F_Tr, F_fd, atol=1e-6)
+    span = drive.transmission_force_span(p, P_est, np.asarray(est.T))
+    assert np.abs(span - F_fd).max() > 0.05  # what the test would see with the span form
+    # Power along a straight motion of the estimated P_Tr and the drums (central difference
+    # over ±h of a linear path: error O(h²) of the energy's third derivative).
+    h, dP, dq = 1e-6, np.array([0.3, -0.2, 0.1]), np.array([0.4, 0.7])
+    e_plus = _spring_energy(p, P_est + h * dP, q + h * dq)
+    dU_dt = (e_plus - _spring_energy(p, P_est - h * dP, q - h * dq)) / (2 * h)
+    power = np.asarray(est.tau_S) @ dq - np.asarray(est.F_Tr) @ dP
+    np.testing.assert_allclose(power, dU_dt, atol=1e-6)
+
+
+def _spring_energy(p, P, q):
+    return drive.spring_energy(p, drive.spring_elongations(p, P, q))
 
 
 def test_scalar_and_batched_shapes():

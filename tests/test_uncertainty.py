@@ -174,17 +174,20 @@ def test_bow_part_matches_its_band():
     assert np.all(np.abs(ratio - 1.0) < 0.15), ratio  # 400 draws: ±7 % (1σ) on a variance
 
 
-def test_model_term_is_the_span_forms_difference(ideal_log):
-    """Perfect sensors, the nominal robot, no parameter uncertainty: the error of F_Tr against
-    the truth is the span form's difference from the energy gradient, which is the term."""
+def test_with_perfect_sensors_f_tr_has_no_model_error(ideal_log):
+    """Perfect sensors, the nominal robot, no parameter uncertainty: the estimated F_Tr is the
+    twin's (both the energy gradient at the same P_Tr), so no model term is left in it; it was
+    up to 0.2 N in z with the span form of the spec's estimators."""
     t, q_m, a, b = _readings(ideal_log)
     parts = U.uncertainty_parts(
         NOMINAL, t, q_m, a, b, covariance=NO_PARAMETERS, sensors=IDEAL_SENSORS
     )
     est = estimate_kinematics(NOMINAL, q_m, a, b)
     err = np.asarray(est.F_Tr) - ideal_log[[f"true_F_Tr_{c}" for c in "xyz"]].to_numpy()
-    assert np.abs(err[:, 2]).max() > 0.01  # there is a difference to see
-    np.testing.assert_allclose(np.sqrt(parts.model[:, 3:6]), np.abs(err), atol=1e-6)
+    span = drive.transmission_force_span(NOMINAL, np.asarray(est.P_Tr), np.asarray(est.T))
+    assert np.abs(span - np.asarray(est.F_Tr))[:, 2].max() > 0.01  # the span form's error
+    assert np.abs(err).max() < 1e-6  # the solve's 1e-14 m on P_Tr, times the stiffness
+    assert np.all(parts.model[:, :6] == 0)
     assert np.all(parts.sensor == 0) and np.all(parts.parameters == 0)
 
 

@@ -45,16 +45,17 @@ def test_scenarios_have_the_papers_conditions(ideal):
 def test_without_noise_or_parameter_error_the_errors_vanish(ideal):
     """Nominal truth, ideal sensors: what is left is the model's own approximations.  Bounds:
     P_Cn 1e-9 m (rounding of the solve); spring forces 0.1 N mean (the differentiator on the
-    drums and the tanh friction's kinks at speed reversals); F_Tr against the truth 0.05 N (the
-    span form against the simulator's gradient form, ≤ 0.1 N tangential, spec §2); F_Cn 0.1 N
-    mean (the differentiator and the span/gradient difference divided by c)."""
+    drums and the tanh friction's kinks at speed reversals); F_Tr against the truth 1e-9 N (the
+    estimator's F_Tr is the simulator's energy gradient, so only the solve's rounding, 1e-15 m,
+    times the stiffness is left: 2e-13 N measured; the spec's span form was 0.05 N off); F_Cn
+    0.03 N mean (the differentiator alone: 0.013 N measured)."""
     m = {n: r.metrics for n, r in ideal.items()}
     for n in ("kinematics", "pantograph", "whole"):
         assert m[n]["P_Cn.max"]["truth"] < 1e-9 and m[n]["P_Cn.max"]["reference"] < 1e-9
     assert m["drive"]["F_S.mean"]["truth"] < 0.1
     for n in ("pantograph", "whole"):
-        assert m[n]["F_Tr.mean"]["truth"] < 0.05
-        assert m[n]["F_Cn.mean"]["truth"] < 0.1
+        assert m[n]["F_Tr.max"]["truth"] < 1e-9
+        assert m[n]["F_Cn.mean"]["truth"] < 0.03
 
 
 def test_with_the_spec_noise_the_paper_is_beaten_where_the_model_allows():

@@ -458,29 +458,29 @@ _P_Tr_at = _compiled(P_Tr_at)
 def drive_row(x, y, z, q1, q2, m):
     """Drive estimates at a solved ``P_Tr = (x, y, z)`` for drum angles ``(q1, q2)``.
 
-    Four cables of model ``m`` (spec §2, Eqs 3, 15 corrected), tensions ``T0 + k n``, span-form
-    ``F_Tr = -Σ T_i l̂_i`` (Eqs 24-27 corrected) with ``l_i = P_Tr - P_i`` from each tangent
-    point, and the row's flag bits (spring over range, slack cable) as a float, which keeps the
-    result a homogeneous tuple.
+    Four cables of model ``m`` (spec §2, Eqs 3, 15 corrected), tensions ``T0 + k n``, the
+    gradient-form ``F_Tr = -Σ T_i ∂n_i/∂P_Tr`` (the force of the springs' energy, whose other
+    gradient is ``tau_S``: the drive's power balances; docs/model.md, "Span or gradient form"),
+    and the row's flag bits (spring over range, slack cable) as a float, which keeps the result
+    a homogeneous tuple.
     """
-    LA, wA, sA, zA, _, _, _ = cable_at(0, x, y, z, m)
-    LB, wB, sB, zB, _, _, _ = cable_at(1, x, y, z, m)
-    LC, wC, sC, zC, _, _, _ = cable_at(2, x, y, z, m)
-    LD, wD, sD, zD, _, _, _ = cable_at(3, x, y, z, m)
+    LA, wA, _, _, gsA, gzA, guA = cable_at(0, x, y, z, m)
+    LB, wB, _, _, gsB, gzB, guB = cable_at(1, x, y, z, m)
+    LC, wC, _, _, gsC, gzC, guC = cable_at(2, x, y, z, m)
+    LD, wD, _, _, gsD, gzD, guD = cable_at(3, x, y, z, m)
     nA = elongation(0, LA, wA, q1, q2, m)
     nB = elongation(1, LB, wB, q1, q2, m)
     nC = elongation(2, LC, wC, q1, q2, m)
     nD = elongation(3, LD, wD, q1, q2, m)
     TA, TB, TC, TD = tension(0, nA, m), tension(1, nB, m), tension(2, nC, m), tension(3, nD, m)
-    aA, aB, aC, aD = TA / LA, TB / LB, TC / LC, TD / LD
-    # tangent points in the world: (s, 0, z) in the xz-plane, (0, s, z) in the yz-plane
-    xA, yA, _ = to_world(0, sA, zA, 0.0)
-    xB, yB, _ = to_world(1, sB, zB, 0.0)
-    xC, yC, _ = to_world(2, sC, zC, 0.0)
-    xD, yD, _ = to_world(3, sD, zD, 0.0)
-    Fx = -(aA * (x - xA) + aB * (x - xB) + aC * (x - xC) + aD * (x - xD))
-    Fy = -(aA * (y - yA) + aB * (y - yB) + aC * (y - yC) + aD * (y - yD))
-    Fz = -(aA * (z - zA) + aB * (z - zB) + aC * (z - zC) + aD * (z - zD))
+    # ∂n_i/∂P_Tr in the world (the wrap's part keeps the arc in the pulley plane)
+    xA, yA, zA = to_world(0, gsA, gzA, guA)
+    xB, yB, zB = to_world(1, gsB, gzB, guB)
+    xC, yC, zC = to_world(2, gsC, gzC, guC)
+    xD, yD, zD = to_world(3, gsD, gzD, guD)
+    Fx = -(TA * xA + TB * xB + TC * xC + TD * xD)
+    Fy = -(TA * yA + TB * yB + TC * yC + TD * yD)
+    Fz = -(TA * zA + TB * zB + TC * zC + TD * zD)
     n_max = m.n_max
     over = (abs(nA) > n_max) | (abs(nB) > n_max) | (abs(nC) > n_max) | (abs(nD) > n_max)
     slack = (TA <= 0.0) | (TB <= 0.0) | (TC <= 0.0) | (TD <= 0.0)

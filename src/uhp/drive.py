@@ -175,8 +175,10 @@ def tensions(p: Params, n_S: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 def transmission_force_span(p: Params, P_Tr: np.ndarray, T: np.ndarray) -> np.ndarray:
     """Transmission force, span form: ``F_Tr = -Σ T_i l̂_i`` [N] (Eqs 24-27, corrected).
 
-    Every cable pulls ``P_Tr`` towards its own tangent point.  This is what the estimators
-    use.  Shape (..., 3).
+    Every cable pulls ``P_Tr`` towards its own tangent point.  The spec's estimators used it;
+    uhp's use the gradient form (:func:`transmission_force_gradient`): with the spring torques
+    ``tau_S = +∂U_s/∂q_m``, only that form balances the drive's power (docs/model.md).  Kept
+    for comparison with the paper.  Shape (..., 3).
     """
     return _span_force(cable_geometry(p, P_Tr), T)
 
@@ -189,8 +191,9 @@ def _span_force(g: CableGeometry, T: np.ndarray) -> np.ndarray:
 def transmission_force_gradient(p: Params, P_Tr: np.ndarray, T: np.ndarray) -> np.ndarray:
     """Transmission force, gradient form: ``F_Tr = -∂U_s/∂P_Tr = -Σ T_i ∂n_i/∂P_Tr`` [N].
 
-    Exact energy gradient (simulators use it: it conserves energy).  It differs from the span
-    form only through the out-of-plane part of the spans; see spec §2.  Shape (..., 3).
+    Exact energy gradient: the estimators, the identification and the simulators use it (it
+    conserves energy).  It differs from the span form only through the out-of-plane part of
+    the spans; see spec §2.  Shape (..., 3).
     """
     return _gradient_force(cable_geometry(p, P_Tr), T)
 
@@ -334,14 +337,20 @@ class DriveState(NamedTuple):
 
 
 def drive_state(
-    p: Params, P_Tr: np.ndarray, q_m: np.ndarray, *, form: Literal["span", "gradient"] = "span"
+    p: Params,
+    P_Tr: np.ndarray,
+    q_m: np.ndarray,
+    *,
+    form: Literal["span", "gradient"] = "gradient",
 ) -> DriveState:
     """Springs, tensions, ``F_Tr`` and ``tau_S`` at ``(P_Tr, q_m)`` (spec §2).
 
     Parameters
     ----------
     form : {"span", "gradient"}
-        Which transmission force: span form (estimators) or energy gradient (simulators).
+        Which transmission force: the energy gradient (the default: what the estimators, the
+        identification and the simulators use, the force whose work the springs' energy and
+        ``tau_S`` balance), or the span form of the spec's estimators (``-Σ T_i l̂_i``).
     """
     g = cable_geometry(p, P_Tr)  # once: elongations and force share it
     n = _elongations(p, g, q_m)

@@ -48,7 +48,7 @@ class KinematicEstimate(NamedTuple):
     P_Tr : (..., 3) transmission point [m]
     n_S : (..., 4) spring elongations ``(n_SA, n_SB, n_SC, n_SD)`` [m]
     T : (..., 4) cable tensions [N]
-    F_Tr : (..., 3) transmission force, span form [N]
+    F_Tr : (..., 3) transmission force, gradient form [N]
     tau_S : (..., 2) spring torques on the drums [N m]
     alpha, phi1, phi2, phi3 : (...) Pantograph angles [rad]
     P_H : (..., 3) joint H [m]
@@ -198,7 +198,7 @@ def estimate_contact_force(
     q : (N, 2) array
         ``(alpha, phi1)`` [rad], e.g. from :func:`estimate_kinematics`.
     F_Tr : (N, 3) array
-        Force of the drive on the Pantograph [N] (span form, from the same estimate).
+        Force of the drive on the Pantograph [N] (gradient form, from the same estimate).
     method : {"inverse-dynamics", "momentum"}
     differentiator : Differentiator or TrackingFilter, optional
         Default ``Differentiator()`` (offline) for inverse dynamics and

@@ -335,7 +335,7 @@ def estimates_to_frame(
     -------
     DataFrame
         ``N`` rows: ``P_Tr_x/y/z`` [m], ``n_SC``, ``n_SD`` [m], ``T_A..T_D`` [N],
-        ``F_Tr_x/y/z`` [N] (span form), ``tau_S1``, ``tau_S2`` [N·m], ``alpha``, ``phi1``,
+        ``F_Tr_x/y/z`` [N] (gradient form), ``tau_S1``, ``tau_S2`` [N·m], ``alpha``, ``phi1``,
         ``phi2``, ``phi3`` [rad], ``P_H_x/y/z`` [m], ``P_Cn_x/y/z`` [m], ``F_Cn_est_x/y/z``
         [N] (tangential part), ``flag`` (int64, :class:`~uhp.flags.Flag` bits, 0 = good).
     """

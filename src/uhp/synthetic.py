@@ -36,7 +36,7 @@ def circle(t: np.ndarray, amplitude: float, frequency: float):
 
 
 def drum_angles_for(p: Params, q: np.ndarray, Q: np.ndarray) -> np.ndarray:
-    """Drum angles ``q_m`` (N, 2) [rad] at which ``J_Trᵀ F_Tr,span(P_Tr(q), q_m) = Q`` [N m].
+    """Drum angles ``q_m`` (N, 2) [rad] at which ``J_Trᵀ F_Tr(P_Tr(q), q_m) = Q`` [N m].
 
     Vectorised Newton from ``q_m = (-x_Tr, y_Tr) / r_p1`` (the springs' rest lengths).
 
@@ -74,7 +74,7 @@ class SyntheticLog(NamedTuple):
     n_SA: np.ndarray  #: (N,) upper spring A [m]
     n_SB: np.ndarray  #: (N,) upper spring B [m]
     P_Tr: np.ndarray  #: (N, 3) true transmission point [m]
-    F_Tr: np.ndarray  #: (N, 3) true transmission force (span form) [N]
+    F_Tr: np.ndarray  #: (N, 3) true transmission force (gradient form) [N]
     F_Cn_t: np.ndarray  #: (N, 3) tangential part of the user's force [N]
 
 

@@ -23,8 +23,9 @@ sum of four independent parts (docs/estimators.md, section 10):
   ``σ = half-width/√3``).  The covariance is factored into independent directions
   (:meth:`ParameterCovariance.directions`); the whole estimator runs once with the parameters
   moved by ``±`` each direction, and the central difference is that direction's contribution.
-* **The estimator's known model errors**: the span form of ``F_Tr`` (spec §2) against the
-  energy gradient the drive exerts, and the unmodelled joint damping of spec §6.
+* **The estimator's known model error**: the Pantograph's unmodelled joint damping of spec §6.
+  (The span form of ``F_Tr``, which the spec's estimators used, was one more, up to 0.2 N in
+  ``z``; the estimators now use the energy gradient the drive exerts, docs/estimators.md §10.)
 
 The motor current does not enter these columns (``uhp estimate`` estimates them from the
 encoders and potentiometers alone), and neither do the motor parameters.
@@ -47,7 +48,6 @@ from scipy.signal import oaconvolve
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import connected_components
 
-from . import drive
 from . import dynamics as dy
 from .differentiator import GAP_TOLERANCE, Differentiator, log_period, runs
 from .estimate import estimate_contact_force, estimate_kinematics
@@ -647,18 +647,14 @@ def _parameter_variance(p, t, q_m, n_SA, n_SB, cov: ParameterCovariance, s: _Set
 
 
 def _model_variance(p: Params, est, f) -> np.ndarray:
-    """``(N, 9)`` variances of the two known model errors of the estimator (module
-    docstring): the span form of ``F_Tr`` against the energy gradient, and the Pantograph's
-    unmodelled joint damping."""
+    """``(N, 9)`` variances of the estimator's known model error (module docstring): the
+    Pantograph's unmodelled joint damping, an unknown generalised torque ``JOINT_DAMPING q̇``
+    (it enters ``F_Cn_est`` only)."""
     out = np.zeros((len(est.alpha), 9))
-    P_Tr, T = np.asarray(est.P_Tr), np.asarray(est.T)
-    dF = np.asarray(est.F_Tr) - drive.transmission_force_gradient(p, P_Tr, T)
-    out[:, 3:6] = dF**2
     if f is not None:
-        zero = np.zeros_like(dF)
-        span = dy.tangential_contact_force(p, f.q, dF, np.zeros_like(f.q))
+        zero = np.zeros((len(est.alpha), 3))
         damp = dy.tangential_contact_force(p, f.q, zero, -JOINT_DAMPING * f.q_dot)
-        out[:, 6:] = span**2 + damp**2
+        out[:, 6:] = damp**2
     return out
 
 
@@ -670,7 +666,7 @@ class UncertaintyParts(NamedTuple):
     sensor : white reading noise (encoder and ADC quantisation, potentiometer noise)
     bow : the potentiometers' static nonlinearity
     parameters : the parameter covariance
-    model : the estimator's known model errors (the span form, the joint damping)
+    model : the estimator's known model error (the joint damping)
     """
 
     sensor: np.ndarray
