@@ -7,6 +7,7 @@ a kernel on its own file only), and every online estimate came out NaN.
 
 from __future__ import annotations
 
+import ast
 import importlib
 import os
 import pkgutil
@@ -17,7 +18,7 @@ from pathlib import Path
 from numba.core.registry import CPUDispatcher
 
 import uhp
-from uhp._jit_cache import sources_digest
+from uhp._jit_cache import imported_files, sources_digest
 
 KERNEL = """\
 import numba
@@ -90,3 +91,28 @@ def test_every_cached_uhp_kernel_is_keyed_on_its_imports():
     }
     assert len(cached) > 50
     assert {k: v for k, v in cached.items() if v != "uhp._jit_cache"} == {}
+
+
+def _ast_imports(path, root):
+    """The reference: the uhp modules that ``path`` imports, read by ``ast`` (slower)."""
+    found = set()
+    for node in ast.walk(ast.parse(path.read_bytes())):
+        if isinstance(node, ast.ImportFrom) and (node.level or node.module.startswith("uhp")):
+            base = path.parent.joinpath(*[".."] * (node.level - 1)) if node.level else root.parent
+            dotted = node.module or ""
+            names = [dotted] + [f"{dotted}.{a.name}" if dotted else a.name for a in node.names]
+        elif isinstance(node, ast.Import):
+            base, names = root.parent, [a.name for a in node.names]
+        else:
+            continue
+        for n in names:
+            stem = base.joinpath(*n.split(".")) if n else base
+            found |= {f.resolve() for f in (stem.with_suffix(".py"), stem / "__init__.py")
+                      if f.is_file() and f.resolve().is_relative_to(root)}  # fmt: skip
+    return found
+
+
+def test_the_import_scan_finds_what_python_s_parser_finds():
+    root = Path(uhp.__file__).resolve().parent
+    for path in sorted(root.rglob("*.py")):
+        assert set(imported_files(path.resolve(), root)) == _ast_imports(path, root), path

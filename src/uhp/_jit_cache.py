@@ -21,15 +21,15 @@ serving stale kernels.
 
 from __future__ import annotations
 
-import ast
 import functools
 import hashlib
+import re
 import warnings
 from pathlib import Path
 
 from numba.core import caching
 
-__all__ = ["install", "sources_digest"]
+__all__ = ["imported_files", "install", "sources_digest"]
 
 _UHP = Path(__file__).resolve().parent
 # Numba's locators that find a writable directory for a source file, in Numba's order (public
@@ -46,23 +46,39 @@ def _module_file(package_dir: Path, dotted: str) -> Path | None:
     return None
 
 
-def _imported_files(path: Path, root: Path) -> set[Path]:
+# ``from .a import b`` / ``from .. import (b, c)`` / ``from uhp.a import b`` / ``import uhp.a``,
+# at any indentation (imports inside functions count).  A regex, not ``ast``: parsing every
+# module a kernel imports took 0.2-0.4 s per import of a kernel module; a match inside a string
+# can only add a dependency (one more file that invalidates the cache), never lose one.
+_FROM = re.compile(r"^[ \t]*from[ \t]+(\.*)([\w.]*)[ \t]+import[ \t]+(\([^)]*\)|[^\n]*)", re.M)
+_IMPORT = re.compile(r"^[ \t]*import[ \t]+([^\n]*)", re.M)
+
+
+@functools.cache
+def imported_files(path: Path, root: Path) -> frozenset[Path]:
     """The files under ``root`` (a package directory) that the module at ``path`` imports."""
-    found: set[Path] = set()
-    for node in ast.walk(ast.parse(path.read_bytes(), filename=str(path))):
-        if isinstance(node, ast.ImportFrom) and node.level:  # from . import x, from ..a import b
-            anchor, dotted = path.parent.joinpath(*[".."] * (node.level - 1)), node.module or ""
-        elif isinstance(node, ast.ImportFrom) and (node.module or "").split(".")[0] == root.name:
-            anchor, dotted = root.parent, node.module or ""
-        elif isinstance(node, ast.Import):
-            found.update(_module_file(root.parent, a.name) for a in node.names)
-            continue
+    text = path.read_text(encoding="utf-8")
+    found: set[Path | None] = set()
+    for dots, dotted, names in _FROM.findall(text):
+        if dots:
+            anchor = path.parent.joinpath(*[".."] * (len(dots) - 1))
+        elif dotted.split(".")[0] == root.name:
+            anchor = root.parent
         else:
             continue
-        # the module itself, and each imported name that is a module (``from . import _kernels``)
-        names = [dotted] + [f"{dotted}.{a.name}" if dotted else a.name for a in node.names]
-        found.update(_module_file(anchor, n) for n in names)
-    return {f.resolve() for f in found if f is not None and f.resolve().is_relative_to(root)}
+        found.add(_module_file(anchor, dotted))
+        names = re.sub(r"#[^\n]*", "", names).strip().strip("()")
+        for name in re.findall(r"\w+(?=\s*(?:as\s+\w+\s*)?(?:,|$))", names.strip()):
+            # each imported name that is a module (``from . import _kernels``)
+            found.add(_module_file(anchor, f"{dotted}.{name}" if dotted else name))
+    for names in _IMPORT.findall(text):
+        names = re.sub(r"#[^\n]*", "", names).strip()
+        for name in re.findall(r"[\w.]+(?=\s*(?:as\s+\w+\s*)?(?:,|$))", names):
+            if name.split(".")[0] == root.name:
+                found.add(_module_file(root.parent, name))
+    return frozenset(
+        f.resolve() for f in found if f is not None and f.resolve().is_relative_to(root)
+    )
 
 
 @functools.cache
@@ -88,7 +104,7 @@ def sources_digest(path: Path, root: Path = _UHP) -> str:
         f = todo.pop()
         if f not in seen:
             seen.add(f)
-            todo.extend(_imported_files(f, root) - seen)
+            todo.extend(imported_files(f, root) - seen)
     h = hashlib.sha256()
     for f in sorted(seen):
         h.update(f.relative_to(root).as_posix().encode() + b"\0" + f.read_bytes() + b"\0")
