@@ -33,10 +33,10 @@ from pathlib import Path
 
 import numpy as np
 
-from . import __version__
-from .flags import Flag
-from .logmap import GAP_TOLERANCE, LogMap, MapError, load_map
-from .params import (
+from .. import __version__
+from ..flags import Flag
+from ..logmap import GAP_TOLERANCE, LogMap, MapError, load_map
+from ..params import (
     PARAM_UNITS,
     ParameterError,
     Params,
@@ -44,8 +44,8 @@ from .params import (
     load_params,
     nominal,
 )
-from .params import nominal_d1_zero as _nominal_d1_zero
-from .readers import LogFormatError, log_format
+from ..params import nominal_d1_zero as _nominal_d1_zero
+from ..readers import LogFormatError, log_format
 
 # The estimators, the twin, SciPy's signal, Numba's kernels and Matplotlib are imported by the
 # commands that need them, so that `uhp --help`, `uhp params` and usage errors answer at once.
@@ -168,8 +168,8 @@ PROGRESS_ROWS = 1_000_000
 
 
 def _cmd_estimate(args: argparse.Namespace) -> int:
-    from . import io as uhp_io
-    from . import stream
+    from .. import io as uhp_io
+    from .. import stream
 
     if log_format(args.output) not in WRITABLE:  # refuse a bad output before any work
         raise _BadInput(f"{args.output}: cannot write TDMS (write .csv, .parquet or .mat)")
@@ -224,7 +224,7 @@ def _uncertainty(args: argparse.Namespace, p: Params):
             "Savitzky-Golay differentiator: leave out --online, --force momentum and "
             "--velocity tracking"
         )
-    from . import uncertainty as unc
+    from .. import uncertainty as unc
 
     tol = unc.tolerance_covariance(p)
     args.uncertainty_source = "spec §6 tolerances around the parameter set"
@@ -287,10 +287,10 @@ def _print_estimate(
 
 
 def _cmd_export_c(args: argparse.Namespace) -> int:
-    from .clib import CFLAGS, CLibraryError, build, params_initialiser
-    from .estimate import MOMENTUM_GAIN
-    from .model import model
-    from .online import c_sources_for, online_config
+    from ..clib import CFLAGS, CLibraryError, build, params_initialiser
+    from ..estimate import MOMENTUM_GAIN
+    from ..model import model
+    from ..online import c_sources_for, online_config
 
     gain = MOMENTUM_GAIN if args.observer_gain is None else args.observer_gain
     try:
@@ -329,7 +329,7 @@ def _cmd_export_mjcf(args: argparse.Namespace) -> int:
     if out.suffix.lower() != ".xml":  # also keeps a slip from overwriting a .toml parameter file
         raise _BadInput(f"{out}: the output must be an .xml file (MJCF)")
     p, p_source = _load(args.params)
-    from . import mjcf
+    from .. import mjcf
 
     xml = mjcf.pantograph_mjcf(p, tendons=not args.no_tendons)
     try:
@@ -482,11 +482,11 @@ def _progress(i: int, n: int, name: str) -> None:
 def _cmd_validate(args: argparse.Namespace) -> int:
     import time
 
-    from . import validation
-    from .identify import IdentificationError, annex
-    from .params import dump_params
-    from .protocol import run_protocol
-    from .report import write_report
+    from .. import validation
+    from ..identify import IdentificationError, annex
+    from ..params import dump_params
+    from ..protocol import run_protocol
+    from ..report import write_report
 
     p, p_source = _load(args.params)
     if args.truth_params is None or str(args.truth_params) == "nominal":
@@ -541,7 +541,7 @@ def _cmd_validate(args: argparse.Namespace) -> int:
 
 def _print_validation(table, args: argparse.Namespace, paths: dict) -> None:
     """The table and its verdicts (identified and nominal), and the files written."""
-    from . import validation
+    from .. import validation
 
     print(validation.table_markdown(table))
     in_paper = ~table["quantity"].str.contains("not in the paper")
@@ -569,12 +569,12 @@ def _print_validation(table, args: argparse.Namespace, paths: dict) -> None:
 
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
-    from . import io as uhp_io
-    from .twin import scenarios
-    from .twin.logs import simulate_log
-    from .twin.procedures import PROCEDURES, procedure_log, robot_sensor_errors
-    from .twin.sensors import SPEC_SENSORS
-    from .twin.truth import truth_params
+    from .. import io as uhp_io
+    from ..twin import scenarios
+    from ..twin.logs import simulate_log
+    from ..twin.procedures import PROCEDURES, procedure_log, robot_sensor_errors
+    from ..twin.sensors import SPEC_SENSORS
+    from ..twin.truth import truth_params
 
     if log_format(args.out) not in WRITABLE:
         raise _BadInput(f"{args.out}: cannot write TDMS (write .csv, .parquet or .mat)")
@@ -643,7 +643,7 @@ examples:
 
 
 def _cmd_identify(args: argparse.Namespace) -> int:
-    from .identify import (
+    from ..identify import (
         IdentificationError,
         annex,
         geometry_logs,
@@ -651,16 +651,16 @@ def _cmd_identify(args: argparse.Namespace) -> int:
         is_locked,
         stages,
     )
-    from .identify.scales import is_tension_log, is_weight_log
-    from .identify.unhooked import is_unhooked_log
-    from .logmap import check_plausible
-    from .params import dump_params
+    from ..identify.scales import is_tension_log, is_weight_log
+    from ..identify.unhooked import is_unhooked_log
+    from ..logmap import check_plausible
+    from ..params import dump_params
 
     if args.output.suffix.lower() != ".toml":
         raise _BadInput(f"{args.output}: the parameter file must end in .toml")
     p, p_source = _load(args.params)
     logmap = _load_map(args.map)
-    from . import io as uhp_io
+    from .. import io as uhp_io
 
     logs = [(str(path), uhp_io.read_log(path, logmap, p)) for path in args.logs]
     geometry = "geometry" in stages(args.what, logs)
@@ -1002,9 +1002,9 @@ def _csv_choice(choices: tuple[str, ...], what: str):
 def _cmd_control(args: argparse.Namespace) -> int:
     import time
 
-    from . import exercises as ex
-    from .control_report import write_control_report
-    from .twin.truth import truth_params
+    from .. import exercises as ex
+    from ..control_report import write_control_report
+    from ..twin.truth import truth_params
 
     p, p_source = _load(args.params)
     if args.truth_params is None:
@@ -1014,8 +1014,8 @@ def _cmd_control(args: argparse.Namespace) -> int:
     robot = truth_params(base, args.truth_seed)
     seed = 0 if args.truth_seed is None else args.truth_seed
     if args.params is None and args.identify:  # what uhp validate estimates with
-        from .identify import IdentificationError
-        from .protocol import identify_on_twin
+        from ..identify import IdentificationError
+        from ..protocol import identify_on_twin
 
         try:
             p = identify_on_twin(p, robot, seed).params
@@ -1050,7 +1050,7 @@ def _cmd_control(args: argparse.Namespace) -> int:
 
 def _add_control(verbs: argparse._SubParsersAction) -> None:
     """``uhp control``."""
-    from .control import EXERCISES, FEEDBACKS, HEADLINE_FEEDBACKS
+    from ..control import EXERCISES, FEEDBACKS, HEADLINE_FEEDBACKS
 
     ctl = verbs.add_parser(
         "control",
@@ -1221,8 +1221,8 @@ def _positive_int(text: str) -> int:
 
 
 def _study_options(args: argparse.Namespace) -> tuple[object, str, str]:
-    from . import study
-    from .twin.truth import SPEC_TOLERANCES
+    from .. import study
+    from ..twin.truth import SPEC_TOLERANCES
 
     p, p_source = _load(args.params)
     try:
@@ -1252,7 +1252,7 @@ def _cmd_study(args: argparse.Namespace) -> int:
 
 
 def _run_study(args: argparse.Namespace) -> int:
-    from . import study
+    from .. import study
 
     options, p_source, tol_source = _study_options(args)
     meta = {"parameters": p_source, "tolerance source": tol_source,
@@ -1370,7 +1370,3 @@ def main(argv: Sequence[str] | None = None) -> int:
             msg = str(exc)
         print(f"{PROG}: error: {' '.join(msg.split())}", file=sys.stderr)
         return 1
-
-
-if __name__ == "__main__":  # pragma: no cover
-    sys.exit(main())
