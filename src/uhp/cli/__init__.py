@@ -35,37 +35,36 @@ import numpy as np
 
 from .. import __version__
 from ..flags import Flag
-from ..logmap import GAP_TOLERANCE, LogMap, MapError, load_map
-from ..params import (
-    PARAM_UNITS,
-    ParameterError,
-    Params,
-    derived_quantities,
-    load_params,
-    nominal,
-)
-from ..params import nominal_d1_zero as _nominal_d1_zero
+from ..logmap import GAP_TOLERANCE, LogMap, MapError
+from ..params import ParameterError, Params, derived_quantities, nominal
 from ..readers import LogFormatError, log_format
+from .common import (
+    MAX_DURATION,
+    PARAMETER_UNITS,
+    PROG,
+    WRITABLE,
+    BadInput,
+    Formatter,
+    csv_choice,
+    duration,
+    finite_positive,
+    fraction,
+    load_optional_map,
+    load_parameters,
+    positive_float,
+    positive_int,
+    progress,
+    seed_range,
+    truth_seed,
+)
 
 # The estimators, the twin, SciPy's signal, Numba's kernels and Matplotlib are imported by the
 # commands that need them, so that `uhp --help`, `uhp params` and usage errors answer at once.
 
 __all__ = ["PARAMETER_UNITS", "build_parser", "main"]
 
-PROG = "uhp"
-#: Longest simulated log [s] (``uhp simulate``, ``uhp validate --duration``): an hour at 1 kHz.
-MAX_DURATION = 3600.0
-#: Formats ``uhp estimate`` writes.
-WRITABLE = ("csv", "parquet", "mat")
-
-#: SI unit of every parameter, by dotted name (``-`` for dimensionless).
-PARAMETER_UNITS = PARAM_UNITS  # the parameter set's own table (uhp.params)
 
 _SECTIONS = ("drive", "motor", "pantograph", "workspace")
-
-
-class _Formatter(argparse.RawDescriptionHelpFormatter):
-    """Keep the hand-formatted examples of the epilogs."""
 
 
 def _fmt_value(v: object) -> str:
@@ -89,31 +88,14 @@ def _print_params(p: Params, source: str) -> None:
         print(f"  {name:<11} = {value:<10.6g} [{unit}]  {what}")
 
 
-class _BadInput(Exception):
-    """Bad input, reported by :func:`main` as one line ``uhp: error: <message>``."""
-
-
-def _load(path: Path | None, d1_zero: bool = False) -> tuple[Params, str]:
-    if path is not None:
-        try:
-            return load_params(path), str(path)
-        except ParameterError as exc:
-            # Name the file, unless the error already is about the file itself.
-            msg = str(exc) if exc.name == str(path) else f"{path}: {exc}"
-            raise _BadInput(msg) from exc
-    if d1_zero:
-        return _nominal_d1_zero(), "built-in nominal, d1 = 0 variant (spec §5)"
-    return nominal(), "built-in nominal (spec §5)"
-
-
 def _cmd_params_show(args: argparse.Namespace) -> int:
-    p, source = _load(args.file, args.d1_zero)
+    p, source = load_parameters(args.file, args.d1_zero)
     _print_params(p, source)
     return 0
 
 
 def _cmd_params_check(args: argparse.Namespace) -> int:
-    _load(args.file)  # a bad file is reported by main
+    load_parameters(args.file)  # a bad file is reported by main
     print("ok")
     return 0
 
@@ -128,41 +110,6 @@ def _summary(n_in: int, out_rows: int, counts: dict[Flag, int], n_flagged: int) 
     return lines
 
 
-def _positive_float(text: str) -> float:
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
-    if not v > 0:
-        raise argparse.ArgumentTypeError(f"must be positive, got {text}")
-    return v
-
-
-def _finite_positive(text: str) -> float:
-    v = _positive_float(text)
-    if not np.isfinite(v):
-        raise argparse.ArgumentTypeError(f"must be finite, got {text}")
-    return v
-
-
-def _duration(text: str) -> float:
-    v = _finite_positive(text)
-    if v > MAX_DURATION:
-        raise argparse.ArgumentTypeError(f"at most {MAX_DURATION:g} s, got {text}")
-    return v
-
-
-def _fraction(text: str) -> float:
-    v = _finite_positive(text)
-    if not v < 0.5:
-        raise argparse.ArgumentTypeError(f"must be below 0.5 (of a period), got {text}")
-    return v
-
-
-def _load_map(path: Path | None) -> LogMap | None:
-    return None if path is None else load_map(path)
-
-
 #: Rows from which ``uhp estimate`` shows a progress bar (about 2 s of work).
 PROGRESS_ROWS = 1_000_000
 
@@ -172,23 +119,23 @@ def _cmd_estimate(args: argparse.Namespace) -> int:
     from .. import stream
 
     if log_format(args.output) not in WRITABLE:  # refuse a bad output before any work
-        raise _BadInput(f"{args.output}: cannot write TDMS (write .csv, .parquet or .mat)")
+        raise BadInput(f"{args.output}: cannot write TDMS (write .csv, .parquet or .mat)")
     if not args.output.parent.is_dir():
-        raise _BadInput(f"{args.output}: cannot write: No such directory")
+        raise BadInput(f"{args.output}: cannot write: No such directory")
     if args.online and (args.causal or args.velocity != "savgol" or args.force == "none"):
-        raise _BadInput(
+        raise BadInput(
             "--online is causal with its own velocity (the tracking filter) and a force "
             "estimator: leave out --causal, --velocity and --force none"
         )
     args.force = args.force or ("momentum" if args.online else "inverse-dynamics")
-    p, p_source = _load(args.params)
+    p, p_source = load_parameters(args.params)
     unc = _uncertainty(args, p)
-    logmap = _load_map(args.map)
+    logmap = load_optional_map(args.map)
     force = None if args.force == "none" else args.force
 
-    def progress(i: int, n: int) -> None:
+    def progress_rows(i: int, n: int) -> None:
         if n >= PROGRESS_ROWS:
-            _progress(i, n, "estimate")
+            progress(i, n, "estimate")
 
     gain = uhp_io.MOMENTUM_GAIN if args.observer_gain is None else args.observer_gain
 
@@ -196,7 +143,7 @@ def _cmd_estimate(args: argparse.Namespace) -> int:
         return stream.estimate_file(
             p, path, args.output, logmap=logmap, force=force, causal=args.causal,
             gain=gain, velocity=args.velocity, gap_tolerance=args.gap_tolerance,
-            online=args.online, uncertainty=unc, progress=progress,
+            online=args.online, uncertainty=unc, progress=progress_rows,
         )  # fmt: skip
 
     try:
@@ -208,7 +155,7 @@ def _cmd_estimate(args: argparse.Namespace) -> int:
             res = run(args.log)
             source = str(args.log)
     except OSError as exc:  # the readers report input errors as LogFormatError
-        raise _BadInput(f"{args.output}: cannot write: {exc.strerror or exc}") from exc
+        raise BadInput(f"{args.output}: cannot write: {exc.strerror or exc}") from exc
     _print_estimate(args, res, source, p_source, logmap)
     return 0
 
@@ -219,7 +166,7 @@ def _uncertainty(args: argparse.Namespace, p: Params):
     if not args.uncertainty:
         return False
     if args.online or args.force == "momentum" or args.velocity == "tracking":
-        raise _BadInput(
+        raise BadInput(
             "--uncertainty is propagated through the batch inverse-dynamics estimator with a "
             "Savitzky-Golay differentiator: leave out --online, --force momentum and "
             "--velocity tracking"
@@ -236,7 +183,7 @@ def _uncertainty(args: argparse.Namespace, p: Params):
             unc.check_covariance(p, cov)
     except ParameterError as exc:
         msg = str(exc) if str(args.params) in str(exc) else f"{args.params}: {exc}"
-        raise _BadInput(msg) from exc
+        raise BadInput(msg) from exc
     if cov is None:
         return tol
     args.uncertainty_source = (
@@ -296,15 +243,15 @@ def _cmd_export_c(args: argparse.Namespace) -> int:
     try:
         cfg = online_config(dt=args.dt, force=args.force, gain=gain)
     except ValueError as exc:
-        raise _BadInput(str(exc)) from exc
+        raise BadInput(str(exc)) from exc
     if args.params_struct is not None:
-        p, source = _load(args.params_struct)
+        p, source = load_parameters(args.params_struct)
         print(f"/* uhp_params of {source}, for uhp_set_params (uhp export-c --params-struct) */")
         print(params_initialiser(model(p), cfg), end="")
         return 0
     if args.outdir is None:
-        raise _BadInput("export-c: give OUTDIR (or --params-struct FILE to print a set)")
-    p, source = _load(args.params)
+        raise BadInput("export-c: give OUTDIR (or --params-struct FILE to print a set)")
+    p, source = load_parameters(args.params)
     provenance = str(args.params.resolve()) if args.params else source
     files = c_sources_for(p, cfg, provenance)
     try:
@@ -312,14 +259,14 @@ def _cmd_export_c(args: argparse.Namespace) -> int:
         (args.outdir / "uhp_estimator.h").write_text(files.header, encoding="utf-8")
         (args.outdir / "uhp_estimator.c").write_text(files.source, encoding="utf-8")
     except OSError as exc:
-        raise _BadInput(f"{args.outdir}: cannot write: {exc.strerror or exc}") from exc
+        raise BadInput(f"{args.outdir}: cannot write: {exc.strerror or exc}") from exc
     print(f"wrote {args.outdir / 'uhp_estimator.h'} and {args.outdir / 'uhp_estimator.c'}")
     print(f"parameters: {source}; settings: dt {cfg.dt:g} s, force {args.force}")
     if args.check:
         try:
             lib = build(files, args.outdir / "build")
         except CLibraryError as exc:
-            raise _BadInput(str(exc)) from exc
+            raise BadInput(str(exc)) from exc
         print(f"compiled with {' '.join(CFLAGS)}: {lib}")
     return 0
 
@@ -327,15 +274,15 @@ def _cmd_export_c(args: argparse.Namespace) -> int:
 def _cmd_export_mjcf(args: argparse.Namespace) -> int:
     out: Path = args.output
     if out.suffix.lower() != ".xml":  # also keeps a slip from overwriting a .toml parameter file
-        raise _BadInput(f"{out}: the output must be an .xml file (MJCF)")
-    p, p_source = _load(args.params)
+        raise BadInput(f"{out}: the output must be an .xml file (MJCF)")
+    p, p_source = load_parameters(args.params)
     from .. import mjcf
 
     xml = mjcf.pantograph_mjcf(p, tendons=not args.no_tendons)
     try:
         out.write_text(xml, encoding="utf-8")
     except OSError as exc:
-        raise _BadInput(f"{out}: cannot write: {exc.strerror or exc}") from exc
+        raise BadInput(f"{out}: cannot write: {exc.strerror or exc}") from exc
     print(f"parameters: {p_source}")
     print(
         "model: bar E1-E3 on a universal joint at P_E, E4 hinged at P_G, E5 on a universal "
@@ -454,31 +401,6 @@ sensors), so that the force-sensor calibration of known-weights carries over to 
 """
 
 
-def _truth_seed(text: str) -> int | None:
-    if text.lower() == "none":
-        return None
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not an integer or 'none': {text!r}") from None
-    if v < 0:
-        raise argparse.ArgumentTypeError(f"must be >= 0, got {v}")
-    return v
-
-
-def _progress(i: int, n: int, name: str) -> None:
-    width = 24
-    done = width * i // n
-    end = "\n" if i == n else ""
-    label = "done" if i == n else f"running {name}"
-    print(
-        f"\r[{'#' * done}{'.' * (width - done)}] {i}/{n} {label:<20}",
-        end=end,
-        file=sys.stderr,
-        flush=True,
-    )
-
-
 def _cmd_validate(args: argparse.Namespace) -> int:
     import time
 
@@ -488,11 +410,11 @@ def _cmd_validate(args: argparse.Namespace) -> int:
     from ..protocol import run_protocol
     from ..report import write_report
 
-    p, p_source = _load(args.params)
+    p, p_source = load_parameters(args.params)
     if args.truth_params is None or str(args.truth_params) == "nominal":
         base, base_source = nominal(), "the built-in nominal set (spec §5)"
     else:
-        base, base_source = _load(args.truth_params)
+        base, base_source = load_parameters(args.truth_params)
     seed = "none (no tolerances)" if args.truth_seed is None else args.truth_seed
     print(
         f"truth robot: {base_source} with the spec's tolerances, truth seed {seed}\n"
@@ -508,10 +430,10 @@ def _cmd_validate(args: argparse.Namespace) -> int:
     try:
         res = run_protocol(
             p, args.truth_seed, truth_base=base, identify=args.identify,
-            duration=args.duration, progress=_progress,
+            duration=args.duration, progress=progress,
         )  # fmt: skip
     except IdentificationError as exc:
-        raise _BadInput(f"the protocol's identification failed: {exc}") from exc
+        raise BadInput(f"the protocol's identification failed: {exc}") from exc
     meta = {
         "truth robot": f"{base_source} with the seeded tolerances",
         "truth seed": seed,
@@ -533,7 +455,7 @@ def _cmd_validate(args: argparse.Namespace) -> int:
             text = dump_params(p_main, annex(res.identification))
             paths["identified"].write_text(text, encoding="utf-8")
     except OSError as exc:
-        raise _BadInput(f"{args.out}: cannot write: {exc.strerror or exc}") from exc
+        raise BadInput(f"{args.out}: cannot write: {exc.strerror or exc}") from exc
     _print_validation(table, args, paths)
     print(f"time: {time.perf_counter() - t0:.1f} s")
     return 0
@@ -577,14 +499,14 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     from ..twin.truth import truth_params
 
     if log_format(args.out) not in WRITABLE:
-        raise _BadInput(f"{args.out}: cannot write TDMS (write .csv, .parquet or .mat)")
+        raise BadInput(f"{args.out}: cannot write TDMS (write .csv, .parquet or .mat)")
     if not (0 < args.duration <= MAX_DURATION):  # also NaN and inf
-        raise _BadInput(
+        raise BadInput(
             f"--duration must be positive and at most {MAX_DURATION:g} s, got {args.duration}"
         )
     if args.noise_seed is not None and not 0 <= args.noise_seed < 2**63:
-        raise _BadInput(f"--noise-seed must be a non-negative integer, got {args.noise_seed}")
-    p, p_source = _load(args.params)
+        raise BadInput(f"--noise-seed must be a non-negative integer, got {args.noise_seed}")
+    p, p_source = load_parameters(args.params)
     robot = truth_params(p, args.truth_seed)
     seed = 0 if args.truth_seed is None else args.truth_seed
     excitations = {
@@ -604,11 +526,11 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
                 scenario = excitations[scenario](robot.params, duration=args.duration, seed=seed)
             log = simulate_log(scenario, robot, SPEC_SENSORS, sensor_errors=err, **kw)
     except ValueError as exc:  # e.g. a duration too short for an excitation's sweep
-        raise _BadInput(f"{args.scenario}: --duration {args.duration:g} s: {exc}") from exc
+        raise BadInput(f"{args.scenario}: --duration {args.duration:g} s: {exc}") from exc
     try:
         uhp_io.write_log(log, args.out)
     except OSError as exc:
-        raise _BadInput(f"{args.out}: cannot write: {exc.strerror or exc}") from exc
+        raise BadInput(f"{args.out}: cannot write: {exc.strerror or exc}") from exc
     print(f"scenario: {args.scenario}, {args.duration:g} s at 1 kHz ({len(log)} rows)")
     print(f"robot: truth seed {args.truth_seed} of {p_source}")
     print(f"output: {args.out}")
@@ -657,9 +579,9 @@ def _cmd_identify(args: argparse.Namespace) -> int:
     from ..params import dump_params
 
     if args.output.suffix.lower() != ".toml":
-        raise _BadInput(f"{args.output}: the parameter file must end in .toml")
-    p, p_source = _load(args.params)
-    logmap = _load_map(args.map)
+        raise BadInput(f"{args.output}: the parameter file must end in .toml")
+    p, p_source = load_parameters(args.params)
+    logmap = load_optional_map(args.map)
     from .. import io as uhp_io
 
     logs = [(str(path), uhp_io.read_log(path, logmap, p)) for path in args.logs]
@@ -679,7 +601,7 @@ def _cmd_identify(args: argparse.Namespace) -> int:
     try:
         res = identify_logs(logs, p, args.what)
     except IdentificationError as exc:
-        raise _BadInput(f"cannot identify: {exc}") from exc
+        raise BadInput(f"cannot identify: {exc}") from exc
     print(f"starting parameters: {p_source}")
     if res.scales is not None:
         print("\nabsolute scales (known weights, tension meter): estimate ± standard error")
@@ -778,7 +700,7 @@ def _add_params(verbs: argparse._SubParsersAction) -> None:
     """``uhp params show`` and ``uhp params check``."""
     params = verbs.add_parser(
         "params", help="show or check a parameter set", description="Show or check a "
-        "parameter set (TOML, spec §5).", formatter_class=_Formatter, epilog=_EPILOG_PARAMS
+        "parameter set (TOML, spec §5).", formatter_class=Formatter, epilog=_EPILOG_PARAMS
     )  # fmt: skip
     params_verbs = params.add_subparsers(dest="action", required=True, metavar="ACTION")
     show = params_verbs.add_parser(
@@ -786,7 +708,7 @@ def _add_params(verbs: argparse._SubParsersAction) -> None:
         help="print every parameter with its unit, and the derived quantities",
         description="Print every parameter with its unit, and the derived quantities.",
         epilog=_EPILOG_SHOW,
-        formatter_class=_Formatter,
+        formatter_class=Formatter,
     )
     src = show.add_mutually_exclusive_group()
     src.add_argument("file", nargs="?", type=Path, metavar="FILE", help="parameter file (TOML)")
@@ -797,7 +719,7 @@ def _add_params(verbs: argparse._SubParsersAction) -> None:
         help="validate a parameter file",
         description="Validate a parameter file: print 'ok', or the reason and exit 1.",
         epilog=_EPILOG_CHECK,
-        formatter_class=_Formatter,
+        formatter_class=Formatter,
     )
     check.add_argument("file", type=Path, metavar="FILE", help="parameter file (TOML)")
     check.set_defaults(func=_cmd_params_check)
@@ -810,7 +732,7 @@ def _add_estimate(verbs: argparse._SubParsersAction) -> None:
         help="estimate every sample of a log",
         description="Estimate the kinematics, drive forces and contact force of a log.",
         epilog=_EPILOG_ESTIMATE,
-        formatter_class=_Formatter,
+        formatter_class=Formatter,
     )
     inp = est.add_mutually_exclusive_group(required=True)
     inp.add_argument(
@@ -843,7 +765,7 @@ def _add_estimate(verbs: argparse._SubParsersAction) -> None:
     )
     est.add_argument(
         "--observer-gain",
-        type=_finite_positive,
+        type=finite_positive,
         default=None,
         metavar="K",
         help="momentum-observer gain [1/s] (default: uhp.estimate.MOMENTUM_GAIN, 300)",
@@ -862,7 +784,7 @@ def _add_estimate(verbs: argparse._SubParsersAction) -> None:
         "[tdms], [encoder], [motor]; docs/logs.md)",
     )  # fmt: skip
     est.add_argument(
-        "--gap-tolerance", type=_fraction, default=GAP_TOLERANCE, metavar="R",
+        "--gap-tolerance", type=fraction, default=GAP_TOLERANCE, metavar="R",
         help="a step of t more than this fraction off the sample period is a gap (default "
         f"{GAP_TOLERANCE:g}: 1 %%; host timestamps that jitter need more)",
     )  # fmt: skip
@@ -876,7 +798,7 @@ def _add_export_mjcf(verbs: argparse._SubParsersAction) -> None:
         help="write an MJCF (MuJoCo) model of the Pantograph",
         description="Write an MJCF (MuJoCo XML) model of the Pantograph.",
         epilog=_EPILOG_EXPORT_MJCF,
-        formatter_class=_Formatter,
+        formatter_class=Formatter,
     )
     exp.add_argument("output", type=Path, metavar="OUT.xml", help="MJCF file to write")
     exp.add_argument("--params", type=Path, metavar="FILE", help="parameter file (TOML)")
@@ -892,7 +814,7 @@ def _add_export_c(verbs: argparse._SubParsersAction) -> None:
         description="Write uhp_estimator.h and uhp_estimator.c: the online estimator in C99 "
         "(nothing but <math.h>, no allocation, no global state), generated from uhp's kernels, "
         "with a parameter set baked in (docs/deploy.md).",
-        formatter_class=_Formatter,
+        formatter_class=Formatter,
     )
     exp.add_argument("outdir", nargs="?", type=Path, metavar="OUTDIR", help="directory to write")
     exp.add_argument("--params", type=Path, metavar="FILE", help="parameter set to bake in")
@@ -903,7 +825,7 @@ def _add_export_c(verbs: argparse._SubParsersAction) -> None:
         help="print FILE's set as a C initialiser of uhp_params (for uhp_set_params) instead",
     )
     exp.add_argument(
-        "--dt", type=_finite_positive, default=1e-3, metavar="S", help="loop period (default 1e-3)"
+        "--dt", type=finite_positive, default=1e-3, metavar="S", help="loop period (default 1e-3)"
     )
     exp.add_argument(
         "--force",
@@ -913,7 +835,7 @@ def _add_export_c(verbs: argparse._SubParsersAction) -> None:
     )
     exp.add_argument(
         "--observer-gain",
-        type=_finite_positive,
+        type=finite_positive,
         default=None,
         metavar="K",
         help="momentum-observer gain [1/s] (default: uhp.estimate.MOMENTUM_GAIN, 300)",
@@ -931,7 +853,7 @@ def _add_validate(verbs: argparse._SubParsersAction) -> None:
         help="run the paper's four validation experiments on the digital twin",
         description="Run the paper's four validation experiments on the digital twin.",
         epilog=_EPILOG_VALIDATE,
-        formatter_class=_Formatter,
+        formatter_class=Formatter,
     )
     val.add_argument(
         "--params", type=Path, metavar="FILE",
@@ -940,7 +862,7 @@ def _add_validate(verbs: argparse._SubParsersAction) -> None:
     )  # fmt: skip
     val.add_argument(
         "--truth-seed",
-        type=_truth_seed,
+        type=truth_seed,
         default=0,
         metavar="N",
         help="seed of the truth robot's tolerances and the sensor noise ('none': nominal robot)",
@@ -961,7 +883,7 @@ def _add_validate(verbs: argparse._SubParsersAction) -> None:
         help="skip the protocol's identification: estimate with --params alone",
     )
     val.add_argument(
-        "--duration", type=_duration, default=20.0, metavar="S",
+        "--duration", type=duration, default=20.0, metavar="S",
         help="seconds logged per experiment (default 20, the paper's four 5 s periods)",
     )  # fmt: skip
     val.set_defaults(func=_cmd_validate)
@@ -985,20 +907,6 @@ examples:
 """
 
 
-def _csv_choice(choices: tuple[str, ...], what: str):
-    def parse(text: str) -> list[str]:
-        items = [x.strip() for x in text.split(",") if x.strip()]
-        bad = [x for x in items if x not in choices]
-        if bad or not items:
-            raise argparse.ArgumentTypeError(
-                f"unknown {what} {', '.join(bad) or repr(text)} (expected some of "
-                f"{','.join(choices)})"
-            )
-        return items
-
-    return parse
-
-
 def _cmd_control(args: argparse.Namespace) -> int:
     import time
 
@@ -1006,11 +914,11 @@ def _cmd_control(args: argparse.Namespace) -> int:
     from ..control_report import write_control_report
     from ..twin.truth import truth_params
 
-    p, p_source = _load(args.params)
+    p, p_source = load_parameters(args.params)
     if args.truth_params is None:
         base, base_source = nominal(), "built-in nominal (spec §5)"
     else:
-        base, base_source = _load(args.truth_params)
+        base, base_source = load_parameters(args.truth_params)
     robot = truth_params(base, args.truth_seed)
     seed = 0 if args.truth_seed is None else args.truth_seed
     if args.params is None and args.identify:  # what uhp validate estimates with
@@ -1020,14 +928,14 @@ def _cmd_control(args: argparse.Namespace) -> int:
         try:
             p = identify_on_twin(p, robot, seed).params
         except IdentificationError as exc:
-            raise _BadInput(f"the protocol's identification failed: {exc}") from exc
+            raise BadInput(f"the protocol's identification failed: {exc}") from exc
         p_source = "identified on the twin's protocol logs of the truth robot (uhp validate's)"
     seed_text = "none (nominal robot)" if args.truth_seed is None else args.truth_seed
     print(f"controllers: {p_source}; truth robot: {base_source} with the spec's tolerances, "
           f"seed {seed_text}")  # fmt: skip
     t0 = time.perf_counter()
     runs = ex.run_all(p, robot, exercises=args.exercise, feedbacks=args.feedback, seed=seed,
-                      progress=_progress)  # fmt: skip
+                      progress=progress)  # fmt: skip
     meta = {"controllers' parameters": p_source,
             "truth robot": f"{base_source} with the spec's tolerances, seed {seed_text}",
             "command": " ".join(["uhp", *sys.argv[1:]]) if sys.argv else "uhp control",
@@ -1037,7 +945,7 @@ def _cmd_control(args: argparse.Namespace) -> int:
         paths = ex.write_control(runs, args.out, meta)
         paths.update(write_control_report(runs, paths["table"], args.out, meta))
     except OSError as exc:
-        raise _BadInput(f"{args.out}: cannot write: {exc.strerror or exc}") from exc
+        raise BadInput(f"{args.out}: cannot write: {exc.strerror or exc}") from exc
     print(ex.table_markdown(paths["table"]))
     for run in runs:
         for note in run.notes:
@@ -1057,7 +965,7 @@ def _add_control(verbs: argparse._SubParsersAction) -> None:
         help="interaction control on the virtual sensors, against the force sensor (twin)",
         description="Interaction-control exercises on the digital twin (CONTROL.md).",
         epilog=_EPILOG_CONTROL,
-        formatter_class=_Formatter,
+        formatter_class=Formatter,
     )
     ctl.add_argument(
         "--no-identify",
@@ -1067,16 +975,16 @@ def _add_control(verbs: argparse._SubParsersAction) -> None:
         "paper's protocol identifies on the truth robot",
     )
     ctl.add_argument(
-        "--exercise", type=_csv_choice(EXERCISES, "exercise"), default=list(EXERCISES),
+        "--exercise", type=csv_choice(EXERCISES, "exercise"), default=list(EXERCISES),
         metavar="A,B,...", help=f"exercises to run (default all: {','.join(EXERCISES)})",
     )  # fmt: skip
     ctl.add_argument(
-        "--feedback", type=_csv_choice(FEEDBACKS, "feedback"), default=list(HEADLINE_FEEDBACKS),
+        "--feedback", type=csv_choice(FEEDBACKS, "feedback"), default=list(HEADLINE_FEEDBACKS),
         metavar="F,...", help=f"feedback sources, of {','.join(FEEDBACKS)} (default "
         f"{','.join(HEADLINE_FEEDBACKS)})",
     )  # fmt: skip
     ctl.add_argument(
-        "--truth-seed", type=_truth_seed, default=0, metavar="N",
+        "--truth-seed", type=truth_seed, default=0, metavar="N",
         help="seed of the truth robot's tolerances and the sensor noise ('none': nominal robot)",
     )  # fmt: skip
     ctl.add_argument("--params", type=Path, metavar="FILE", help="controllers' parameter file")
@@ -1098,7 +1006,7 @@ def _add_simulate(verbs: argparse._SubParsersAction) -> None:
         help="simulate one experiment and write its sensor log",
         description="Simulate one experiment on the digital twin and write its sensor log.",
         epilog=_EPILOG_SIMULATE,
-        formatter_class=_Formatter,
+        formatter_class=Formatter,
     )
     sim.add_argument(
         "scenario",
@@ -1132,7 +1040,7 @@ def _add_simulate(verbs: argparse._SubParsersAction) -> None:
     sim.add_argument("--out", type=Path, required=True, metavar="LOG", help="log (.csv/.parquet)")
     sim.add_argument("--params", type=Path, metavar="FILE", help="parameter file (TOML)")
     sim.add_argument(
-        "--truth-seed", type=_truth_seed, default=0, metavar="N",
+        "--truth-seed", type=truth_seed, default=0, metavar="N",
         help="seed of the truth robot (and of the noise, unless --noise-seed)",
     )  # fmt: skip
     sim.add_argument("--noise-seed", type=int, metavar="N", help="seed of the sensor noise")
@@ -1151,7 +1059,7 @@ def _add_identify(verbs: argparse._SubParsersAction) -> None:
         help="identify motor, geometry and Pantograph parameters from logs",
         description="Identify motor, geometry and Pantograph parameters from logs.",
         epilog=_EPILOG_IDENTIFY,
-        formatter_class=_Formatter,
+        formatter_class=Formatter,
     )
     ide.add_argument(
         "logs", nargs="+", type=Path, metavar="LOG", help="logs (.csv/.parquet/.tdms/.mat)"
@@ -1199,32 +1107,11 @@ examples:
 """
 
 
-def _seed_range(text: str) -> range:
-    start, sep, stop = text.partition(":")
-    try:
-        a, b = int(start), int(stop)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not A:B with integers A < B: {text!r}") from None
-    if not sep or a < 0 or b <= a:
-        raise argparse.ArgumentTypeError(f"need A:B with 0 <= A < B, got {text!r}")
-    return range(a, b)
-
-
-def _positive_int(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
-    if v < 1:
-        raise argparse.ArgumentTypeError(f"must be >= 1, got {v}")
-    return v
-
-
 def _study_options(args: argparse.Namespace) -> tuple[object, str, str]:
     from .. import study
     from ..twin.truth import SPEC_TOLERANCES
 
-    p, p_source = _load(args.params)
+    p, p_source = load_parameters(args.params)
     try:
         if args.tolerances is not None:
             tol, tol_source = study.load_tolerances(args.tolerances), str(args.tolerances)
@@ -1234,16 +1121,16 @@ def _study_options(args: argparse.Namespace) -> tuple[object, str, str]:
         else:
             tol, tol_source = SPEC_TOLERANCES, "spec §6"
     except ValueError as exc:
-        raise _BadInput(str(exc)) from exc
+        raise BadInput(str(exc)) from exc
     options = study.StudyOptions(params=p, tolerances=tol, duration=args.duration)
     return options, p_source, tol_source
 
 
 def _cmd_study(args: argparse.Namespace) -> int:
     if args.scheduler is not None and args.workers is not None:
-        raise _BadInput("--workers is for the local cluster: with --scheduler, start the workers")
+        raise BadInput("--workers is for the local cluster: with --scheduler, start the workers")
     if args.check_top < 0:
-        raise _BadInput(f"--check-top must be >= 0, got {args.check_top}")
+        raise BadInput(f"--check-top must be >= 0, got {args.check_top}")
     try:
         return _run_study(args)
     except KeyboardInterrupt:  # before the tasks ran or while the cluster stopped
@@ -1261,10 +1148,10 @@ def _run_study(args: argparse.Namespace) -> int:
         with study.open_client(args.scheduler, args.workers) as client:
             res = study.study(
                 client, args.seeds, args.out, options, check_top=args.check_top,
-                progress=lambda i, n, _: _progress(i, n, "seeds"), meta=meta,
+                progress=lambda i, n, _: progress(i, n, "seeds"), meta=meta,
             )  # fmt: skip
     except ValueError as exc:  # a directory of another study
-        raise _BadInput(str(exc)) from exc
+        raise BadInput(str(exc)) from exc
     run = res.run
     paper = res.summary[res.summary["in_paper"] & (res.summary["against"] == "reference")]
     print(f"seeds done: {len(run.table)} of {len(run.seeds)} ({run.skipped} from an earlier "
@@ -1294,10 +1181,10 @@ def _add_study(verbs: argparse._SubParsersAction) -> None:
         help="Monte Carlo of the validation over the tolerances, on Dask",
         description="How accurate will the robot be? The validation over many truth robots.",
         epilog=_EPILOG_STUDY,
-        formatter_class=_Formatter,
+        formatter_class=Formatter,
     )
     st.add_argument(
-        "--seeds", type=_seed_range, default=range(0, 200), metavar="A:B",
+        "--seeds", type=seed_range, default=range(0, 200), metavar="A:B",
         help="truth seeds A..B-1 (default 0:200)",
     )  # fmt: skip
     st.add_argument("--params", type=Path, metavar="FILE", help="parameter file (TOML)")
@@ -1310,7 +1197,7 @@ def _add_study(verbs: argparse._SubParsersAction) -> None:
         "--scheduler", metavar="ADDRESS", help="an existing Dask scheduler, tcp://HOST:PORT"
     )
     st.add_argument(
-        "--workers", type=_positive_int, metavar="N",
+        "--workers", type=positive_int, metavar="N",
         help="local cluster's workers (default: one per core)",
     )  # fmt: skip
     st.add_argument(
@@ -1318,7 +1205,7 @@ def _add_study(verbs: argparse._SubParsersAction) -> None:
         help="output directory (default: uhp-study)",
     )  # fmt: skip
     st.add_argument(
-        "--duration", type=_positive_float, default=20.0, metavar="S",
+        "--duration", type=positive_float, default=20.0, metavar="S",
         help="seconds logged per experiment (default 20, as uhp validate)",
     )  # fmt: skip
     st.add_argument(
@@ -1334,7 +1221,7 @@ def build_parser() -> argparse.ArgumentParser:
         prog=PROG,
         description="Universal Haptic Pantograph (ARM mode) model: parameters and estimators.",
         epilog=_EPILOG_MAIN,
-        formatter_class=_Formatter,
+        formatter_class=Formatter,
     )
     parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
     verbs = parser.add_subparsers(dest="verb", required=True, metavar="VERB")
@@ -1363,7 +1250,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         devnull = os.open(os.devnull, os.O_WRONLY)
         os.dup2(devnull, sys.stdout.fileno())  # no second error when Python flushes at exit
         return 0
-    except (_BadInput, LogFormatError, MapError, OSError) as exc:
+    except (BadInput, LogFormatError, MapError, OSError) as exc:
         if isinstance(exc, OSError) and exc.filename is not None:
             msg = f"{exc.filename}: {exc.strerror or exc}"
         else:
