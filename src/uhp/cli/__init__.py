@@ -28,7 +28,6 @@ import argparse
 import os
 import sys
 from collections.abc import Sequence
-from dataclasses import fields
 from pathlib import Path
 
 import numpy as np
@@ -36,8 +35,9 @@ import numpy as np
 from .. import __version__
 from ..flags import Flag
 from ..logmap import GAP_TOLERANCE, LogMap, MapError
-from ..params import ParameterError, Params, derived_quantities, nominal
+from ..params import ParameterError, Params, nominal
 from ..readers import LogFormatError, log_format
+from . import params
 from .common import (
     MAX_DURATION,
     PARAMETER_UNITS,
@@ -62,42 +62,6 @@ from .common import (
 # commands that need them, so that `uhp --help`, `uhp params` and usage errors answer at once.
 
 __all__ = ["PARAMETER_UNITS", "build_parser", "main"]
-
-
-_SECTIONS = ("drive", "motor", "pantograph", "workspace")
-
-
-def _fmt_value(v: object) -> str:
-    if isinstance(v, tuple):
-        return "[" + ", ".join(_fmt_value(x) for x in v) + "]"
-    return repr(v)
-
-
-def _print_params(p: Params, source: str) -> None:
-    print(f"parameters: {source}")
-    tables = [(sec, sec, getattr(p, sec)) for sec in _SECTIONS if sec != "motor"]
-    names = ("motor",) if p.motors[0] == p.motors[1] else ("motor.drum1", "motor.drum2")
-    tables[1:1] = [(name, "motor", m) for name, m in zip(names, p.motors, strict=False)]
-    for name, sec, obj in tables:
-        print(f"[{name}]")
-        for f in fields(obj):
-            unit = PARAMETER_UNITS.get(f"{sec}.{f.name}", "?")
-            print(f"  {f.name:<9} = {_fmt_value(getattr(obj, f.name)):<24} [{unit}]")
-    print("derived quantities:")
-    for name, (value, unit, what) in derived_quantities(p).items():
-        print(f"  {name:<11} = {value:<10.6g} [{unit}]  {what}")
-
-
-def _cmd_params_show(args: argparse.Namespace) -> int:
-    p, source = load_parameters(args.file, args.d1_zero)
-    _print_params(p, source)
-    return 0
-
-
-def _cmd_params_check(args: argparse.Namespace) -> int:
-    load_parameters(args.file)  # a bad file is reported by main
-    print("ok")
-    return 0
 
 
 def _summary(n_in: int, out_rows: int, counts: dict[Flag, int], n_flagged: int) -> list[str]:
@@ -303,23 +267,6 @@ examples:
   uhp <verb> --help
 """
 
-_EPILOG_PARAMS = """\
-examples:
-  uhp params show                 the built-in nominal set of spec §5, with units
-  uhp params check my_robot.toml  "ok", or the offending parameter and why (exit 1)
-"""
-
-_EPILOG_SHOW = """\
-example:
-  uhp params show                 the built-in nominal set of spec §5
-  uhp params show --d1-zero       the shipped d1 = 0 variant
-  uhp params show my_robot.toml   a parameter file (TOML, spec §5 layout)
-"""
-
-_EPILOG_CHECK = """\
-example:
-  uhp params check my_robot.toml  prints "ok", or the offending parameter and why (exit 1)
-"""
 
 _EPILOG_ESTIMATE = """\
 Reads a log (CSV, Parquet, LabVIEW TDMS or MATLAB .mat; spec §8 columns t, q_m1, q_m2, n_SA,
@@ -694,35 +641,6 @@ def _print_geometry(cal) -> None:
     for note in cal.notes:
         if note.startswith(("not identifiable", "singular")):
             print(f"  note: {note}")
-
-
-def _add_params(verbs: argparse._SubParsersAction) -> None:
-    """``uhp params show`` and ``uhp params check``."""
-    params = verbs.add_parser(
-        "params", help="show or check a parameter set", description="Show or check a "
-        "parameter set (TOML, spec §5).", formatter_class=Formatter, epilog=_EPILOG_PARAMS
-    )  # fmt: skip
-    params_verbs = params.add_subparsers(dest="action", required=True, metavar="ACTION")
-    show = params_verbs.add_parser(
-        "show",
-        help="print every parameter with its unit, and the derived quantities",
-        description="Print every parameter with its unit, and the derived quantities.",
-        epilog=_EPILOG_SHOW,
-        formatter_class=Formatter,
-    )
-    src = show.add_mutually_exclusive_group()
-    src.add_argument("file", nargs="?", type=Path, metavar="FILE", help="parameter file (TOML)")
-    src.add_argument("--d1-zero", action="store_true", help="the shipped d1 = 0 variant")
-    show.set_defaults(func=_cmd_params_show)
-    check = params_verbs.add_parser(
-        "check",
-        help="validate a parameter file",
-        description="Validate a parameter file: print 'ok', or the reason and exit 1.",
-        epilog=_EPILOG_CHECK,
-        formatter_class=Formatter,
-    )
-    check.add_argument("file", type=Path, metavar="FILE", help="parameter file (TOML)")
-    check.set_defaults(func=_cmd_params_check)
 
 
 def _add_estimate(verbs: argparse._SubParsersAction) -> None:
@@ -1225,7 +1143,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
     verbs = parser.add_subparsers(dest="verb", required=True, metavar="VERB")
-    _add_params(verbs)
+    params.add_parser(verbs)
     _add_estimate(verbs)
     _add_export_mjcf(verbs)
     _add_export_c(verbs)
