@@ -233,11 +233,14 @@ def modules() -> dict[str, Module]:
 
 def test_every_module_is_seen(modules):
     """The walk finds the package's modules, subpackages included (else the checks are void)."""
-    for name in ("uhp", "uhp.cli", "uhp.drive", "uhp.twin.simulator", "uhp.identify.motor"):
+    for name in ("uhp", "uhp.cli", "uhp.cli.simulate", "uhp.drive", "uhp.twin.simulator",
+                 "uhp.identify.motor"):  # fmt: skip
         assert name in modules
     assert "uhp.params" in modules["uhp.drive"].imports
     assert "uhp.dynamics" in modules["uhp.validation"].imports  # "from . import dynamics as dy"
-    assert "uhp.twin.logs" in modules["uhp.cli"].imports  # imported inside a function
+    assert "uhp.twin.logs" in modules["uhp.cli.simulate"].imports  # imported inside a function
+    assert "uhp.cli.simulate" in modules["uhp.cli"].imports  # "from . import simulate"
+    assert "uhp.readers" in modules["uhp.cli.simulate"].imports  # "from ..readers import"
 
 
 def test_no_import_cycles(modules):

@@ -35,17 +35,14 @@ import numpy as np
 from .. import __version__
 from ..logmap import LogMap, MapError
 from ..params import nominal
-from ..readers import LogFormatError, log_format
-from . import estimate, export, params
+from ..readers import LogFormatError
+from . import estimate, export, params, simulate, validate
 from .common import (
-    MAX_DURATION,
     PARAMETER_UNITS,
     PROG,
-    WRITABLE,
     BadInput,
     Formatter,
     csv_choice,
-    duration,
     load_optional_map,
     load_parameters,
     positive_float,
@@ -68,184 +65,6 @@ examples:
   uhp estimate --example -o example_estimates.csv
   uhp <verb> --help
 """
-
-
-_EPILOG_VALIDATE = """\
-Runs the paper's protocol on the digital twin (spec §7, paper §5).  A truth robot is drawn
-around --truth-params (default: the built-in nominal set) with the spec's seeded tolerances
-(--truth-seed), and logged through the spec §6 sensors.  First the identification logs a lab
-records (known weights pulling the handle with the drums held, a tension meter on a cable, the
-motors with the Pantograph locked, the cables unhooked and the handle moved by hand, a
-calibration jig, a sweep of the workspace, the Pantograph moved through its force sensor;
-docs/identification.md) are simulated on it and identified (uhp identify), starting from
---params (default: the nominal set); then the four validation experiments (kinematics, drive,
-pantograph, whole) are estimated with the identified set and with --params, side by side.
---no-identify skips the identification and estimates with --params alone; the truth robot is
-still drawn around --truth-params, never around --params (so an identified file given with
---params is judged against the robot it was identified on only with the same --truth-params
-and --truth-seed).  Prints one row per paper result (the paper's figure, uhp against the
-simulated reference sensor as the paper measured, uhp against the truth, and whether the paper
-is beaten) and writes, in DIR: table.md, table.csv, identified.toml, logs/<experiment>.parquet,
-figures/*.png and *.svg, report.html.
-
-examples:
-  uhp validate
-  uhp validate --truth-seed 3 --out runs/seed3
-  uhp validate --no-identify --truth-seed none
-  uhp validate --params identified.toml --no-identify --truth-seed 0
-"""
-
-_EPILOG_SIMULATE = """\
-Simulates one experiment of spec §7 on the digital twin and writes its sensor log (spec §8
-columns) with the true signals in true_* columns, for use with `uhp estimate`.
-
-examples:
-  uhp simulate whole --duration 20 --out whole.parquet
-  uhp simulate pantograph --duration 5 --out p.csv --truth-seed 2
-  uhp simulate known-weights --duration 160 --out w.parquet --truth-seed 2 --robot-sensors
-  uhp simulate tension-meter --duration 5 --out t.parquet --truth-seed 2 --robot-sensors
-  uhp simulate cables-unhooked --duration 40 --out u.parquet --truth-seed 2 --robot-sensors
-  uhp simulate calibration-jig --duration 39 --out jig.parquet   # 13 points, 3 s each
-
---robot-sensors gives every log of a truth seed the same sensor errors (one physical set of
-sensors), so that the force-sensor calibration of known-weights carries over to the others.
-"""
-
-
-def _cmd_validate(args: argparse.Namespace) -> int:
-    import time
-
-    from .. import validation
-    from ..identify import IdentificationError, annex
-    from ..params import dump_params
-    from ..protocol import run_protocol
-    from ..report import write_report
-
-    p, p_source = load_parameters(args.params)
-    if args.truth_params is None or str(args.truth_params) == "nominal":
-        base, base_source = nominal(), "the built-in nominal set (spec §5)"
-    else:
-        base, base_source = load_parameters(args.truth_params)
-    seed = "none (no tolerances)" if args.truth_seed is None else args.truth_seed
-    print(
-        f"truth robot: {base_source} with the spec's tolerances, truth seed {seed}\n"
-        + (
-            f"estimators: identified on the twin's protocol logs, starting from {p_source}; "
-            f"beside them: {p_source}"
-            if args.identify
-            else f"estimators: {p_source} (no identification)"
-        ),
-        flush=True,
-    )
-    t0 = time.perf_counter()
-    try:
-        res = run_protocol(
-            p, args.truth_seed, truth_base=base, identify=args.identify,
-            duration=args.duration, progress=progress,
-        )  # fmt: skip
-    except IdentificationError as exc:
-        raise BadInput(f"the protocol's identification failed: {exc}") from exc
-    meta = {
-        "truth robot": f"{base_source} with the seeded tolerances",
-        "truth seed": seed,
-        "parameters (estimators)": "identified on the protocol's logs"
-        if args.identify
-        else p_source,
-        "prior / nominal column": p_source if args.identify else "–",
-        "command": " ".join(["uhp", *sys.argv[1:]]) if sys.argv else "uhp validate",
-        "uhp version": __version__,
-        "simulation, identification and estimation time": f"{time.perf_counter() - t0:.1f} s",
-    }
-    p_main = p if res.identification is None else res.identification.params
-    nominal_results = None if res.identified is None else res.nominal
-    try:
-        table, paths = validation.write_validation(res.main, args.out, nominal_results)
-        paths.update(write_report(res.main, table, p_main, args.out, meta=meta))
-        if res.identification is not None:
-            paths["identified"] = args.out / "identified.toml"
-            text = dump_params(p_main, annex(res.identification))
-            paths["identified"].write_text(text, encoding="utf-8")
-    except OSError as exc:
-        raise BadInput(f"{args.out}: cannot write: {exc.strerror or exc}") from exc
-    _print_validation(table, args, paths)
-    print(f"time: {time.perf_counter() - t0:.1f} s")
-    return 0
-
-
-def _print_validation(table, args: argparse.Namespace, paths: dict) -> None:
-    """The table and its verdicts (identified and nominal), and the files written."""
-    from .. import validation
-
-    print(validation.table_markdown(table))
-    in_paper = ~table["quantity"].str.contains("not in the paper")
-    columns = [("beats_paper", "identified" if args.identify else "uhp")]
-    if "nominal_beats_paper" in table.columns:
-        columns.append(("nominal_beats_paper", "nominal"))
-    print()
-    for col, label in columns:
-        paper = table.loc[in_paper, col].dropna()
-        extra = table.loc[~in_paper, col].dropna()
-        print(
-            f"{label}: paper results beaten: {int(paper.sum())} of {len(paper)}; "
-            f"further targets met: {int(extra.sum())} of {len(extra)}"
-        )
-    written = [
-        paths["table_md"],
-        paths["table_csv"],
-        *([paths["identified"]] if "identified" in paths else []),
-    ]
-    print(
-        "wrote: "
-        + ", ".join(str(w) for w in written)
-        + f", {args.out}/logs/, {args.out}/figures/, {paths.get('html', args.out / 'report.html')}"
-    )
-
-
-def _cmd_simulate(args: argparse.Namespace) -> int:
-    from .. import io as uhp_io
-    from ..twin import scenarios
-    from ..twin.logs import simulate_log
-    from ..twin.procedures import PROCEDURES, procedure_log, robot_sensor_errors
-    from ..twin.sensors import SPEC_SENSORS
-    from ..twin.truth import truth_params
-
-    if log_format(args.out) not in WRITABLE:
-        raise BadInput(f"{args.out}: cannot write TDMS (write .csv, .parquet or .mat)")
-    if not (0 < args.duration <= MAX_DURATION):  # also NaN and inf
-        raise BadInput(
-            f"--duration must be positive and at most {MAX_DURATION:g} s, got {args.duration}"
-        )
-    if args.noise_seed is not None and not 0 <= args.noise_seed < 2**63:
-        raise BadInput(f"--noise-seed must be a non-negative integer, got {args.noise_seed}")
-    p, p_source = load_parameters(args.params)
-    robot = truth_params(p, args.truth_seed)
-    seed = 0 if args.truth_seed is None else args.truth_seed
-    excitations = {
-        "excite-motor": scenarios.motor_excitation,
-        "excite-pantograph": scenarios.pantograph_excitation,
-        "excite-workspace": scenarios.workspace_excitation,
-        "calibration-jig": scenarios.calibration_jig,
-    }
-    scenario = args.scenario
-    err = robot_sensor_errors(seed, SPEC_SENSORS) if args.robot_sensors else None
-    kw = {"seed": seed, "duration": args.duration, "noise_seed": args.noise_seed}
-    try:
-        if scenario in PROCEDURES:
-            log = procedure_log(scenario, robot, SPEC_SENSORS, sensor_errors=err, **kw)
-        else:
-            if scenario in excitations:
-                scenario = excitations[scenario](robot.params, duration=args.duration, seed=seed)
-            log = simulate_log(scenario, robot, SPEC_SENSORS, sensor_errors=err, **kw)
-    except ValueError as exc:  # e.g. a duration too short for an excitation's sweep
-        raise BadInput(f"{args.scenario}: --duration {args.duration:g} s: {exc}") from exc
-    try:
-        uhp_io.write_log(log, args.out)
-    except OSError as exc:
-        raise BadInput(f"{args.out}: cannot write: {exc.strerror or exc}") from exc
-    print(f"scenario: {args.scenario}, {args.duration:g} s at 1 kHz ({len(log)} rows)")
-    print(f"robot: truth seed {args.truth_seed} of {p_source}")
-    print(f"output: {args.out}")
-    return 0
 
 
 _EPILOG_IDENTIFY = """\
@@ -407,49 +226,6 @@ def _print_geometry(cal) -> None:
             print(f"  note: {note}")
 
 
-def _add_validate(verbs: argparse._SubParsersAction) -> None:
-    """``uhp validate``."""
-    val = verbs.add_parser(
-        "validate",
-        help="run the paper's four validation experiments on the digital twin",
-        description="Run the paper's four validation experiments on the digital twin.",
-        epilog=_EPILOG_VALIDATE,
-        formatter_class=Formatter,
-    )
-    val.add_argument(
-        "--params", type=Path, metavar="FILE",
-        help="prior parameter set: the identification's start and the nominal column "
-        "(default: the built-in nominal set)",
-    )  # fmt: skip
-    val.add_argument(
-        "--truth-seed",
-        type=truth_seed,
-        default=0,
-        metavar="N",
-        help="seed of the truth robot's tolerances and the sensor noise ('none': nominal robot)",
-    )
-    val.add_argument(
-        "--out", type=Path, default=Path("uhp-validation"), metavar="DIR",
-        help="output directory (default: uhp-validation)",
-    )  # fmt: skip
-    val.add_argument(
-        "--truth-params", type=Path, metavar="FILE",
-        help="parameter set the truth robot is drawn around (default, or 'nominal': the "
-        "built-in nominal set); never the --params set unless given here",
-    )  # fmt: skip
-    val.add_argument(
-        "--no-identify",
-        dest="identify",
-        action="store_false",
-        help="skip the protocol's identification: estimate with --params alone",
-    )
-    val.add_argument(
-        "--duration", type=duration, default=20.0, metavar="S",
-        help="seconds logged per experiment (default 20, the paper's four 5 s periods)",
-    )  # fmt: skip
-    val.set_defaults(func=_cmd_validate)
-
-
 _EPILOG_CONTROL = """\
 Runs the interaction-control exercises of CONTROL.md §5 (guidance, transparency, admittance,
 assist, coupled_stability, safety) on the digital twin, each law on each feedback source
@@ -558,59 +334,6 @@ def _add_control(verbs: argparse._SubParsersAction) -> None:
         help="output directory (default: uhp-control)",
     )  # fmt: skip
     ctl.set_defaults(func=_cmd_control)
-
-
-def _add_simulate(verbs: argparse._SubParsersAction) -> None:
-    """``uhp simulate``."""
-    sim = verbs.add_parser(
-        "simulate",
-        help="simulate one experiment and write its sensor log",
-        description="Simulate one experiment on the digital twin and write its sensor log.",
-        epilog=_EPILOG_SIMULATE,
-        formatter_class=Formatter,
-    )
-    sim.add_argument(
-        "scenario",
-        choices=(
-            "kinematics",
-            "drive",
-            "pantograph",
-            "whole",
-            "excite-motor",
-            "excite-pantograph",
-            "excite-workspace",
-            "known-weights",
-            "tension-meter",
-            "cables-unhooked",
-            "calibration-jig",
-        ),
-        metavar="SCENARIO",
-        help="kinematics, drive, pantograph, whole (spec §7), the identification "
-        "excitations excite-motor (Pantograph locked), excite-pantograph (the user moves the "
-        "handle), excite-workspace (the drums sweep the workspace, nobody at the handle) and "
-        "calibration-jig (the handle clamped to a jig's 13 points in turn, --duration shared "
-        "among them; the log's jig_x, jig_y give the points), or the absolute-scale procedures "
-        "known-weights (weights pull the handle, drums held; adds F_known_x/y/z), tension-meter "
-        "(at rest; adds T_meter_A) and cables-unhooked (a hand moves the handle, the drive's "
-        "cables off the transmission point; adds cables_hooked = 0)",
-    )
-    sim.add_argument(
-        "--duration", type=float, required=True, metavar="S",
-        help=f"seconds to log (at most {MAX_DURATION:g})",
-    )  # fmt: skip
-    sim.add_argument("--out", type=Path, required=True, metavar="LOG", help="log (.csv/.parquet)")
-    sim.add_argument("--params", type=Path, metavar="FILE", help="parameter file (TOML)")
-    sim.add_argument(
-        "--truth-seed", type=truth_seed, default=0, metavar="N",
-        help="seed of the truth robot (and of the noise, unless --noise-seed)",
-    )  # fmt: skip
-    sim.add_argument("--noise-seed", type=int, metavar="N", help="seed of the sensor noise")
-    sim.add_argument(
-        "--robot-sensors", action="store_true",
-        help="the truth robot's one set of sensor errors (the same in every log of the seed, "
-        "so that a calibration log carries over), instead of a set drawn for this log",
-    )  # fmt: skip
-    sim.set_defaults(func=_cmd_simulate)
 
 
 def _add_identify(verbs: argparse._SubParsersAction) -> None:
@@ -789,8 +512,8 @@ def build_parser() -> argparse.ArgumentParser:
     params.add_parser(verbs)
     estimate.add_parser(verbs)
     export.add_parser(verbs)
-    _add_validate(verbs)
-    _add_simulate(verbs)
+    validate.add_parser(verbs)
+    simulate.add_parser(verbs)
     _add_identify(verbs)
     _add_study(verbs)
     _add_control(verbs)
