@@ -22,7 +22,8 @@ Modules follow the physics: :mod:`uhp.params`, :mod:`uhp.drive` (SEA drive, spec
 :mod:`uhp.pantograph` (four-bar kinematics, spec §3), :mod:`uhp.dynamics`,
 :mod:`uhp.estimate`, :mod:`uhp.online` (and its C library, :mod:`uhp.clib`),
 :mod:`uhp.identify`, :mod:`uhp.twin`, :mod:`uhp.validation`, :mod:`uhp.io` (log files) and
-:mod:`uhp.cli` (the ``uhp`` command).  See ``docs/model.md`` for conventions and the glossary.
+:mod:`uhp.cli` (the ``uhp`` command, one module per verb).  See ``docs/model.md`` for
+conventions and the glossary.
 """
 
 from importlib import import_module
