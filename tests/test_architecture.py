@@ -291,6 +291,21 @@ def test_functions_are_shorter_than_the_house_limit(modules):
     assert not offenders, f"functions over {MAX_FUNCTION_LINES} lines:\n" + "\n".join(offenders)
 
 
+def test_the_cli_verbs_share_only_common(modules):
+    """Each verb's module of :mod:`uhp.cli` imports, of the CLI, only :mod:`uhp.cli.common`:
+    what two verbs share lives there, not in one of them."""
+    verbs = [m for m in modules if m.startswith("uhp.cli.") and m.rsplit(".", 1)[1] not in
+             ("common", "__main__")]  # fmt: skip
+    assert {"uhp.cli.params", "uhp.cli.estimate", "uhp.cli.study"} <= set(verbs)
+    found = [
+        f"{name} imports {target}"
+        for name in verbs
+        for target in modules[name].imports
+        if (target == "uhp.cli" or target.startswith("uhp.cli.")) and target != "uhp.cli.common"
+    ]
+    assert not found, "\n".join(found)
+
+
 # ---------------------------------------------------------------------------------------------
 # the checks can fail
 
