@@ -79,7 +79,7 @@ def test_every_cached_uhp_kernel_is_keyed_on_its_imports():
     # (Reads Numba's private ``_cache``: this is the check that a Numba release which changes
     # the hook fails here rather than serving stale kernels.)
     for info in pkgutil.walk_packages(uhp.__path__, "uhp."):
-        if info.name != "uhp.__main__":  # runs the CLI
+        if info.name.rpartition(".")[2] != "__main__":  # uhp.__main__, uhp.cli.__main__ run the CLI
             importlib.import_module(info.name)
     cached = {
         (name, attr): type(value._cache._impl.locator).__module__

@@ -23,6 +23,9 @@ from .common import (
 
 __all__ = ["PROGRESS_ROWS", "add_parser", "cmd_estimate"]
 
+#: Rows from which ``uhp estimate`` shows a progress bar (about 2 s of work).
+PROGRESS_ROWS = 1_000_000
+
 
 def _summary(n_in: int, out_rows: int, counts: dict[Flag, int], n_flagged: int) -> list[str]:
     lines = [
@@ -32,10 +35,6 @@ def _summary(n_in: int, out_rows: int, counts: dict[Flag, int], n_flagged: int) 
     width = max(len(f.name or "") for f in Flag)
     lines += [f"  {f.name:<{width}}  {counts[f]}" for f in Flag]
     return lines
-
-
-#: Rows from which ``uhp estimate`` shows a progress bar (about 2 s of work).
-PROGRESS_ROWS = 1_000_000
 
 
 def cmd_estimate(args: argparse.Namespace) -> int:
