@@ -233,11 +233,14 @@ def modules() -> dict[str, Module]:
 
 def test_every_module_is_seen(modules):
     """The walk finds the package's modules, subpackages included (else the checks are void)."""
-    for name in ("uhp", "uhp.cli", "uhp.drive", "uhp.twin.simulator", "uhp.identify.motor"):
+    for name in ("uhp", "uhp.cli", "uhp.cli.simulate", "uhp.drive", "uhp.twin.simulator",
+                 "uhp.identify.motor"):  # fmt: skip
         assert name in modules
     assert "uhp.params" in modules["uhp.drive"].imports
     assert "uhp.dynamics" in modules["uhp.validation"].imports  # "from . import dynamics as dy"
-    assert "uhp.twin.logs" in modules["uhp.cli"].imports  # imported inside a function
+    assert "uhp.twin.logs" in modules["uhp.cli.simulate"].imports  # imported inside a function
+    assert "uhp.cli.simulate" in modules["uhp.cli"].imports  # "from . import simulate"
+    assert "uhp.readers" in modules["uhp.cli.simulate"].imports  # "from ..readers import"
 
 
 def test_no_import_cycles(modules):
@@ -286,6 +289,21 @@ def test_drive_and_pantograph_meet_only_at_P_Tr(modules):
 def test_functions_are_shorter_than_the_house_limit(modules):
     offenders = long_functions(modules, MAX_FUNCTION_LINES)
     assert not offenders, f"functions over {MAX_FUNCTION_LINES} lines:\n" + "\n".join(offenders)
+
+
+def test_the_cli_verbs_share_only_common(modules):
+    """Each verb's module of :mod:`uhp.cli` imports, of the CLI, only :mod:`uhp.cli.common`:
+    what two verbs share lives there, not in one of them."""
+    verbs = [m for m in modules if m.startswith("uhp.cli.") and m.rsplit(".", 1)[1] not in
+             ("common", "__main__")]  # fmt: skip
+    assert {"uhp.cli.params", "uhp.cli.estimate", "uhp.cli.study"} <= set(verbs)
+    found = [
+        f"{name} imports {target}"
+        for name in verbs
+        for target in modules[name].imports
+        if (target == "uhp.cli" or target.startswith("uhp.cli.")) and target != "uhp.cli.common"
+    ]
+    assert not found, "\n".join(found)
 
 
 # ---------------------------------------------------------------------------------------------
