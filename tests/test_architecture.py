@@ -240,7 +240,7 @@ def test_every_module_is_seen(modules):
     assert "uhp.dynamics" in modules["uhp.validation"].imports  # "from . import dynamics as dy"
     assert "uhp.twin.logs" in modules["uhp.cli.simulate"].imports  # imported inside a function
     assert "uhp.cli.simulate" in modules["uhp.cli"].imports  # "from . import simulate"
-    assert "uhp.readers" in modules["uhp.cli.simulate"].imports  # "from ..readers import"
+    assert "uhp.logformat" in modules["uhp.cli.simulate"].imports  # "from ..logformat import"
 
 
 def test_no_import_cycles(modules):

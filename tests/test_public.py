@@ -52,6 +52,18 @@ def test_import_uhp_loads_nothing_heavy():
     assert [m for m in loaded if m.startswith("uhp")] == ["uhp"]
 
 
+def test_the_command_line_loads_nothing_heavy_for_help_and_argument_errors():
+    """``uhp --help`` and a bad argument are answered before any of :data:`HEAVY` is loaded
+    (pandas alone was 0.3 s of ``uhp --help``): the verbs import them when they run."""
+    code = (
+        "import json, sys\nfrom uhp.cli import main\ntry:\n    main(['--help'])\n"
+        "except SystemExit:\n    pass\nprint(json.dumps(sorted(sys.modules)))"
+    )
+    loaded = json.loads(_run(code).splitlines()[-1])
+    heavy = [m for m in loaded if m.split(".")[0] in HEAVY]
+    assert not heavy, heavy
+
+
 def test_a_name_loads_its_module_only_when_used():
     code = (
         "import json, sys, uhp; before = 'uhp.params' in sys.modules; p = uhp.nominal(); "

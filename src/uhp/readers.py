@@ -26,11 +26,12 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Literal
 
 import numpy as np
 import pandas as pd
 import pyarrow as pa
+
+from .logformat import FORMATS, WRITABLE, LogFormatError, log_format, one_line
 
 __all__ = [
     "FORMATS",
@@ -46,50 +47,11 @@ __all__ = [
     "write_mat",
 ]
 
-Format = Literal["csv", "parquet", "tdms", "mat"]
-#: Log formats by file extension (case-insensitive).
-FORMATS: dict[str, Format] = {
-    ".csv": "csv", ".parquet": "parquet", ".pq": "parquet", ".tdms": "tdms", ".mat": "mat",
-}  # fmt: skip
-#: Formats :func:`uhp.io.write_log` writes.
-WRITABLE: tuple[Format, ...] = ("csv", "parquet", "mat")
-
 # pandas >= 3 parses floats exactly by default (and deprecates the option); older versions
 # need the round-trip parser, since their default "high" converter may miss the last bit.
 CSV_READ_OPTIONS: dict[str, str] = (
     {} if int(pd.__version__.split(".")[0]) >= 3 else {"float_precision": "round_trip"}
 )
-
-
-class LogFormatError(ValueError):
-    """A log cannot be read or written: unknown extension, unreadable or corrupt file, or a
-    missing required column.  The message is one line and names the file and the reason."""
-
-
-def log_format(path: str | Path) -> Format:
-    """The log format chosen by the extension of ``path`` (case-insensitive).
-
-    Raises
-    ------
-    LogFormatError
-        The extension is none of :data:`FORMATS`.
-    """
-    path = Path(path)
-    fmt = FORMATS.get(path.suffix.lower())
-    if fmt is None:
-        known = ", ".join(FORMATS)
-        raise LogFormatError(
-            f"{path}: unknown log format {path.suffix or '(no extension)'!r} (expected {known})"
-        )
-    return fmt
-
-
-def one_line(exc: BaseException) -> str:
-    """An exception's message on one line (the OS reason alone for an OSError)."""
-    if isinstance(exc, OSError) and exc.strerror:
-        return exc.strerror  # the file name is in the caller's message already
-    text = " ".join(str(exc).split())
-    return text or type(exc).__name__
 
 
 @dataclass(frozen=True)

@@ -15,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .. import logformat
 from ..logmap import LogMap, load_map
 from ..params import PARAM_UNITS, ParameterError, Params, load_params, nominal
 from ..params import nominal_d1_zero as _nominal_d1_zero
@@ -42,8 +43,8 @@ __all__ = [
 PROG = "uhp"
 #: Longest simulated log [s] (``uhp simulate``, ``uhp validate --duration``): an hour at 1 kHz.
 MAX_DURATION = 3600.0
-#: Formats ``uhp estimate`` writes.
-WRITABLE = ("csv", "parquet", "mat")
+#: Formats ``uhp estimate`` writes (:data:`uhp.logformat.WRITABLE`).
+WRITABLE = logformat.WRITABLE
 
 #: SI unit of every parameter, by dotted name (``-`` for dimensionless).
 PARAMETER_UNITS = PARAM_UNITS  # the parameter set's own table (uhp.params)

@@ -7,9 +7,9 @@ import argparse
 from pathlib import Path
 
 from ..flags import Flag
+from ..logformat import log_format
 from ..logmap import GAP_TOLERANCE, LogMap
 from ..params import ParameterError, Params
-from ..readers import log_format
 from .common import (
     WRITABLE,
     BadInput,

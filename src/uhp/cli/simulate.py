@@ -6,7 +6,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from ..readers import log_format
+from ..logformat import log_format
 from .common import MAX_DURATION, WRITABLE, BadInput, Formatter, load_parameters, truth_seed
 
 __all__ = ["add_parser", "cmd_simulate"]
