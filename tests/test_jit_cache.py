@@ -15,6 +15,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
 from numba.core.registry import CPUDispatcher
 
 import uhp
@@ -37,8 +38,11 @@ def f(x):
 """
 
 
-def _run(root: Path) -> str:
+def _run(root: Path, cache_dir: Path | None) -> str:
     env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(root), *sys.path])}
+    env.pop("NUMBA_CACHE_DIR", None)
+    if cache_dir is not None:
+        env["NUMBA_CACHE_DIR"] = str(cache_dir)
     code = "from pkg.kernel import f; print(f(1.0))"
     done = subprocess.run(
         [sys.executable, "-c", code], cwd=root, env=env, capture_output=True, text=True, check=True
@@ -46,17 +50,21 @@ def _run(root: Path) -> str:
     return done.stdout.strip()
 
 
-def test_a_cached_kernel_is_recompiled_when_a_module_it_imports_changes(tmp_path):
+@pytest.mark.parametrize("where", ["__pycache__", "NUMBA_CACHE_DIR"])
+def test_a_cached_kernel_is_recompiled_when_a_module_it_imports_changes(tmp_path, where):
     # The kernel's own file is unchanged between the runs; only the constant it froze changes.
+    # Both of Numba's locations: beside the source, and the user's cache directory.
     pkg = tmp_path / "pkg"
     pkg.mkdir()
     (pkg / "__init__.py").write_text("")
     (pkg / "kernel.py").write_text(KERNEL)
     (pkg / "constants.py").write_text("GAIN = 2.0\n")
-    assert _run(tmp_path) == "2.0"
-    assert any((pkg / "__pycache__").glob("kernel.f-*.nbi")) or os.environ.get("NUMBA_CACHE_DIR")
+    cache = tmp_path / "cache" if where == "NUMBA_CACHE_DIR" else None
+    assert _run(tmp_path, cache) == "2.0"
+    index = (cache or pkg / "__pycache__").rglob("kernel.f-*.nbi")
+    assert len(list(index)) == 1  # the kernel was cached there, and only there
     (pkg / "constants.py").write_text("GAIN = 3.0\n")
-    assert _run(tmp_path) == "3.0"
+    assert _run(tmp_path, cache) == "3.0"
 
 
 def test_the_digest_follows_the_imports_transitively(tmp_path):
