@@ -674,12 +674,13 @@ def _prepare(log: pd.DataFrame, p: Params, cutoff: float) -> _Rows:
     good &= np.all(np.isfinite(F_Cn), axis=1) & np.all(np.isfinite(q), axis=1)
     good &= np.all(np.isfinite(est.T), axis=1)
     J = pg.J_Tr(p, np.where(good, q[:, 0], 0.0), np.where(good, q[:, 1], 0.0))
-    # Gradient form F_Tr = -Σ T_i ∂n_i/∂P_Tr: the force of the potential U_s whose Lagrangian
-    # is fitted (module docstring, "Pretension"); the span form differs by up to 0.86 N.
+    # The estimator's F_Tr is the gradient form -Σ T_i ∂n_i/∂P_Tr: the force of the potential
+    # U_s whose Lagrangian is fitted (module docstring, "Pretension"; the span form differs by
+    # up to 0.86 N).  Its regressor columns below need the same gradients ∂n_i/∂P_Tr.
     P_safe = np.where(good[:, None], est.P_Tr, pg.P_Tr_from_angles(p, 0.0, 0.0))
     grad = dr.cable_geometry(p, P_safe).grad  # (N, 4, 3)
     n_S = np.where(good[:, None], est.n_S, 0.0)
-    F_Tr = dr.transmission_force_gradient(p, P_safe, np.where(good[:, None], est.T, 0.0))
+    F_Tr = np.where(good[:, None], est.F_Tr, 0.0)
     Q = np.einsum("nij,ni->nj", J, F_Tr - p.c * F_Cn)
     gain_cols = -p.c * J[:, :2, :] * F_Cn[:, :2, None]  # (N, axis, coordinate)
     gain_cols = np.swapaxes(gain_cols, 1, 2)  # (N, coordinate, axis)
