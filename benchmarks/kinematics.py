@@ -10,8 +10,9 @@ The baseline, timed in the same run, is the straightforward port of the paper's 
 loop over samples that, for each one, calls ``scipy.optimize.fsolve`` (default options, finite
 difference Jacobian) on the three equations in ``(x, y, z)`` -- Eq 5 for cables A and B with the
 spring formula of spec §2, and the sphere Eq 9 -- from the linear guess, and then evaluates the
-lower springs, tensions, span-form ``F_Tr``, ``tau_S``, ``alpha``, ``phi1``, the four-bar
-(``P_H``, ``phi2``, ``phi3``) and ``P_Cn`` with ``math``, written from the spec text.  It does
+lower springs, tensions, the gradient-form ``F_Tr`` that the estimators use (``∂n_i/∂P_Tr`` by
+hand), ``tau_S``, ``alpha``, ``phi1``, the four-bar (``P_H``, ``phi2``, ``phi3``) and ``P_Cn``
+with ``math``, written from the spec text.  It does
 not call ``uhp.estimate`` or ``uhp._kernels``.  It is slow, so it runs over a random subset of
 the samples (by default 20 000, under 2 s a call), timed like uhp.
 
@@ -139,6 +140,24 @@ def _cable_py(cab: tuple, r_p1: float, P: tuple, q: tuple) -> tuple[float, tuple
     return n, l
 
 
+def _cable_grad_py(cab: tuple, P: tuple) -> tuple[float, float, float]:
+    """``∂n_i/∂P_Tr`` of one cable (spec §2, the gradient form's ``-Σ T_i ∂n_i/∂P_Tr``), by
+    hand from ``n = |l| + r sigma theta``: ``|l|² = D² - r² + u²`` and ``theta = atan2(d_s,
+    d_z) - sigma acos(r / D)`` in the pulley plane, ``u`` the out-of-plane coordinate."""
+    axis, s_c, r, sigma = cab[:4]
+    s, z, u = P[axis], P[2], P[1 - axis]
+    d_s, d_z = s - s_c, z + r
+    D2 = d_s * d_s + d_z * d_z
+    rho = math.sqrt(D2 - r * r)
+    L = math.sqrt(rho * rho + u * u)
+    a = 1.0 / L - r * r / (D2 * rho)  # d|l|/dd = d/L, d(r sigma theta)/dd: the rest
+    g_s = d_s * a + sigma * r * d_z / D2
+    g_z = d_z * a - sigma * r * d_s / D2
+    g = [0.0, 0.0, g_z]
+    g[axis], g[1 - axis] = g_s, u / L
+    return g[0], g[1], g[2]
+
+
 def baseline_chain(p: Params, q_m: np.ndarray, n_SA: np.ndarray, n_SB: np.ndarray) -> dict:
     """The whole chain, sample by sample, with ``fsolve`` for ``P_Tr``.
 
@@ -183,17 +202,17 @@ def baseline_chain(p: Params, q_m: np.ndarray, n_SA: np.ndarray, n_SB: np.ndarra
         P = (float(sol[0]), float(sol[1]), float(sol[2]))
         x, y, z = P
 
-        # Lower springs, tensions, span-form F_Tr, tau_S (spec §2).
+        # Lower springs, tensions, gradient-form F_Tr, tau_S (spec §2).
         F = [0.0, 0.0, 0.0]
         T = []
         for j, cab in enumerate(cables):
-            n, l = _cable_py(cab, r_p1, P, q)
+            n, _ = _cable_py(cab, r_p1, P, q)
             out["n_S"][i, j] = n
             t = T0 + cab[7] * n
             T.append(t)
-            L = math.sqrt(l[0] ** 2 + l[1] ** 2 + l[2] ** 2)
+            g = _cable_grad_py(cab, P)
             for a in range(3):
-                F[a] -= t * l[a] / L
+                F[a] -= t * g[a]
         tau1 = r_p1 * (T[0] - T[2])
         tau2 = r_p1 * (T[1] - T[3])
 
