@@ -41,10 +41,10 @@ import argparse  # noqa: E402
 import numpy as np  # noqa: E402
 from _timing import time_call  # noqa: E402
 
-from uhp import exercises as ex  # noqa: E402
 from uhp.control import Impedance, InteractionController  # noqa: E402
 from uhp.control.compiled import compiled_impedance  # noqa: E402
-from uhp.params import nominal  # noqa: E402
+from uhp.experiments import exercises as ex  # noqa: E402
+from uhp.model.params import nominal  # noqa: E402
 from uhp.twin.scenarios import PREROLL  # noqa: E402
 from uhp.twin.sensors import SPEC_SENSORS, loop_sensors  # noqa: E402
 from uhp.twin.simulator import simulate, stage_signals  # noqa: E402

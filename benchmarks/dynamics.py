@@ -1,10 +1,10 @@
 """Benchmark: batch inverse dynamics and contact-force estimate against MuJoCo's mj_inverse.
 
 Measures, for 10^6 samples of (q, q̇, q̈, F_Tr) over the nominal workspace, the throughput of
-``uhp.dynamics.inverse_dynamics_and_contact_force`` (``M``, ``C q̇``, ``G``, ``Q = M q̈ + C q̇ +
+``uhp.model.dynamics.inverse_dynamics_and_contact_force`` (``M``, ``C q̇``, ``G``, ``Q = M q̈ + C q̇ +
 G`` and the tangential contact force, one compiled pass), against a baseline timed in the same
 run: MuJoCo's ``mj_inverse`` called per sample from Python on the same Pantograph
-(``uhp.mjcf.pantograph_mjcf``, no tendons), the straightforward way to get inverse dynamics
+(``uhp.export.mjcf.pantograph_mjcf``, no tendons), the straightforward way to get inverse dynamics
 from an engine.  The baseline's per-sample work is only: write ``qpos``, ``qvel``, ``qacc``
 (precomputed in joint space and in MuJoCo's address order, not timed, so each is one slice
 assignment into the views of ``MjData`` fetched once), call ``mj_inverse``, copy
@@ -29,10 +29,10 @@ import sys  # noqa: E402
 import numpy as np  # noqa: E402
 from _timing import time_call  # noqa: E402
 
-from uhp import dynamics as dy  # noqa: E402
-from uhp import mjcf  # noqa: E402
-from uhp import pantograph as pg  # noqa: E402
-from uhp.params import nominal  # noqa: E402
+from uhp.export import mjcf  # noqa: E402
+from uhp.model import dynamics as dy  # noqa: E402
+from uhp.model import pantograph as pg  # noqa: E402
+from uhp.model.params import nominal  # noqa: E402
 
 AGREE_Q = 1e-6  # N m: MuJoCo's soft loop constraint leaks ~1e-4 of its force (docs/model.md)
 

@@ -10,7 +10,7 @@ repeated, written with pyarrow in row groups.  Then, each in a child process:
   group by row group, as uhp reads) and
   writing the same columns as uhp's output (the input's and 28 float64 columns of estimates)
   with ``pyarrow.parquet.ParquetWriter`` and uhp's writer options
-  (:data:`uhp.stream.PARQUET_OPTIONS`).
+  (:data:`uhp.logs.stream.PARQUET_OPTIONS`).
 
 Prints the rows/s, the peak RSS of both, and, last, ``ratio: X``: uhp's time over the floor's.
 Targets (issue 12): >= 0.5 M rows/s, ratio <= 3, peak < 1 GiB.  The files are deleted after.
@@ -38,8 +38,8 @@ ROOT = Path(__file__).resolve().parents[1]
 SRC = ROOT / "src"
 sys.path.insert(0, str(SRC))
 
-from uhp import io as uhp_io  # noqa: E402
-from uhp.stream import CHUNK_ROWS, PARQUET_OPTIONS  # noqa: E402
+from uhp.logs import files as uhp_io  # noqa: E402
+from uhp.logs.stream import CHUNK_ROWS, PARQUET_OPTIONS  # noqa: E402
 
 FLOOR = """
 import sys

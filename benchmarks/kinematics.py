@@ -2,8 +2,8 @@
 
 What is measured
 ----------------
-``uhp.estimate.estimate_kinematics(p, q_m, n_SA, n_SB)`` on the nominal parameters
-(``uhp.params.nominal()``): the whole sensor-to-estimate chain ``q_m, n_SA, n_SB -> P_Tr, n_S,
+``uhp.estimators.estimate.estimate_kinematics(p, q_m, n_SA, n_SB)`` on the nominal parameters
+(``uhp.model.params.nominal()``): the whole sensor-to-estimate chain ``q_m, n_SA, n_SB -> P_Tr, n_S,
 T, F_Tr, tau_S, alpha, phi1..3, P_H, P_Cn`` (spec §2-3, §8), for 10^6 samples by default.
 
 The baseline, timed in the same run, is the straightforward port of the paper's MATLAB: a Python
@@ -13,8 +13,8 @@ spring formula of spec §2, and the sphere Eq 9 -- from the linear guess, and th
 lower springs, tensions, the gradient-form ``F_Tr`` that the estimators use (``∂n_i/∂P_Tr`` by
 hand), ``tau_S``, ``alpha``, ``phi1``, the four-bar (``P_H``, ``phi2``, ``phi3``) and ``P_Cn``
 with ``math``, written from the spec text.  It does
-not call ``uhp.estimate`` or ``uhp._kernels``.  It is slow, so it runs over a random subset of
-the samples (by default 20 000, under 2 s a call), timed like uhp.
+not call ``uhp.estimators.estimate`` or ``uhp.model.kernels``.  It is slow, so it runs over a random
+subset of the samples (by default 20 000, under 2 s a call), timed like uhp.
 
 Both sides are timed alike (``_timing.time_call``): one untimed warm-up call of the timed call
 (for uhp it compiles or loads Numba's cache and touches the full-size outputs; for the baseline
@@ -23,8 +23,8 @@ it pays SciPy's first-call costs), then the median of ``--repeats`` timed calls.
 Inputs: ``P_Tr`` uniform over the workspace disc ``|P_Tr,xy| <= p.r_Tr_max`` on the sphere;
 ``q_m`` uniform, per sample, in the interval that keeps all four springs inside their stroke
 (``n_i`` is affine in ``q_mj`` with slope ``±r_p1``, so the interval is exact; a check with
-``uhp.drive.spring_elongations`` rejects any sample that still lands outside); ``n_SA, n_SB``
-from ``uhp.drive.spring_elongations``.  The RNG is seeded (``--seed``).
+``uhp.model.drive.spring_elongations`` rejects any sample that still lands outside); ``n_SA, n_SB``
+from ``uhp.model.drive.spring_elongations``.  The RNG is seeded (``--seed``).
 
 The script checks that the baseline and uhp agree on the subset (max ``|ΔP_Cn|`` <= 1e-6 m and
 max ``|ΔF_Tr|`` <= 1e-4 N; the other outputs are printed too) and exits non-zero, without a
@@ -62,9 +62,9 @@ import numpy as np  # noqa: E402
 from _timing import time_call  # noqa: E402
 from scipy.optimize import fsolve  # noqa: E402
 
-from uhp.drive import spring_elongations  # noqa: E402
-from uhp.estimate import estimate_kinematics  # noqa: E402
-from uhp.params import Params, nominal  # noqa: E402
+from uhp.estimators.estimate import estimate_kinematics  # noqa: E402
+from uhp.model.drive import spring_elongations  # noqa: E402
+from uhp.model.params import Params, nominal  # noqa: E402
 
 TARGET_THROUGHPUT = 2e6  # samples/s, one core
 TARGET_RATIO = 200.0

@@ -5,15 +5,16 @@ What is measured
 The input is a twin log of the paper's whole-arm experiment (truth robot 0, spec §6 sensors,
 1 kHz, ``--seconds`` long): realistic motion, every sample valid after the filters settle.
 
-* ``python_step_us``: ``uhp.online.OnlineEstimator(p).step(t, q_m1, q_m2, n_SA, n_SB)`` called
+* ``python_step_us``: ``uhp.estimators.online.OnlineEstimator(p).step(t, q_m1, q_m2, n_SA, n_SB)``
+called
   once per sample from a Python loop (the inputs as Python floats, as a loop receives them),
   with the momentum observer: the whole chain, the tracking filter and the force estimate.
 * The baseline, in the same run and timed alike: the batch API called with one sample,
-  ``uhp.estimate.estimate_kinematics(p, q_m, n_SA, n_SB)`` on 1-sample arrays, the fastest
-  straightforward use of it in a loop.  It computes the kinematic chain only: the batch force
-  estimators need a window of samples and cannot run on one.
+  ``uhp.estimators.estimate.estimate_kinematics(p, q_m, n_SA, n_SB)`` on 1-sample arrays, the
+  fastest straightforward use of it in a loop.  It computes the kinematic chain only: the batch
+  force estimators need a window of samples and cannot run on one.
 * ``c_step_us``: the generated C library (``uhp export-c``, compiled here with
-  ``uhp.clib.CFLAGS``) driven by a small C program that reads the same log: the median over
+  ``uhp.export.clib.CFLAGS``) driven by a small C program that reads the same log: the median over
   ``--repeats`` runs of the whole log of the time per sample (``clock_gettime`` around the
   loop), then every step timed on its own for the 99.9th percentile and the maximum (these
   include the clock's own cost, about 20 ns).
@@ -38,10 +39,10 @@ from pathlib import Path
 import _timing
 import numpy as np
 
-from uhp import clib
-from uhp.estimate import estimate_kinematics
-from uhp.online import OnlineEstimator, c_sources_for, online_config
-from uhp.params import nominal
+from uhp.estimators.estimate import estimate_kinematics
+from uhp.estimators.online import OnlineEstimator, c_sources_for, online_config
+from uhp.export import clib
+from uhp.model.params import nominal
 from uhp.twin.logs import simulate_log
 from uhp.twin.sensors import SPEC_SENSORS
 from uhp.twin.truth import truth_params

@@ -2,12 +2,13 @@
 
 What is measured
 ----------------
-:func:`uhp.study.run_study` (one task per truth seed running :func:`uhp.study.run_seed`,
-exactly what ``uhp validate --truth-seed S`` runs, each result written to ``DIR/seeds/`` as it
-completes) over a fixed batch of seeds (``--seeds``, default 6, at the validation's 20 s per
-experiment), on a local cluster (:func:`uhp.study.open_client`) of one single-threaded worker
-process, then of two.  The aggregation (summary, sensitivities, figures) is not timed: it runs
-once at the end of a study, whatever the number of seeds per worker.
+:func:`uhp.experiments.study.run_study` (one task per truth seed running
+:func:`uhp.experiments.study.run_seed`, exactly what ``uhp validate --truth-seed S`` runs, each
+result written to ``DIR/seeds/`` as it completes) over a fixed batch of seeds (``--seeds``, default
+6, at the validation's 20 s per experiment), on a local cluster
+(:func:`uhp.experiments.study.open_client`) of one single-threaded worker process, then of two.  The
+aggregation (summary, sensitivities, figures) is not timed: it runs once at the end of a study,
+whatever the number of seeds per worker.
 
 Both clusters are timed alike (``_timing.time_call``): one untimed warm-up call of exactly the
 timed call (which makes every worker load Numba's compilation cache and run the whole batch
@@ -38,11 +39,11 @@ import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 from _timing import time_call  # noqa: E402
 
-from uhp import study  # noqa: E402
+from uhp.experiments import study  # noqa: E402
 
 
 def timed_batch(workers: int, seeds: range, options: study.StudyOptions, repeats: int):
-    """Time :func:`uhp.study.run_study` of ``seeds`` on ``workers`` local workers."""
+    """Time :func:`uhp.experiments.study.run_study` of ``seeds`` on ``workers`` local workers."""
     with study.open_client(workers=workers) as client, tempfile.TemporaryDirectory() as tmp:
         calls = iter(range(1 + repeats))
 

@@ -82,8 +82,8 @@ from numba import float64  # noqa: E402
 from numba.experimental import jitclass  # noqa: E402
 from scipy.integrate import solve_ivp  # noqa: E402
 
-from uhp.model import model  # noqa: E402
-from uhp.params import Params, nominal  # noqa: E402
+from uhp.model.constants import model  # noqa: E402
+from uhp.model.params import Params, nominal  # noqa: E402
 from uhp.twin.logs import simulate_log, static_equilibrium  # noqa: E402
 from uhp.twin.physics import N_SPRING, TwinConstants, rhs  # noqa: E402
 from uhp.twin.scenarios import (  # noqa: E402

@@ -1,9 +1,9 @@
 """Cost of ``uhp estimate --uncertainty``: the estimates with and without the uncertainty columns.
 
 A twin log of the whole-system experiment (spec §7, spec §6 sensors, truth seed 0) of
-``--seconds`` at 1 kHz; :func:`uhp.io.estimate_frame` with the default offline inverse dynamics,
-timed without the uncertainty (the baseline) and with it (the spec §6 tolerance covariance, 42
-parameters, computed once outside the timing as ``uhp estimate`` does), both by
+``--seconds`` at 1 kHz; :func:`uhp.logs.files.estimate_frame` with the default offline inverse
+dynamics, timed without the uncertainty (the baseline) and with it (the spec §6 tolerance
+covariance, 42 parameters, computed once outside the timing as ``uhp estimate`` does), both by
 :func:`_timing.time_call`.  Prints µs per sample of each and, last, ``ratio: X``: the time with
 the uncertainty over the time without (the cost factor of the option).
 
@@ -21,12 +21,12 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "src"))
 
 from _timing import time_call
 
-from uhp import io as uhp_io
-from uhp.params import nominal
+from uhp.estimators.uncertainty import tolerance_covariance
+from uhp.logs import files as uhp_io
+from uhp.model.params import nominal
 from uhp.twin.logs import simulate_log
 from uhp.twin.sensors import SPEC_SENSORS
 from uhp.twin.truth import truth_params
-from uhp.uncertainty import tolerance_covariance
 
 
 def main() -> None:

@@ -1,4 +1,4 @@
-"""How closely the kernels translated to C (``uhp.codegen``) agree with the Python kernels.
+"""How closely the kernels translated to C (``uhp.export.codegen``) agree with the Python kernels.
 
 Compiles the entries of ``tests/test_codegen.py`` (its wrappers and its samples over the
 workspace, with the ones that flag) and prints, per kernel and parameter set, the fraction of
@@ -19,7 +19,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 
 import test_codegen as T
-from uhp import _kernels as K
+from uhp.model import kernels as K
 
 
 def agreement(c: np.ndarray, ref) -> tuple[float, float]:

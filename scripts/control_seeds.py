@@ -1,7 +1,7 @@
 """Print the comparison tables of ``uhp control`` for several truth seeds (docs/control.md).
 
-Runs :func:`uhp.exercises.run_all` (every exercise, every feedback) with the controllers on
-``--params`` (default the nominal set) on the truth robots of each seed, prints each seed's
+Runs :func:`uhp.experiments.exercises.run_all` (every exercise, every feedback) with the controllers
+on ``--params`` (default the nominal set) on the truth robots of each seed, prints each seed's
 Markdown table, then the headline: ``virtual`` against ``sensor`` per seed for the goals of
 CONTROL.md §5.  About a minute per seed.
 
@@ -10,7 +10,7 @@ CONTROL.md §5.  About a minute per seed.
     python scripts/control_seeds.py --identified --exercise guidance,transparency
 
 ``--identified`` identifies each seed's robot first by the paper's protocol on its twin logs
-(:func:`uhp.protocol.identify_on_twin`, what ``uhp control`` does by default), and runs
+(:func:`uhp.experiments.protocol.identify_on_twin`, what ``uhp control`` does by default), and runs
 the controllers on that set.
 """
 
@@ -20,8 +20,8 @@ import argparse
 
 import pandas as pd
 
-from uhp import exercises as ex
-from uhp.params import load_params, nominal
+from uhp.experiments import exercises as ex
+from uhp.model.params import load_params, nominal
 from uhp.twin.truth import truth_params
 
 HEADLINE = (
@@ -56,7 +56,7 @@ def combined(tables: dict) -> str:
 def _identified(seed: int):
     """The parameter set the paper's protocol identifies on truth seed ``seed`` (what ``uhp
     validate`` and ``uhp control`` use by default)."""
-    from uhp.protocol import identify_on_twin
+    from uhp.experiments.protocol import identify_on_twin
     from uhp.twin.truth import truth_params
 
     return identify_on_twin(nominal(), truth_params(nominal(), seed), seed).params

@@ -1,7 +1,7 @@
 """Measure the size of each printed error of the paper (spec §4) and the spec's other figures.
 
-Every printed formula of :mod:`uhp.printed` is compared with the corrected model
-(:mod:`uhp.drive`, :mod:`uhp.pantograph`) over the nominal workspace, and the largest
+Every printed formula of :mod:`uhp.model.printed` is compared with the corrected model
+(:mod:`uhp.model.drive`, :mod:`uhp.model.pantograph`) over the nominal workspace, and the largest
 difference is printed as a Markdown table next to the figure the spec claims, with a verdict.
 
 Sampling (the defaults; see ``--help``):
@@ -30,8 +30,8 @@ from typing import NamedTuple
 
 import numpy as np
 
-from uhp import drive, pantograph, printed
-from uhp.params import Params, derived_quantities, load_params, nominal, nominal_d1_zero
+from uhp.model import drive, pantograph, printed
+from uhp.model.params import Params, derived_quantities, load_params, nominal, nominal_d1_zero
 
 MM, DEG = 1e3, 180.0 / math.pi
 T0_SPEC = 130.0  # N, the spec's pretension for the "T0 = 130 N" figures

@@ -1,27 +1,28 @@
 """Contact-force estimators under the spec's sensor noise (spec §6): how large is the error?
 
-The scenario is the spec §7 "pantograph" experiment, made exact with :mod:`uhp.synthetic`
-instead of simulated:
+The scenario is the spec §7 "pantograph" experiment, made exact with
+:mod:`uhp.experiments.synthetic` instead of simulated:
 
 * **Motion.**  The handle runs round a circle of ``R_CN`` = 90 mm at ``P_Cn``, 0.2 Hz, as
-  ``q = (alpha, phi1) = A (sin wt, cos wt)`` (:func:`uhp.synthetic.circle`).  ``P_Cn = -c P_Tr
-  + const`` and ``|P_Tr,xy| = l3 sin A`` at the four extremes, so ``A = asin(R_CN / (c l3))``
-  (0.1411 rad with the nominal ``c = 3.2``, ``l3 = 0.2 m``; between the extremes the radius
+  ``q = (alpha, phi1) = A (sin wt, cos wt)`` (:func:`uhp.experiments.synthetic.circle`).  ``P_Cn =
+  -c P_Tr + const`` and ``|P_Tr,xy| = l3 sin A`` at the four extremes, so ``A = asin(R_CN / (c
+  l3))`` (0.1411 rad with the nominal ``c = 3.2``, ``l3 = 0.2 m``; between the extremes the radius
   dips by the fraction ``≈ A²/24``, 0.07 mm at ``P_Cn``).  The tremor shakes the handle by
   :data:`TREMOR_MOTION` = 30 µm per sine on top (``--shake``; 0 gives the bare circle).
 * **User force.**  A smooth pattern of 0.2-0.3 Hz with ``|F_Cn|`` up to about 50 N
   (:data:`FORCE_PATTERN`), plus physiological tremor as spec §7 describes it: per axis two
   sines of 0.25 N at seeded frequencies in 8-12 Hz with seeded phases.
-* **Sensors.**  :func:`uhp.synthetic.synthetic_log` gives the exact drum angles and spring
+* **Sensors.**  :func:`uhp.experiments.synthetic.synthetic_log` gives the exact drum angles and
+spring
   elongations; the spec §6 sensor models are then applied to them, each a small seeded
   function below: :func:`encoder` (quantisation, 52 000 counts per drum revolution),
   :func:`potentiometer_bow` (static nonlinearity, at most 0.1 % of the 60 mm span),
   :func:`potentiometer_noise` (white, σ = 20 µm) and :func:`adc` (12 bits over ±30 mm).
 
-Every estimator of :func:`uhp.estimate.estimate_contact_force` is run on the noisy readings
-after :func:`uhp.estimate.estimate_kinematics`, and the error ``|F_Cn_est - F_Cn,t|`` (the
-norm of the 3-vector difference to the true tangential force) is taken over the rows that
-both estimates flag 0.  The script prints Markdown tables:
+Every estimator of :func:`uhp.estimators.estimate.estimate_contact_force` is run on the noisy
+readings after :func:`uhp.estimators.estimate.estimate_kinematics`, and the error ``|F_Cn_est -
+F_Cn,t|`` (the norm of the 3-vector difference to the true tangential force) is taken over the rows
+that both estimates flag 0.  The script prints Markdown tables:
 
 1. every estimator with all of the spec's noise: mean, RMS and max error;
 2. the error from each noise source alone (so a reader sees which dominates);
@@ -48,10 +49,10 @@ from typing import NamedTuple
 import numpy as np
 from scipy.signal import lfilter
 
-from uhp.differentiator import Differentiator
-from uhp.estimate import MOMENTUM_GAIN, estimate_contact_force, estimate_kinematics
-from uhp.params import Params, nominal
-from uhp.synthetic import SyntheticLog, circle, synthetic_log
+from uhp.estimators.differentiator import Differentiator
+from uhp.estimators.estimate import MOMENTUM_GAIN, estimate_contact_force, estimate_kinematics
+from uhp.experiments.synthetic import SyntheticLog, circle, synthetic_log
+from uhp.model.params import Params, nominal
 
 # --- scenario (spec §7 "pantograph") ---------------------------------------------------------
 RATE = 1000.0  # Hz, spec §6: all sensors sampled synchronously at 1 kHz
@@ -282,7 +283,7 @@ SOURCES: tuple[tuple[str, Sensors], ...] = (
 
 
 class Estimator(NamedTuple):
-    """One configuration of :func:`uhp.estimate.estimate_contact_force`."""
+    """One configuration of :func:`uhp.estimators.estimate.estimate_contact_force`."""
 
     label: str
     method: str
@@ -331,7 +332,7 @@ class Kinematics(NamedTuple):
 
 
 def kinematics(p: Params, r: Readings) -> Kinematics:
-    """:func:`uhp.estimate.estimate_kinematics` of the readings."""
+    """:func:`uhp.estimators.estimate.estimate_kinematics` of the readings."""
     k = estimate_kinematics(p, r.q_m, r.n_SA, r.n_SB)
     return Kinematics(np.stack([k.alpha, k.phi1], axis=-1), k.F_Tr, k.P_Tr, k.flags)
 

@@ -18,10 +18,10 @@ import time
 
 import numpy as np
 
-from uhp import validation as va
+from uhp.experiments import validation as va
 from uhp.identify import identify_logs
 from uhp.identify.geometry import GEOMETRY_NAMES
-from uhp.params import nominal
+from uhp.model.params import nominal
 from uhp.twin.logs import simulate_log
 from uhp.twin.scenarios import calibration_jig, motor_excitation, workspace_excitation
 from uhp.twin.sensors import SPEC_SENSORS

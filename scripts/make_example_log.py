@@ -4,11 +4,12 @@ The data are not a measurement: they come from the model itself with the nominal
 set (spec §5), so the estimators must reproduce them to rounding.  Like the spec §7
 "kinematics" experiment, nobody touches the handle (``F_Cn = 0``) while the drive moves ``P_Tr``
 round a circle of about 30 mm with a 5 s period, for 10 s at 100 Hz (1001 rows).  The motion is
-prescribed, ``(alpha, phi1) = A (sin, cos)(2πt/5)``, and :func:`uhp.synthetic.synthetic_log`
-finds the drum angles at which the springs supply exactly what the Pantograph's dynamics need
-(inertia, gravity); the potentiometer signals ``n_SA``, ``n_SB`` are the spring elongations
-there.  ``incl_x``, ``incl_y`` are an exact (noise-free, lag-free) inclinometer, ``-phi1`` and
-``alpha`` (spec §6), and ``F_Cn_x/y/z`` the (zero) reference force sensor.
+prescribed, ``(alpha, phi1) = A (sin, cos)(2πt/5)``, and
+:func:`uhp.experiments.synthetic.synthetic_log` finds the drum angles at which the springs supply
+exactly what the Pantograph's dynamics need (inertia, gravity); the potentiometer signals ``n_SA``,
+``n_SB`` are the spring elongations there.  ``incl_x``, ``incl_y`` are an exact (noise-free,
+lag-free) inclinometer, ``-phi1`` and ``alpha`` (spec §6), and ``F_Cn_x/y/z`` the (zero) reference
+force sensor.
 
 A pass-through column ``note`` says ``synthetic`` on every good row.  After the good rows come a
 few deliberately bad rows (the next samples of the same motion with one signal corrupted); their
@@ -32,10 +33,10 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from uhp.flags import INVALIDATING, describe_flags
-from uhp.io import EXAMPLE_LOG, estimate_log, read_log, write_log
-from uhp.params import Params, nominal
-from uhp.synthetic import circle, synthetic_log
+from uhp.experiments.synthetic import circle, synthetic_log
+from uhp.logs.files import EXAMPLE_LOG, estimate_log, read_log, write_log
+from uhp.model.flags import INVALIDATING, describe_flags
+from uhp.model.params import Params, nominal
 
 DEFAULT_OUTPUT = Path(__file__).resolve().parents[1] / "src" / "uhp" / "data" / EXAMPLE_LOG
 

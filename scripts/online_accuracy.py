@@ -9,7 +9,7 @@ same sensor log is estimated four ways, all with the nominal parameter set:
 * online inverse dynamics: ``uhp estimate --online --force inverse-dynamics``.
 
 The error of the tangential contact force ``F_Cn`` against the truth and against the simulated
-force sensor is :func:`uhp.validation.force_series`'s, on the rows each estimate has (a
+force sensor is :func:`uhp.experiments.validation.force_series`'s, on the rows each estimate has (a
 causal estimate has none during its settling).  Prints a Markdown table of the mean over the
 seeds of each run's mean error, and the worst run's.
 
@@ -23,9 +23,9 @@ import argparse
 import numpy as np
 import pandas as pd
 
-from uhp import io as uhp_io
-from uhp import validation
-from uhp.params import nominal
+from uhp.experiments import validation
+from uhp.logs import files as uhp_io
+from uhp.model.params import nominal
 from uhp.twin.logs import simulate_log
 from uhp.twin.scenarios import EXPERIMENTS
 from uhp.twin.sensors import SPEC_SENSORS

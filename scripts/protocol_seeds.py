@@ -10,8 +10,8 @@ import sys
 
 import pandas as pd
 
-from uhp.params import nominal
-from uhp.protocol import identify_on_twin, parameter_errors
+from uhp.experiments.protocol import identify_on_twin, parameter_errors
+from uhp.model.params import nominal
 from uhp.twin.truth import truth_params
 
 

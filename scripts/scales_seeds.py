@@ -22,7 +22,7 @@ from uhp.identify import pantograph as ip
 from uhp.identify.motor import validate_motor
 from uhp.identify.pantograph import validate_pantograph
 from uhp.identify.scales import correct_force, torque_constant_se
-from uhp.params import nominal
+from uhp.model.params import nominal
 from uhp.twin.logs import simulate_log
 from uhp.twin.procedures import procedure_log, robot_sensor_errors
 from uhp.twin.scenarios import motor_excitation, pantograph_excitation, workspace_excitation

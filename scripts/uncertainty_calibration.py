@@ -1,14 +1,14 @@
 """Calibration of ``uhp estimate --uncertainty`` over many truth robots (issue 14, item 5).
 
 Per truth seed (one draw of the spec §6 tolerances each): the validation experiments' twin
-logs (:func:`uhp.twin.logs.simulate_log`, the scenarios of :mod:`uhp.validation`, spec
+logs (:func:`uhp.twin.logs.simulate_log`, the scenarios of :mod:`uhp.experiments.validation`, spec
 sensors, tremor and noise seeded by the truth seed as ``uhp validate`` does), estimated with the
 nominal set, the standard uncertainty from the spec's tolerance covariance
-(:func:`uhp.uncertainty.tolerance_covariance`) and sensor noise.  ``P_Cn`` is judged on the
-kinematics and whole-system logs, ``F_Tr`` and ``F_Cn_est`` on the Pantograph and whole-system
+(:func:`uhp.estimators.uncertainty.tolerance_covariance`) and sensor noise.  ``P_Cn`` is judged on
+the kinematics and whole-system logs, ``F_Tr`` and ``F_Cn_est`` on the Pantograph and whole-system
 logs, against the truth: ``true_P_Cn``, ``true_F_Tr`` and the tangential part of ``true_F_Cn`` at
-the true pose (as :func:`uhp.validation.force_series`).  Every row with a finite estimate
-counts, the differentiator's one-sided ends included.
+the true pose (as :func:`uhp.experiments.validation.force_series`).  Every row with a finite
+estimate counts, the differentiator's one-sided ends included.
 
 Printed, per column: the fraction of samples within 2 standard uncertainties (target
 [88 %, 99.5 %]), the mean uncertainty over the RMS error (target <= 2.5), the RMS error, the
@@ -16,7 +16,7 @@ mean uncertainty and each part's RMS, pooled over all seeds; and the spread of t
 fractions.
 
 With ``--identified`` each seed's set is instead the one the paper's protocol identifies on
-that truth robot (:func:`uhp.protocol.identify_on_twin`, what ``uhp validate`` estimates
+that truth robot (:func:`uhp.experiments.protocol.identify_on_twin`, what ``uhp validate`` estimates
 with), and its uncertainty the identified file's ``[covariance]`` (:func:`uhp.identify.annex`)
 completed by the tolerances of what it does not identify.
 
@@ -35,14 +35,14 @@ from pathlib import Path
 
 import numpy as np
 
-from uhp import uncertainty as U
-from uhp.flags import INVALIDATING
-from uhp.io import estimate_frame
-from uhp.params import nominal
+from uhp.estimators import uncertainty as U
+from uhp.experiments.validation import force_series
+from uhp.logs.files import estimate_frame
+from uhp.model.flags import INVALIDATING
+from uhp.model.params import nominal
 from uhp.twin.logs import simulate_log
 from uhp.twin.sensors import SPEC_SENSORS
 from uhp.twin.truth import truth_params
-from uhp.validation import force_series
 
 #: Which logs judge which columns (by the first index of the column's block in ESTIMATED).
 JUDGED = {"kinematics": (0,), "pantograph": (3, 6), "whole": (0, 3, 6)}
@@ -50,7 +50,8 @@ PARTS = ("sensor", "bow", "parameters", "model")
 
 
 def truth_of(p, log) -> np.ndarray:
-    """``(N, 9)`` true values of :data:`uhp.uncertainty.ESTIMATED` (tangential ``F_Cn``)."""
+    """``(N, 9)`` true values of :data:`uhp.estimators.uncertainty.ESTIMATED` (tangential
+    ``F_Cn``)."""
     f = force_series(p, log)
     P = log[[f"true_P_Cn_{a}" for a in "xyz"]].to_numpy(float)
     F = log[[f"true_F_Tr_{a}" for a in "xyz"]].to_numpy(float)
@@ -60,8 +61,8 @@ def truth_of(p, log) -> np.ndarray:
 def identified(seed: int):
     """The protocol's identified set on truth seed ``seed``, its covariance (the estimates'
     parameters only: the motors do not enter them), and the truth robot."""
+    from uhp.experiments.protocol import identify_on_twin
     from uhp.identify import annex
-    from uhp.protocol import identify_on_twin
 
     robot = truth_params(nominal(), seed)
     ident = identify_on_twin(nominal(), robot, seed)

@@ -1,7 +1,7 @@
 """Print the validation table of ``uhp validate`` for several truth seeds (docs/validation.md).
 
-Runs :func:`uhp.protocol.run_protocol` for each seed (what ``uhp validate --truth-seed N``
-runs: the twin's identification logs, the identification, the four experiments estimated with
+Runs :func:`uhp.experiments.protocol.run_protocol` for each seed (what ``uhp validate --truth-seed
+N`` runs: the twin's identification logs, the identification, the four experiments estimated with
 the identified and the nominal set) and prints each Markdown table, then one summary table per
 set of every row's figures across seeds.  ``--no-identify``: the nominal set alone, about 3 s
 per seed (about 8 s with the identification).
@@ -15,9 +15,9 @@ from __future__ import annotations
 
 import argparse
 
-from uhp import validation as va
-from uhp.params import nominal
-from uhp.protocol import run_protocol
+from uhp.experiments import validation as va
+from uhp.experiments.protocol import run_protocol
+from uhp.model.params import nominal
 
 
 def _summary(tables: dict, prefix: str, beats: str, title: str) -> None:

@@ -12,7 +12,7 @@ from hypothesis import strategies as st
 
 sys.path.insert(0, os.path.dirname(__file__))
 
-from uhp.params import Params, nominal, nominal_d1_zero
+from uhp.model.params import Params, nominal, nominal_d1_zero
 
 settings.register_profile(
     "uhp", max_examples=200, deadline=None, suppress_health_check=[HealthCheck.too_slow]

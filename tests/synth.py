@@ -1,8 +1,8 @@
-"""Test helper: exact synthetic logs (see :mod:`uhp.synthetic`) as dicts."""
+"""Test helper: exact synthetic logs (see :mod:`uhp.experiments.synthetic`) as dicts."""
 
 from __future__ import annotations
 
-from uhp.synthetic import circle, synthetic_log
+from uhp.experiments.synthetic import circle, synthetic_log
 
 
 def synthetic(p, t, F_Cn, amplitude=0.12, frequency=0.2):

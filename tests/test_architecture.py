@@ -22,25 +22,35 @@ import uhp
 
 PACKAGE_DIR = Path(uhp.__file__).parent
 #: The compiled kernels: the model modules share them, private names included, by design.
-KERNELS = "uhp._kernels"
-#: The kernels of the online step (the same kind: shared with uhp.online and uhp.clib, whose C
-#: translation reads the compiled copies by design).
-ONLINE_KERNELS = "uhp._online_kernels"
+KERNELS = "uhp.model.kernels"
+#: The kernels of the online step (the same kind: shared with uhp.estimators.online and
+#: uhp.export.clib, whose C translation reads the compiled copies by design).
+ONLINE_KERNELS = "uhp.estimators.online_kernels"
 #: Private names another module may still use, as (importer, module, name).  Temporary only.
 ALLOWED_PRIVATE: set[tuple[str, str, str]] = set()  # none today
-#: The model layers (STYLE.md: params -> drive, pantograph -> dynamics) and what they never
-#: import, directly or through another module.
-MODEL_LAYERS = (
-    "uhp.params", "uhp.model", "uhp.drive", "uhp.pantograph", "uhp.dynamics", KERNELS, "uhp.flags"
-)  # fmt: skip
-ABOVE_THE_MODEL = (
-    "uhp.twin",
-    "uhp.io",
-    "uhp.cli",
-    "uhp.report",
-    "uhp.validation",
-    "uhp.identify",
-)
+#: The package's layers: each package, and the packages it may import (itself included).
+#: What runs on a rig (the model, the estimators, logs, the exported C, identification,
+#: control, assessment) never imports the simulator.  ``uhp.assessment`` has no module yet:
+#: its rule stands for the package to come.
+INFRASTRUCTURE = {"uhp", "uhp._jit_cache", "uhp._moved", "uhp.data"}
+RIG = {"uhp.model", "uhp.estimators", "uhp.logs"}
+LAYERS: dict[str, set[str]] = {
+    "uhp.model": {"uhp.model"},
+    "uhp.estimators": {"uhp.model", "uhp.estimators"},
+    "uhp.logs": RIG,
+    "uhp.export": {"uhp.model", "uhp.estimators", "uhp.export"},
+    "uhp.twin": {"uhp.model", "uhp.twin"},
+    "uhp.identify": RIG | {"uhp.identify"},
+    "uhp.control": RIG | {"uhp.control"},
+    "uhp.assessment": RIG | {"uhp.assessment"},
+    "uhp.experiments": RIG
+    | {"uhp.export", "uhp.twin", "uhp.identify", "uhp.control", "uhp.assessment"}
+    | {"uhp.experiments"},
+    "uhp.cli": set(),  # the command line may import every layer
+}
+#: Within the model layer (STYLE.md: params -> drive, pantograph -> dynamics): the parameter
+#: set and the model's constants import no other physics.
+MODEL_BASE = ("uhp.model.params", "uhp.model.constants", "uhp.model.flags")
 MAX_FUNCTION_LINES = 120
 
 
@@ -233,14 +243,16 @@ def modules() -> dict[str, Module]:
 
 def test_every_module_is_seen(modules):
     """The walk finds the package's modules, subpackages included (else the checks are void)."""
-    for name in ("uhp", "uhp.cli", "uhp.cli.simulate", "uhp.drive", "uhp.twin.simulator",
+    for name in ("uhp", "uhp.cli", "uhp.cli.simulate", "uhp.model.drive", "uhp.twin.simulator",
                  "uhp.identify.motor"):  # fmt: skip
         assert name in modules
-    assert "uhp.params" in modules["uhp.drive"].imports
-    assert "uhp.dynamics" in modules["uhp.validation"].imports  # "from . import dynamics as dy"
+    assert "uhp.model.params" in modules["uhp.model.drive"].imports
+    assert (
+        "uhp.model.dynamics" in modules["uhp.experiments.validation"].imports
+    )  # "from . import dynamics as dy"
     assert "uhp.twin.logs" in modules["uhp.cli.simulate"].imports  # imported inside a function
     assert "uhp.cli.simulate" in modules["uhp.cli"].imports  # "from . import simulate"
-    assert "uhp.logformat" in modules["uhp.cli.simulate"].imports  # "from ..logformat import"
+    assert "uhp.logs.formats" in modules["uhp.cli.simulate"].imports  # "from ..logformat import"
 
 
 def test_no_import_cycles(modules):
@@ -249,8 +261,8 @@ def test_no_import_cycles(modules):
 
 
 def _target_and_name(use: str) -> tuple[str, str]:
-    """``("uhp.dynamics", "_mass_consts")`` of ``"34: from uhp.dynamics import _mass_consts"``
-    or of ``"12: uhp.dynamics._mass_consts"``."""
+    """``("uhp.model.dynamics", "_mass_consts")`` of ``"34: from uhp.model.dynamics import
+    _mass_consts"`` or of ``"12: uhp.model.dynamics._mass_consts"``."""
     what = use.split(": ", 1)[1].removeprefix("from ").replace(" import ", ".")
     target, name = what.rsplit(".", 1)
     return target, name
@@ -272,18 +284,63 @@ def test_the_allow_list_is_still_needed(modules):
     assert ALLOWED_PRIVATE <= used, f"stale allow-list entries: {ALLOWED_PRIVATE - used}"
 
 
-@pytest.mark.parametrize("layer", MODEL_LAYERS)
-def test_model_layers_import_nothing_above_them(modules, layer):
-    for target, chain in reachable(modules, layer).items():
-        for above in ABOVE_THE_MODEL:
-            assert not (target == above or target.startswith(above + ".")), " -> ".join(chain)
+def layer_of(name: str) -> str | None:
+    """The package of :data:`LAYERS` that module ``name`` belongs to (None: infrastructure)."""
+    if name in INFRASTRUCTURE:
+        return None
+    if name == "uhp.__main__":  # ``python -m uhp``: the command line
+        return "uhp.cli"
+    parts = name.split(".")
+    return ".".join(parts[:2])
+
+
+def layer_violations(modules: dict[str, Module]) -> list[str]:
+    """Every import of a module of another package that its layer's rule does not allow."""
+    found = []
+    for name, mod in sorted(modules.items()):
+        here = layer_of(name)
+        if here is None or not LAYERS.get(here):
+            continue
+        for target, line in mod.imports.items():
+            there = layer_of(target) if (target in modules or target == "uhp") else None
+            if there is not None and there not in LAYERS[here]:
+                found.append(f"{name}:{line} imports {target} ({here} may not import {there})")
+    return found
+
+
+def test_every_module_is_in_a_layer(modules):
+    """No module outside the layer packages (the root holds only the infrastructure)."""
+    stray = [m for m in modules if layer_of(m) is not None and layer_of(m) not in LAYERS]
+    assert not stray, f"modules outside the layers of LAYERS: {stray}"
+
+
+def test_layers_import_only_what_their_rule_allows(modules):
+    found = layer_violations(modules)
+    assert not found, "imports across the layers:\n" + "\n".join(found)
+
+
+def test_nothing_that_runs_on_a_rig_imports_the_twin(modules):
+    """Also through another module: the estimators, logs, the export, identification, control
+    and assessment reach no module of :mod:`uhp.twin`, at any depth."""
+    for name in modules:
+        if layer_of(name) in ("uhp.twin", "uhp.experiments", "uhp.cli", None):
+            continue
+        for target, chain in reachable(modules, name).items():
+            assert not target.startswith("uhp.twin"), " -> ".join(chain)
+
+
+@pytest.mark.parametrize("base", MODEL_BASE)
+def test_the_model_base_imports_no_physics(modules, base):
+    physics = ("uhp.model.drive", "uhp.model.pantograph", "uhp.model.dynamics", KERNELS)
+    for target, chain in reachable(modules, base).items():
+        assert target not in physics, " -> ".join(chain)
 
 
 def test_drive_and_pantograph_meet_only_at_P_Tr(modules):
     """Neither imports the other (directly or through another module): the estimator joins
     them."""
-    assert "uhp.pantograph" not in reachable(modules, "uhp.drive")
-    assert "uhp.drive" not in reachable(modules, "uhp.pantograph")
+    assert "uhp.model.pantograph" not in reachable(modules, "uhp.model.drive")
+    assert "uhp.model.drive" not in reachable(modules, "uhp.model.pantograph")
 
 
 def test_functions_are_shorter_than_the_house_limit(modules):
@@ -349,3 +406,25 @@ def test_the_checks_find_a_cycle_private_names_and_long_functions(tmp_path):
         f"fakepkg.c.long (line 1): {MAX_FUNCTION_LINES + 1} lines"
     ]
     assert list(reachable(mods, "fakepkg.d")) == ["fakepkg.c"]
+
+
+def test_the_layer_check_finds_an_import_across_layers(tmp_path):
+    """An estimator that imports the twin (the case the rule exists for) is reported."""
+    mods = _fake_package(
+        tmp_path,
+        {
+            "__init__.py": "",
+            "estimators/__init__.py": "",
+            "estimators/e.py": "from ..twin import t\n",
+            "twin/__init__.py": "",
+            "twin/t.py": "from ..model import m\n",
+            "model/__init__.py": "",
+            "model/m.py": "",
+        },
+    )
+    renamed = {n.replace("fakepkg", "uhp", 1): m for n, m in mods.items()}
+    for m in renamed.values():
+        m.imports = {k.replace("fakepkg", "uhp", 1): v for k, v in m.imports.items()}
+    assert layer_violations(renamed) == [
+        "uhp.estimators.e:1 imports uhp.twin.t (uhp.estimators may not import uhp.twin)"
+    ]

@@ -14,10 +14,10 @@ import pandas as pd
 import pytest
 
 from conftest import assert_error_line, run_cli
-from uhp import io as uhp_io
 from uhp.cli import PARAMETER_UNITS, main
-from uhp.flags import Flag
-from uhp.params import dump_params, nominal, params_to_dict
+from uhp.logs import files as uhp_io
+from uhp.model.flags import Flag
+from uhp.model.params import dump_params, nominal, params_to_dict
 
 N_EXAMPLE = 1007  # rows of the shipped example (1001 good + 6 bad)
 

@@ -6,7 +6,7 @@ import pandas as pd
 import pytest
 
 from conftest import assert_error_line, run_cli
-from uhp.params import load_annex, load_params, nominal
+from uhp.model.params import load_annex, load_params, nominal
 
 
 @pytest.fixture(scope="module")

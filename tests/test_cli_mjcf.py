@@ -1,4 +1,4 @@
-"""``uhp export-mjcf`` and the MJCF writer :mod:`uhp.mjcf` without MuJoCo.
+"""``uhp export-mjcf`` and the MJCF writer :mod:`uhp.export.mjcf` without MuJoCo.
 
 Writing the model needs no MuJoCo, so these tests run everywhere; the one that compiles the
 exported file skips when MuJoCo is absent (the physics is checked in ``test_mujoco.py``).
@@ -14,9 +14,9 @@ import numpy as np
 import pytest
 
 from conftest import assert_error_line, run_cli
-from uhp import mjcf
 from uhp.cli import main
-from uhp.params import dump_params, nominal, nominal_d1_zero
+from uhp.export import mjcf
+from uhp.model.params import dump_params, nominal, nominal_d1_zero
 
 
 def _floats(text: str) -> np.ndarray:
@@ -105,8 +105,8 @@ def test_python_m_uhp_export(tmp_path):
 
 def test_no_mujoco_import_at_import_time():
     code = (
-        "import sys, uhp, uhp.mjcf, uhp.cli; "
-        "uhp.mjcf.pantograph_mjcf(uhp.params.nominal()); "
+        "import sys, uhp, uhp.export.mjcf, uhp.cli; "
+        "uhp.export.mjcf.pantograph_mjcf(uhp.model.params.nominal()); "
         "assert 'mujoco' not in sys.modules, 'uhp imported mujoco'"
     )
     proc = subprocess.run(

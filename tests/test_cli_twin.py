@@ -9,8 +9,8 @@ import pandas as pd
 import pytest
 
 from uhp.cli import main
-from uhp.io import REQUIRED_COLUMNS, estimate_log
-from uhp.params import dump_params, load_params, nominal
+from uhp.logs.files import REQUIRED_COLUMNS, estimate_log
+from uhp.model.params import dump_params, load_params, nominal
 
 
 def test_simulate_writes_a_sensor_log_that_estimates(tmp_path, capsys):

@@ -14,11 +14,12 @@ from hypothesis import strategies as st
 
 from conftest import NOMINAL, angles, fractions, on_sphere, workspace_xy
 from test_online import INPUTS, make_twin_log, spoil
-from uhp import clib, drive
 from uhp.cli import main
-from uhp.flags import Flag
-from uhp.model import model
-from uhp.online import COLUMNS, CEstimator, OnlineEstimator, c_sources_for, online_config
+from uhp.estimators.online import COLUMNS, CEstimator, OnlineEstimator, c_sources_for, online_config
+from uhp.export import clib
+from uhp.model import drive
+from uhp.model.constants import model
+from uhp.model.flags import Flag
 from uhp.twin.truth import truth_params
 
 CC = shutil.which("cc")
@@ -138,7 +139,7 @@ def test_set_params_refuses_an_inconsistent_set():
     lib = ctypes.CDLL(str(clib.build(c_sources_for(NOMINAL, online_config(), "test"))))
     dp = ctypes.POINTER(ctypes.c_double)
     lib.uhp_set_params.argtypes = [dp, dp]
-    from uhp import _online_kernels as OK
+    from uhp.estimators import online_kernels as OK
 
     good = np.concatenate([OK.to_vector(model(NOMINAL)), OK.to_vector(online_config())])
     s = np.zeros(lib.uhp_state_size() // 8)
@@ -153,7 +154,7 @@ def test_set_params_refuses_an_inconsistent_set():
 def test_the_params_struct_initialiser_compiles_and_is_the_set(tmp_path, capsys):
     p = truth_params(NOMINAL, 5).params
     f = tmp_path / "robot.toml"
-    from uhp.params import dump_params
+    from uhp.model.params import dump_params
 
     f.write_text(dump_params(p))
     assert main(["export-c", "--params-struct", str(f)]) == 0

@@ -1,4 +1,5 @@
-"""uhp.codegen: the kernels translated to C compile cleanly and agree with the Python kernels.
+"""uhp.export.codegen: the kernels translated to C compile cleanly and agree with the Python
+kernels.
 
 Every translation is compiled with the house flags (``-Werror``), loaded with :mod:`ctypes`
 through small wrappers written here (flat ``double`` inputs, a ``double *out``), and compared,
@@ -26,9 +27,7 @@ import numpy as np
 import pytest
 
 from conftest import D1_ZERO, NOMINAL, random_workspace
-from uhp import _kernels as K
-from uhp import drive
-from uhp.codegen import (
+from uhp.export.codegen import (
     CodegenError,
     c_functions,
     c_initialiser,
@@ -36,7 +35,9 @@ from uhp.codegen import (
     c_program,
     c_struct,
 )
-from uhp.model import Model, model
+from uhp.model import drive
+from uhp.model import kernels as K
+from uhp.model.constants import Model, model
 
 CC = shutil.which("cc")
 NO_CC = "no C compiler found (shutil.which('cc') is None)"
@@ -471,7 +472,7 @@ def test_clones_with_other_bindings_get_their_own_names_and_equal_clones_share_o
 def test_the_output_is_deterministic():
     """The same text in-process, twice, and in fresh interpreters with other hash seeds."""
     code = (
-        "from uhp import _kernels as K; from uhp.codegen import c_functions; "
+        "from uhp import _kernels as K; from uhp.export.codegen import c_functions; "
         "import sys; sys.stdout.write(c_functions([K._solve_one, K._drive_row, K._pantograph_row, "
         "K._dynamics_row], param_types={'m': 'const uhp_model *', 'max_iter': 'long'}))"
     )

@@ -1,5 +1,6 @@
-"""Interaction control (uhp.control, uhp.exercises): the set point solve against the model, the
-laws on the twin against physics, and the safety layer under the faults of CONTROL.md §3."""
+"""Interaction control (uhp.control, uhp.experiments.exercises): the set point solve against the
+model, the laws on the twin against physics, and the safety layer under the faults of CONTROL.md
+§3."""
 
 from __future__ import annotations
 
@@ -14,10 +15,6 @@ from hypothesis import strategies as st
 
 import uhp
 from conftest import NOMINAL, assert_error_line, on_sphere, run_cli, workspace_xy
-from uhp import drive
-from uhp import dynamics as dy
-from uhp import exercises as ex
-from uhp import pantograph as pg
 from uhp.control import (
     ForceLoop,
     Impedance,
@@ -30,6 +27,10 @@ from uhp.control import (
     model_vector,
 )
 from uhp.control.sea import GUARD_STROKE_MARGIN, GUARD_TENSION_MIN, N_SETPOINT
+from uhp.experiments import exercises as ex
+from uhp.model import drive
+from uhp.model import dynamics as dy
+from uhp.model import pantograph as pg
 from uhp.twin.truth import truth_params
 from uhp.twin.users import leading_user, passive_user
 
@@ -212,10 +213,10 @@ def _transparency(force_loop, duration=4.0, preroll=1.0):
 
 def test_transparency_residual_is_the_feedforward_error():
     """Open loop, the felt force is the feedforward's model error (inertia, gravity and
-    drive model errors from the truth; :func:`uhp.exercises.feedforward_error`) to within what
-    the SEA's tracking leaves (0.15 N: the drum loop's 23 Hz against the tremor's 8-12 Hz); a
-    proportional loop of gain 1 on the true force halves it (within 10 % and that 0.05 N), and
-    the default PI loop does at least as well."""
+    drive model errors from the truth; :func:`uhp.experiments.exercises.feedforward_error`) to
+    within what the SEA's tracking leaves (0.15 N: the drum loop's 23 Hz against the tremor's 8-12
+    Hz); a proportional loop of gain 1 on the true force halves it (within 10 % and that 0.05 N),
+    and the default PI loop does at least as well."""
     felt0, _err0, res, k = _transparency(None)
     assert felt0 > 0.2  # there is a residual to remove (the bar's inertia alone)
     resid = ex._felt(res, ROBOT) - ex.feedforward_error(NOMINAL, ROBOT, res)

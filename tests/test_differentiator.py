@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from uhp.differentiator import (
+from uhp.estimators.differentiator import (
     Differentiator,
     TrackingFilter,
     differentiate,

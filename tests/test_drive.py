@@ -10,8 +10,8 @@ from hypothesis import given
 
 from conftest import NOMINAL, angles, drum, fractions, on_sphere, random_workspace, workspace_xy
 from fd import central_jacobian, rel_err
-from uhp import drive
-from uhp.flags import Flag
+from uhp.model import drive
+from uhp.model.flags import Flag
 from uhp.twin.truth import truth_params
 
 P0 = np.zeros(3)

@@ -8,9 +8,9 @@ from scipy.integrate import solve_ivp
 
 from conftest import D1_ZERO, NOMINAL, random_workspace
 from fd import central_jacobian, rel_err
-from uhp import drive
-from uhp import dynamics as dy
-from uhp import pantograph as pg
+from uhp.model import drive
+from uhp.model import dynamics as dy
+from uhp.model import pantograph as pg
 
 
 def _random_q(p, n, seed):
@@ -24,7 +24,7 @@ def _random_q(p, n, seed):
 def bodies_3d(p, q):
     """Centres of mass and body frames of E1..E5 built from the 3D joint positions alone.
 
-    Independent of uhp.dynamics: only the Pantograph's position problem is used.  Returns
+    Independent of uhp.model.dynamics: only the Pantograph's position problem is used.  Returns
     ``X`` (..., 5, 3) and ``R`` (..., 5, 3, 3) with columns (bar axis, in-plane normal, plane
     normal), the principal frame of spec §5's inertias.
     """
@@ -307,8 +307,8 @@ def test_momentum_terms_are_the_dynamics_modules_p_and_beta(p):
     """The observer's kernel against the model functions composed independently: ``p = M q̇``
     (:func:`dy.mass_matrix`), ``β = J_Trᵀ F_Tr + Cᵀ q̇ - G`` (:func:`dy.generalised_force`,
     the Christoffel matrix of :func:`dy.coriolis`, :func:`dy.gravity`)."""
-    from uhp import _kernels as K
-    from uhp.model import model
+    from uhp.model import kernels as K
+    from uhp.model.constants import model
 
     rng = np.random.default_rng(61)
     q = _random_q(p, 400, 61)
@@ -330,8 +330,8 @@ def test_momentum_terms_are_the_dynamics_modules_p_and_beta(p):
 @pytest.mark.parametrize("p", [NOMINAL, D1_ZERO])
 def test_contact_velocity_is_the_time_derivative_of_the_contact_point(p):
     """``Ṗ_Cn = -c J_Tr q̇`` against finite differences of ``P_Cn(q(t))`` along a motion."""
-    from uhp import _kernels as K
-    from uhp.model import model
+    from uhp.model import kernels as K
+    from uhp.model.constants import model
 
     q0 = _random_q(p, 50, 62)
     rng = np.random.default_rng(62)

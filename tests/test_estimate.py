@@ -6,9 +6,9 @@ import numpy as np
 
 from conftest import D1_ZERO, NOMINAL, on_sphere, random_workspace
 from fd import central_jacobian
-from uhp import drive, pantograph
-from uhp.estimate import estimate_kinematics
-from uhp.flags import INVALIDATING, Flag
+from uhp.estimators.estimate import estimate_kinematics
+from uhp.model import drive, pantograph
+from uhp.model.flags import INVALIDATING, Flag
 
 FIELDS = ("P_Tr", "n_S", "T", "F_Tr", "tau_S", "alpha", "phi1", "phi2", "phi3", "P_H", "P_Cn")
 

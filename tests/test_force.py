@@ -7,9 +7,9 @@ import pytest
 
 from conftest import NOMINAL
 from synth import synthetic
-from uhp.differentiator import Differentiator
-from uhp.estimate import OBSERVER_SETTLING, estimate_contact_force, estimate_kinematics
-from uhp.flags import Flag
+from uhp.estimators.differentiator import Differentiator
+from uhp.estimators.estimate import OBSERVER_SETTLING, estimate_contact_force, estimate_kinematics
+from uhp.model.flags import Flag
 
 
 def _force(t):
@@ -43,7 +43,7 @@ def test_inverse_dynamics_offline_recovers_the_force(log):
     assert err.mean() <= 0.05 and err.max() <= 0.1
     assert np.all(f.flags == 0)
     # nothing along the bar (at the smoothed pose the estimator used): tangential
-    from uhp.pantograph import P_Tr_from_angles
+    from uhp.model.pantograph import P_Tr_from_angles
 
     P = P_Tr_from_angles(NOMINAL, f.q[:, 0], f.q[:, 1])
     e = (P - [0.0, 0.0, NOMINAL.pantograph.l3]) / NOMINAL.pantograph.l3

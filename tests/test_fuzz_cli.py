@@ -18,9 +18,9 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from uhp import io as uhp_io
 from uhp.cli import main
-from uhp.params import dump_params, nominal
+from uhp.logs import files as uhp_io
+from uhp.model.params import dump_params, nominal
 
 
 def fuzz(n: int) -> settings:
@@ -357,8 +357,8 @@ def test_help_does_not_load_the_heavy_modules():
 
     code = (
         "import sys\nfrom uhp.cli import main\nmain(['--help'])\n"
-        "heavy = [m for m in ('scipy.signal', 'numba', 'matplotlib', 'uhp.twin', 'uhp.estimate')"
-        " if m in sys.modules]\nprint('HEAVY', heavy)"
+        "heavy = [m for m in ('scipy.signal', 'numba', 'matplotlib', 'uhp.twin',"
+        " 'uhp.estimators.estimate') if m in sys.modules]\nprint('HEAVY', heavy)"
     )
     out = subprocess.run(
         [sys.executable, "-c", code], capture_output=True, text=True, check=True

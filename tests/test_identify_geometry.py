@@ -10,10 +10,10 @@ import pandas as pd
 import pytest
 
 from conftest import assert_error_line, run_cli
-from uhp import validation as va
+from uhp.experiments import validation as va
 from uhp.identify import IdentificationError, identify_logs
 from uhp.identify import geometry as ig
-from uhp.params import load_params, nominal
+from uhp.model.params import load_params, nominal
 from uhp.twin.logs import simulate_log
 from uhp.twin.scenarios import (
     JIG_ACCURACY,

@@ -11,7 +11,7 @@ import pytest
 
 from conftest import NOMINAL
 from uhp.identify import motor as im
-from uhp.params import Params, params_from_dict, params_to_dict
+from uhp.model.params import Params, params_from_dict, params_to_dict
 from uhp.twin import scenarios
 from uhp.twin.logs import simulate_log
 from uhp.twin.sensors import IDEAL_SENSORS, SPEC_SENSORS

@@ -1,8 +1,8 @@
 """Pantograph inertial identification (uhp.identify.pantograph) on the digital twin.
 
-Independent checks: the regressor against :func:`uhp.dynamics.inverse_dynamics`, the base
-parameters against derivatives of :mod:`uhp.dynamics`' own ``M`` and ``S``, and the fits against
-the truth robot's parameters, which the twin knows and the identification does not.
+Independent checks: the regressor against :func:`uhp.model.dynamics.inverse_dynamics`, the base
+parameters against derivatives of :mod:`uhp.model.dynamics`' own ``M`` and ``S``, and the fits
+against the truth robot's parameters, which the twin knows and the identification does not.
 """
 
 from __future__ import annotations
@@ -13,10 +13,10 @@ import numpy as np
 import pytest
 
 from conftest import D1_ZERO, NOMINAL, random_workspace
-from uhp import dynamics as dy
-from uhp import pantograph as pg
 from uhp.identify import pantograph as ip
-from uhp.params import Params, dump_params, params_from_dict
+from uhp.model import dynamics as dy
+from uhp.model import pantograph as pg
+from uhp.model.params import Params, dump_params, params_from_dict
 from uhp.twin import scenarios
 from uhp.twin.logs import simulate_log, true_signals
 from uhp.twin.sensors import IDEAL_SENSORS, SPEC_SENSORS
@@ -154,7 +154,8 @@ TAYLOR_TOL = {0: 1e-12, 1: 1e-12, 2: 1e-9, 3: 1e-7}
 
 @pytest.mark.parametrize("p", [NOMINAL, D1_ZERO], ids=["nominal", "d1_zero"])
 def test_base_parameters_are_taylor_coefficients(p):
-    """X[k] = X^(k)(0) phi_w^k / k! with X^(k) from uhp.dynamics (values, analytic derivatives)."""
+    """X[k] = X^(k)(0) phi_w^k / k! with X^(k) from uhp.model.dynamics (values, analytic
+    derivatives)."""
     bm = ip.base_map(p)
     assert bm.phi_w == pytest.approx(np.arcsin(p.r_Tr_max / p.pantograph.l3), rel=1e-15)
 

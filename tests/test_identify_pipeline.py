@@ -5,7 +5,7 @@ from __future__ import annotations
 import pytest
 
 from uhp.identify import identify_logs
-from uhp.params import nominal, with_motors
+from uhp.model.params import nominal, with_motors
 from uhp.twin.logs import simulate_log
 from uhp.twin.scenarios import motor_excitation, pantograph_excitation, workspace_excitation
 from uhp.twin.sensors import SPEC_SENSORS

@@ -15,7 +15,7 @@ from uhp.identify import pantograph as ip
 from uhp.identify import scales as S
 from uhp.identify import unhooked as U
 from uhp.identify.motor import apply_motor, identify_motor
-from uhp.params import nominal
+from uhp.model.params import nominal
 from uhp.twin.logs import simulate_log
 from uhp.twin.procedures import procedure_log, robot_sensor_errors
 from uhp.twin.scenarios import (

@@ -1,4 +1,5 @@
-"""Tests of :mod:`uhp.io`: log round trips, pass-through, row integrity, flags and errors."""
+"""Tests of :mod:`uhp.logs.files`: log round trips, pass-through, row integrity, flags and
+errors."""
 
 from __future__ import annotations
 
@@ -11,18 +12,18 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from uhp import io as uhp_io
-from uhp.drive import drive_state
-from uhp.estimate import estimate_kinematics
-from uhp.flags import Flag
-from uhp.pantograph import J_Tr, P_Tr_from_angles
-from uhp.params import nominal
+from uhp.estimators.estimate import estimate_kinematics
+from uhp.logs import files as uhp_io
+from uhp.model.drive import drive_state
+from uhp.model.flags import Flag
+from uhp.model.pantograph import J_Tr, P_Tr_from_angles
+from uhp.model.params import nominal
 
 ROOT = Path(__file__).resolve().parents[1]
 SHIPPED = ROOT / "src" / "uhp" / "data" / "example_synthetic.csv"
 GENERATOR = ROOT / "scripts" / "make_example_log.py"
 
-# The spec §8 estimate columns, written out here independently of uhp.io.ESTIMATE_COLUMNS.
+# The spec §8 estimate columns, written out here independently of uhp.logs.files.ESTIMATE_COLUMNS.
 SPEC_ESTIMATES = [
     "P_Tr_x", "P_Tr_y", "P_Tr_z", "n_SC", "n_SD", "T_A", "T_B", "T_C", "T_D",
     "F_Tr_x", "F_Tr_y", "F_Tr_z", "tau_S1", "tau_S2", "alpha", "phi1", "phi2", "phi3",
@@ -175,7 +176,7 @@ def test_example_good_rows_obey_the_dynamics(p, good):
     q = np.stack([alpha, phi1], -1)
     qd = (q[2:] - q[:-2]) / (2 * dt)
     qdd = (q[2:] - 2 * q[1:-1] + q[:-2]) / dt**2
-    from uhp.dynamics import inverse_dynamics
+    from uhp.model.dynamics import inverse_dynamics
 
     # central differences at 100 Hz of a 0.2 Hz motion: O((w dt)²) ~ 2e-5 relative
     np.testing.assert_allclose(Q[1:-1], inverse_dynamics(p, q[1:-1], qd, qdd), atol=2e-4)

@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 
 from conftest import NOMINAL, random_workspace
-from uhp import _kernels as K
-from uhp import drive
-from uhp.model import model
+from uhp.model import drive
+from uhp.model import kernels as K
+from uhp.model.constants import model
 
 
 def test_atan2_series_is_exact_to_rounding_in_its_range_and_nan_outside():

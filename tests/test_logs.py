@@ -12,11 +12,11 @@ import pytest
 import scipy.io
 from nptdms import ChannelObject, GroupObject, TdmsWriter
 
-from uhp import io as uhp_io
-from uhp import stream
 from uhp.cli import main
-from uhp.logmap import MapError, load_map, map_from_dict
-from uhp.params import nominal, with_motors
+from uhp.logs import files as uhp_io
+from uhp.logs import stream
+from uhp.logs.logmap import MapError, load_map, map_from_dict
+from uhp.model.params import nominal, with_motors
 
 CPR = 52000.0  # encoder counts per drum revolution
 OFFSET = 1234.0  # the encoder count at the homing position
@@ -344,7 +344,7 @@ def test_kernel_zero_division_on_the_sphere_edge():
     """A bad row (q_m1 = 1000 rad, the example's row at t = 9.78 s otherwise) is flagged, not a
     crash: a Newton iterate on the sphere's edge divides by h = 0, which the kernels (IEEE
     arithmetic, as the generated C) turn into a non-finite step and a flag."""
-    from uhp.estimate import estimate_kinematics
+    from uhp.estimators.estimate import estimate_kinematics
 
     est = estimate_kinematics(
         nominal(),

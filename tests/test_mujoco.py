@@ -1,9 +1,9 @@
-"""MuJoCo cross-check of the Pantograph model (:mod:`uhp.mjcf` against :mod:`uhp.dynamics`,
-:mod:`uhp.pantograph` and :mod:`uhp.drive`).
+"""MuJoCo cross-check of the Pantograph model (:mod:`uhp.export.mjcf` against
+:mod:`uhp.model.dynamics`, :mod:`uhp.model.pantograph` and :mod:`uhp.model.drive`).
 
 MuJoCo is an independent multibody engine: it sees only the bodies, hinges and loop closure that
-:mod:`uhp.mjcf` writes from the parameter set, never uhp's Lagrangian in ``q = (alpha, phi1)``.
-Its joint-space quantities are reduced to ``q`` with MuJoCo's own loop-closure Jacobian
+:mod:`uhp.export.mjcf` writes from the parameter set, never uhp's Lagrangian in ``q = (alpha,
+phi1)``. Its joint-space quantities are reduced to ``q`` with MuJoCo's own loop-closure Jacobian
 ``J_c`` (3×5, the ``connect`` at ``P_H``): hinge rates ``v = T q̇`` with
 ``T = [I; -J_dep⁻¹ J_ind]``, so ``M_q = Tᵀ M T`` and ``C q̇ + G = Tᵀ (qfrc_bias + M Ṫ q̇)``
 (``Ṫ q̇`` from ``J̇_c v`` by ``mj_jacDot``).
@@ -25,10 +25,11 @@ mujoco = pytest.importorskip(
 from scipy.integrate import solve_ivp  # noqa: E402
 
 from conftest import D1_ZERO, NOMINAL, on_sphere, random_workspace  # noqa: E402
-from uhp import drive, mjcf  # noqa: E402
-from uhp import dynamics as dy  # noqa: E402
-from uhp import pantograph as pg  # noqa: E402
-from uhp.params import Params  # noqa: E402
+from uhp.export import mjcf  # noqa: E402
+from uhp.model import drive  # noqa: E402
+from uhp.model import dynamics as dy  # noqa: E402
+from uhp.model import pantograph as pg  # noqa: E402
+from uhp.model.params import Params  # noqa: E402
 
 PARAMS = {"nominal": NOMINAL, "d1_zero": D1_ZERO}
 
@@ -148,7 +149,7 @@ def test_model_structure(robot):
 
 def test_state_maps_match_uhp_kinematics(robot):
     """``set_state`` closes the loop (uhp's four-bar solution in MuJoCo's kinematics) and puts
-    ``P_Tr``, ``P_G``, ``P_H``, ``P_Cn`` where :mod:`uhp.pantograph` puts them."""
+    ``P_Tr``, ``P_G``, ``P_H``, ``P_Cn`` where :mod:`uhp.model.pantograph` puts them."""
     name, p, model, data = robot
     rng = np.random.default_rng(2)
     worst_pos, worst_T = 0.0, 0.0

@@ -9,11 +9,11 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from conftest import NOMINAL, angles, fractions, on_sphere, workspace_xy
-from uhp import drive
-from uhp import io as uhp_io
-from uhp.differentiator import TrackingFilter
-from uhp.flags import Flag
-from uhp.online import COLUMNS, OnlineEstimator, online_config
+from uhp.estimators.differentiator import TrackingFilter
+from uhp.estimators.online import COLUMNS, OnlineEstimator, online_config
+from uhp.logs import files as uhp_io
+from uhp.model import drive
+from uhp.model.flags import Flag
 from uhp.twin.logs import simulate_log
 from uhp.twin.sensors import SPEC_SENSORS
 from uhp.twin.truth import truth_params

@@ -8,8 +8,8 @@ from hypothesis import given
 
 from conftest import D1_ZERO, NOMINAL, angles, fractions, on_sphere, random_workspace, workspace_xy
 from fd import central_jacobian, rel_err
-from uhp import pantograph as pg
-from uhp.flags import Flag
+from uhp.model import pantograph as pg
+from uhp.model.flags import Flag
 
 
 def _P_E(p):

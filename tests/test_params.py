@@ -9,7 +9,7 @@ import math
 import pytest
 
 from conftest import D1_ZERO, NOMINAL
-from uhp.params import (
+from uhp.model.params import (
     PARAM_UNITS,
     PLAUSIBLE,
     ParameterError,

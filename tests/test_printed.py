@@ -1,4 +1,5 @@
-"""The paper's printed formulas (uhp.printed) against the corrected model and independent checks.
+"""The paper's printed formulas (uhp.model.printed) against the corrected model and independent
+checks.
 
 Two kinds of test.  Those that *measure an erratum* assert that the printed form is wrong by at
 least a stated amount at a stated pose (the threshold sits just below the size measured by
@@ -21,7 +22,7 @@ from scipy.optimize import minimize_scalar
 from scipy.spatial import ConvexHull
 
 from conftest import NOMINAL, angles, drum, fractions, on_sphere, workspace_xy
-from uhp import drive, pantograph, printed
+from uhp.model import drive, pantograph, printed
 
 P_MAX = NOMINAL.r_Tr_max  # workspace radius at P_Tr, 46.875 mm
 ZERO_Q = np.zeros(2)

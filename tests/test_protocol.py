@@ -1,6 +1,6 @@
-"""The paper's protocol (uhp.protocol, what ``uhp validate`` runs by default): the twin's
-identification logs, an identification that tells a fit from no fit on truth seeds 0-7, and the
-experiments estimated with the identified set beside the nominal one."""
+"""The paper's protocol (uhp.experiments.protocol, what ``uhp validate`` runs by default): the
+twin's identification logs, an identification that tells a fit from no fit on truth seeds 0-7, and
+the experiments estimated with the identified set beside the nominal one."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from conftest import NOMINAL
-from uhp.protocol import (
+from uhp.experiments.protocol import (
     PROCEDURES,
     identify_on_twin,
     parameter_errors,

@@ -18,14 +18,14 @@ README = Path(__file__).resolve().parents[1] / "README.md"
 HEAVY = ("numba", "pandas", "matplotlib", "scipy")
 
 EXPECTED = {
-    "Params": "uhp.params",
-    "nominal": "uhp.params",
-    "load_params": "uhp.params",
-    "dump_params": "uhp.params",
-    "estimate_kinematics": "uhp.estimate",
-    "estimate_contact_force": "uhp.estimate",
-    "Flag": "uhp.flags",
-    "OnlineEstimator": "uhp.online",
+    "Params": "uhp.model.params",
+    "nominal": "uhp.model.params",
+    "load_params": "uhp.model.params",
+    "dump_params": "uhp.model.params",
+    "estimate_kinematics": "uhp.estimators.estimate",
+    "estimate_contact_force": "uhp.estimators.estimate",
+    "Flag": "uhp.model.flags",
+    "OnlineEstimator": "uhp.estimators.online",
     "simulate": "uhp.twin.simulator",
     "simulate_log": "uhp.twin.logs",
     "scenario": "uhp.twin.scenarios",
@@ -66,8 +66,8 @@ def test_the_command_line_loads_nothing_heavy_for_help_and_argument_errors():
 
 def test_a_name_loads_its_module_only_when_used():
     code = (
-        "import json, sys, uhp; before = 'uhp.params' in sys.modules; p = uhp.nominal(); "
-        "print(json.dumps([before, 'uhp.params' in sys.modules, 'numba' in sys.modules]))"
+        "import json, sys, uhp; before = 'uhp.model.params' in sys.modules; p = uhp.nominal(); "
+        "print(json.dumps([before, 'uhp.model.params' in sys.modules, 'numba' in sys.modules]))"
     )
     assert json.loads(_run(code)) == [False, True, False]
 
@@ -77,7 +77,7 @@ def test_every_public_name_is_listed_and_is_its_modules_object():
     assert set(uhp.__all__) <= set(dir(uhp))
     for name, module in EXPECTED.items():
         assert getattr(uhp, name) is getattr(importlib.import_module(module), name)
-    from uhp import validation
+    from uhp.experiments import validation
 
     assert uhp.run_validation is validation.run_all
     assert isinstance(uhp.__version__, str)

@@ -13,8 +13,9 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from uhp import params, report
-from uhp import validation as va
+from uhp.experiments import validation as va
+from uhp.experiments import validation_report as report
+from uhp.model import params
 from uhp.twin.scenarios import EXPERIMENTS
 from uhp.twin.sensors import SPEC_SENSORS
 from uhp.twin.truth import truth_params
@@ -138,7 +139,8 @@ def test_envelope_keeps_the_extremes_and_bounds_the_points():
 
 def test_importing_and_drawing_needs_no_display():
     code = (
-        "import sys; import uhp.report; from matplotlib.figure import Figure; "
+        "import sys; import uhp.experiments.validation_report; "
+        "from matplotlib.figure import Figure; "
         "f = Figure(); f.subplots().plot([0, 1]); import io; f.savefig(io.BytesIO()); "
         "assert 'matplotlib.pyplot' not in sys.modules"
     )

@@ -1,6 +1,6 @@
-"""uhp.study: tolerance files, the per-seed job, the aggregation, and the study on Dask (local
-cluster and an external scheduler with ``dask scheduler`` / ``dask worker``): resume, a failing
-task, Ctrl-C-free bookkeeping and bit-for-bit equality of the seeds' results."""
+"""uhp.experiments.study: tolerance files, the per-seed job, the aggregation, and the study on Dask
+(local cluster and an external scheduler with ``dask scheduler`` / ``dask worker``): resume, a
+failing task, Ctrl-C-free bookkeeping and bit-for-bit equality of the seeds' results."""
 
 from __future__ import annotations
 
@@ -19,12 +19,12 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from uhp import study
 from uhp.cli import main
-from uhp.study_report import summary_markdown
+from uhp.experiments import study
+from uhp.experiments.study_report import summary_markdown
+from uhp.experiments.validation import run_all
 from uhp.twin.scenarios import EXPERIMENTS
 from uhp.twin.truth import DEVIATION_NAMES, SPEC_TOLERANCES, Tolerances
-from uhp.validation import run_all
 
 # the scheduler's HTTP server (no dashboard) tries 8787 on 127.0.0.1 first, then any free port
 pytestmark = pytest.mark.filterwarnings("ignore:Port 8787 is already in use")

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from conftest import NOMINAL
-from uhp.pantograph import P_Tr_from_angles
+from uhp.model.pantograph import P_Tr_from_angles
 from uhp.twin.sensors import (
     IDEAL_SENSORS,
     LOG_COLUMNS,

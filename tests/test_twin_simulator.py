@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 
 from conftest import NOMINAL
-from uhp import drive
-from uhp import dynamics as dy
-from uhp import pantograph as pg
-from uhp.params import with_motors
+from uhp.model import drive
+from uhp.model import dynamics as dy
+from uhp.model import pantograph as pg
+from uhp.model.params import with_motors
 from uhp.twin.physics import TRUTH_COLUMNS
 from uhp.twin.simulator import TAU_PEAK, DrivePD, EndStop, User, simulate, state_energy
 

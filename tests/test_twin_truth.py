@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from conftest import D1_ZERO, NOMINAL
-from uhp.params import DRUMS, Params, params_to_dict
+from uhp.model.params import DRUMS, Params, params_to_dict
 from uhp.twin.truth import (
     DEVIATION_NAMES,
     LENGTH_NAMES,

@@ -1,4 +1,5 @@
-"""Standard uncertainties of the estimates (:mod:`uhp.uncertainty`, ``uhp estimate --uncertainty``).
+"""Standard uncertainties of the estimates (:mod:`uhp.estimators.uncertainty`, ``uhp estimate
+--uncertainty``).
 
 The Jacobians against independent finite differences of the NumPy model functions, the
 propagated sensor part against a Monte Carlo over noise draws on a fixed robot, the parameter
@@ -18,14 +19,16 @@ import pytest
 
 from conftest import NOMINAL, assert_error_line, run_cli
 from fd import central_jacobian
-from uhp import drive, pantograph, stream
-from uhp import dynamics as dy
-from uhp import io as uhp_io
-from uhp import uncertainty as U
-from uhp.differentiator import Differentiator, differentiate
-from uhp.estimate import estimate_kinematics
-from uhp.flags import INVALIDATING
-from uhp.params import ParameterError, dump_params, load_params
+from uhp.estimators import uncertainty as U
+from uhp.estimators.differentiator import Differentiator, differentiate
+from uhp.estimators.estimate import estimate_kinematics
+from uhp.experiments.validation import force_series
+from uhp.logs import files as uhp_io
+from uhp.logs import stream
+from uhp.model import drive, pantograph
+from uhp.model import dynamics as dy
+from uhp.model.flags import INVALIDATING
+from uhp.model.params import ParameterError, dump_params, load_params
 from uhp.twin.logs import simulate_log
 from uhp.twin.sensors import (
     IDEAL_SENSORS,
@@ -35,7 +38,6 @@ from uhp.twin.sensors import (
     potentiometer,
 )
 from uhp.twin.truth import LENGTH_TOL, SPRING_REL_TOL, truth_params
-from uhp.validation import force_series
 
 NO_PARAMETERS = U.ParameterCovariance((), np.zeros(0), np.zeros((0, 0)))
 

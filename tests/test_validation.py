@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from conftest import NOMINAL
-from uhp import validation as va
+from uhp.experiments import validation as va
 from uhp.twin.scenarios import EXPERIMENTS
 from uhp.twin.sensors import IDEAL_SENSORS, SPEC_SENSORS
 from uhp.twin.truth import truth_params

@@ -3,31 +3,36 @@
 The everyday names are here, loaded on first use (PEP 562), so ``import uhp`` stays quick: it
 loads neither Numba nor pandas nor Matplotlib.
 
-* parameters (:mod:`uhp.params`): :class:`Params`, :func:`nominal`, :func:`load_params`,
+* parameters (:mod:`uhp.model.params`): :class:`Params`, :func:`nominal`, :func:`load_params`,
   :func:`dump_params`;
-* estimators (:mod:`uhp.estimate`): :func:`estimate_kinematics`,
-  :func:`estimate_contact_force`; per-sample flags :class:`Flag` (:mod:`uhp.flags`); the
-  causal one-sample estimator for a control loop :class:`OnlineEstimator` (:mod:`uhp.online`;
-  :class:`uhp.online.CEstimator` runs the generated C library, ``uhp export-c``);
+* estimators (:mod:`uhp.estimators.estimate`): :func:`estimate_kinematics`,
+  :func:`estimate_contact_force`; per-sample flags :class:`Flag` (:mod:`uhp.model.flags`); the
+  causal one-sample estimator for a control loop :class:`OnlineEstimator`
+  (:mod:`uhp.estimators.online`; :class:`uhp.estimators.online.CEstimator` runs the generated C
+  library, ``uhp export-c``);
 * the digital twin (:mod:`uhp.twin`): :func:`simulate` (the simulator), :func:`simulate_log`
   (a scenario through the sensors into a log), :func:`scenario` (the paper's four
   experiments), :func:`motor_excitation`, :func:`pantograph_excitation`,
   :func:`workspace_excitation` (the identification excitations), :func:`truth_params` (a
   truth robot with the spec's seeded tolerances), :data:`SPEC_SENSORS`;
 * :func:`run_validation`: the paper's four experiments on the twin, estimated and scored
-  (:func:`uhp.validation.run_all`; :mod:`uhp.validation` has the tables, :mod:`uhp.report`
-  the figures).
+  (:func:`uhp.experiments.validation.run_all`; :mod:`uhp.experiments.validation` has the tables,
+  :mod:`uhp.experiments.validation_report` the figures).
 
-Modules follow the physics: :mod:`uhp.params`, :mod:`uhp.drive` (SEA drive, spec §2),
-:mod:`uhp.pantograph` (four-bar kinematics, spec §3), :mod:`uhp.dynamics`,
-:mod:`uhp.estimate`, :mod:`uhp.online` (and its C library, :mod:`uhp.clib`),
-:mod:`uhp.identify`, :mod:`uhp.twin`, :mod:`uhp.validation`, :mod:`uhp.io` (log files) and
-:mod:`uhp.cli` (the ``uhp`` command, one module per verb).  See ``docs/model.md`` for
-conventions and the glossary.
+Modules follow the physics: :mod:`uhp.model.params`, :mod:`uhp.model.drive` (SEA drive, spec §2),
+:mod:`uhp.model.pantograph` (four-bar kinematics, spec §3), :mod:`uhp.model.dynamics`,
+:mod:`uhp.estimators.estimate`, :mod:`uhp.estimators.online` (and its C library,
+:mod:`uhp.export.clib`), :mod:`uhp.identify`, :mod:`uhp.twin`, :mod:`uhp.experiments.validation`,
+:mod:`uhp.logs.files` (log files) and :mod:`uhp.cli` (the ``uhp`` command, one module per verb).
+See ``docs/model.md`` for conventions and the glossary.
 """
 
 from importlib import import_module
 from importlib.metadata import PackageNotFoundError, version
+
+from . import _moved
+
+_moved.install()  # the module paths of uhp 0.1 still load, with a warning
 
 try:
     __version__ = version("uhp")
@@ -36,14 +41,14 @@ except PackageNotFoundError:  # running from a source tree that is not installed
 
 #: Public name -> (module, attribute): what ``uhp.<name>`` loads on first use.
 _LAZY: dict[str, tuple[str, str]] = {
-    "Params": ("uhp.params", "Params"),
-    "nominal": ("uhp.params", "nominal"),
-    "load_params": ("uhp.params", "load_params"),
-    "dump_params": ("uhp.params", "dump_params"),
-    "estimate_kinematics": ("uhp.estimate", "estimate_kinematics"),
-    "estimate_contact_force": ("uhp.estimate", "estimate_contact_force"),
-    "Flag": ("uhp.flags", "Flag"),
-    "OnlineEstimator": ("uhp.online", "OnlineEstimator"),
+    "Params": ("uhp.model.params", "Params"),
+    "nominal": ("uhp.model.params", "nominal"),
+    "load_params": ("uhp.model.params", "load_params"),
+    "dump_params": ("uhp.model.params", "dump_params"),
+    "estimate_kinematics": ("uhp.estimators.estimate", "estimate_kinematics"),
+    "estimate_contact_force": ("uhp.estimators.estimate", "estimate_contact_force"),
+    "Flag": ("uhp.model.flags", "Flag"),
+    "OnlineEstimator": ("uhp.estimators.online", "OnlineEstimator"),
     "simulate": ("uhp.twin.simulator", "simulate"),
     "simulate_log": ("uhp.twin.logs", "simulate_log"),
     "scenario": ("uhp.twin.scenarios", "scenario"),
@@ -52,18 +57,22 @@ _LAZY: dict[str, tuple[str, str]] = {
     "workspace_excitation": ("uhp.twin.scenarios", "workspace_excitation"),
     "truth_params": ("uhp.twin.truth", "truth_params"),
     "SPEC_SENSORS": ("uhp.twin.sensors", "SPEC_SENSORS"),
-    "run_validation": ("uhp.validation", "run_all"),
+    "run_validation": ("uhp.experiments.validation", "run_all"),
 }
 
 __all__ = ["__version__", *_LAZY]
 
 
 def __getattr__(name: str) -> object:
-    """Load a public name of :data:`_LAZY` on first use (and keep it)."""
+    """Load a public name of :data:`_LAZY` on first use (and keep it); an old module path
+    (``uhp.io``) loads its new module with a warning (:mod:`uhp._moved`)."""
     try:
         module, attr = _LAZY[name]
     except KeyError:
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}") from None
+        old = _moved.moved_attribute(name)
+        if old is None:
+            raise AttributeError(f"module {__name__!r} has no attribute {name!r}") from None
+        return old
     value = getattr(import_module(module), attr)
     globals()[name] = value
     return value

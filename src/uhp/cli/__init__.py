@@ -42,8 +42,8 @@ import sys
 from collections.abc import Sequence
 
 from .. import __version__
-from ..logformat import LogFormatError
-from ..logmap import MapError
+from ..logs.formats import LogFormatError
+from ..logs.logmap import MapError
 from . import control, estimate, export, identify, params, simulate, study, validate
 from .common import PARAMETER_UNITS, PROG, BadInput, Formatter
 

@@ -15,10 +15,10 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import logformat
-from ..logmap import LogMap, load_map
-from ..params import PARAM_UNITS, ParameterError, Params, load_params, nominal
-from ..params import nominal_d1_zero as _nominal_d1_zero
+from ..logs import formats as logformat
+from ..logs.logmap import LogMap, load_map
+from ..model.params import PARAM_UNITS, ParameterError, Params, load_params, nominal
+from ..model.params import nominal_d1_zero as _nominal_d1_zero
 
 __all__ = [
     "MAX_DURATION",
@@ -43,11 +43,11 @@ __all__ = [
 PROG = "uhp"
 #: Longest simulated log [s] (``uhp simulate``, ``uhp validate --duration``): an hour at 1 kHz.
 MAX_DURATION = 3600.0
-#: Formats ``uhp estimate`` writes (:data:`uhp.logformat.WRITABLE`).
+#: Formats ``uhp estimate`` writes (:data:`uhp.logs.formats.WRITABLE`).
 WRITABLE = logformat.WRITABLE
 
 #: SI unit of every parameter, by dotted name (``-`` for dimensionless).
-PARAMETER_UNITS = PARAM_UNITS  # the parameter set's own table (uhp.params)
+PARAMETER_UNITS = PARAM_UNITS  # the parameter set's own table (uhp.model.params)
 
 
 class Formatter(argparse.RawDescriptionHelpFormatter):
@@ -91,7 +91,7 @@ def load_parameters(path: Path | None, d1_zero: bool = False) -> tuple[Params, s
 
 
 def load_optional_map(path: Path | None) -> LogMap | None:
-    """The log map of a ``--map`` option (:func:`uhp.logmap.load_map`), None without one."""
+    """The log map of a ``--map`` option (:func:`uhp.logs.logmap.load_map`), None without one."""
     return None if path is None else load_map(path)
 
 

@@ -8,7 +8,7 @@ import sys
 from pathlib import Path
 
 from .. import __version__
-from ..params import nominal
+from ..model.params import nominal
 from .common import BadInput, Formatter, csv_choice, load_parameters, progress, truth_seed
 
 __all__ = ["add_parser", "cmd_control"]
@@ -37,8 +37,8 @@ def cmd_control(args: argparse.Namespace) -> int:
     report; return the exit status (0; bad input raises :class:`~uhp.cli.common.BadInput`)."""
     import time
 
-    from .. import exercises as ex
-    from ..control_report import write_control_report
+    from ..experiments import exercises as ex
+    from ..experiments.control_report import write_control_report
     from ..twin.truth import truth_params
 
     p, p_source = load_parameters(args.params)
@@ -49,8 +49,8 @@ def cmd_control(args: argparse.Namespace) -> int:
     robot = truth_params(base, args.truth_seed)
     seed = 0 if args.truth_seed is None else args.truth_seed
     if args.params is None and args.identify:  # what uhp validate estimates with
+        from ..experiments.protocol import identify_on_twin
         from ..identify import IdentificationError
-        from ..protocol import identify_on_twin
 
         try:
             p = identify_on_twin(p, robot, seed).params

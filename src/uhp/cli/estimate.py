@@ -6,10 +6,10 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from ..flags import Flag
-from ..logformat import log_format
-from ..logmap import GAP_TOLERANCE, LogMap
-from ..params import ParameterError, Params
+from ..logs.formats import log_format
+from ..logs.logmap import GAP_TOLERANCE, LogMap
+from ..model.flags import Flag
+from ..model.params import ParameterError, Params
 from .common import (
     WRITABLE,
     BadInput,
@@ -40,8 +40,8 @@ def _summary(n_in: int, out_rows: int, counts: dict[Flag, int], n_flagged: int) 
 def cmd_estimate(args: argparse.Namespace) -> int:
     """``uhp estimate LOG -o OUT`` (or ``--example``): estimate, write, print the summary;
     return the exit status (0; bad input raises :class:`~uhp.cli.common.BadInput`)."""
-    from .. import io as uhp_io
-    from .. import stream
+    from ..logs import files as uhp_io
+    from ..logs import stream
 
     if log_format(args.output) not in WRITABLE:  # refuse a bad output before any work
         raise BadInput(f"{args.output}: cannot write TDMS (write .csv, .parquet or .mat)")
@@ -96,7 +96,7 @@ def _uncertainty(args: argparse.Namespace, p: Params):
             "Savitzky-Golay differentiator: leave out --online, --force momentum and "
             "--velocity tracking"
         )
-    from .. import uncertainty as unc
+    from ..estimators import uncertainty as unc
 
     tol = unc.tolerance_covariance(p)
     args.uncertainty_source = "spec §6 tolerances around the parameter set"
@@ -224,7 +224,7 @@ def add_parser(verbs: argparse._SubParsersAction) -> None:
         type=finite_positive,
         default=None,
         metavar="K",
-        help="momentum-observer gain [1/s] (default: uhp.estimate.MOMENTUM_GAIN, 300)",
+        help="momentum-observer gain [1/s] (default: uhp.estimators.estimate.MOMENTUM_GAIN, 300)",
     )
     est.add_argument(
         "--uncertainty",

@@ -14,10 +14,10 @@ __all__ = ["add_parser", "cmd_export_c", "cmd_export_mjcf"]
 def cmd_export_c(args: argparse.Namespace) -> int:
     """``uhp export-c OUTDIR`` (or ``--params-struct FILE``): write (and with ``--check``
     compile) the C library, or print a set's initialiser; return the exit status (0)."""
-    from ..clib import CFLAGS, CLibraryError, build, params_initialiser
-    from ..estimate import MOMENTUM_GAIN
-    from ..model import model
-    from ..online import c_sources_for, online_config
+    from ..estimators.estimate import MOMENTUM_GAIN
+    from ..estimators.online import c_sources_for, online_config
+    from ..export.clib import CFLAGS, CLibraryError, build, params_initialiser
+    from ..model.constants import model
 
     gain = MOMENTUM_GAIN if args.observer_gain is None else args.observer_gain
     try:
@@ -58,7 +58,7 @@ def cmd_export_mjcf(args: argparse.Namespace) -> int:
     if out.suffix.lower() != ".xml":  # also keeps a slip from overwriting a .toml parameter file
         raise BadInput(f"{out}: the output must be an .xml file (MJCF)")
     p, p_source = load_parameters(args.params)
-    from .. import mjcf
+    from ..export import mjcf
 
     xml = mjcf.pantograph_mjcf(p, tendons=not args.no_tendons)
     try:
@@ -84,7 +84,8 @@ to it at P_G, E5 on two hinges at P_I, and a connect equality that closes the fo
 (5 hinges - 3 = 2 DoF); masses, centres of mass and inertias of spec §5; gravity -g e_z; sites
 P_Tr and P_Cn on the bar.  qpos0 is the rest pose.  Unless --no-tendons, the four cables A-D
 are passive spatial tendons from P_Tr over their pulleys.  Writing needs no MuJoCo; loading
-does (pip install 'uhp[mujoco]').  In Python: uhp.mjcf.pantograph_mjcf, uhp.mjcf.load_model.
+does (pip install 'uhp[mujoco]').  In Python: uhp.export.mjcf.pantograph_mjcf,
+uhp.export.mjcf.load_model.
 
 examples:
   uhp export-mjcf uhp.xml
@@ -139,7 +140,7 @@ def _add_export_c(verbs: argparse._SubParsersAction) -> None:
         type=finite_positive,
         default=None,
         metavar="K",
-        help="momentum-observer gain [1/s] (default: uhp.estimate.MOMENTUM_GAIN, 300)",
+        help="momentum-observer gain [1/s] (default: uhp.estimators.estimate.MOMENTUM_GAIN, 300)",
     )
     exp.add_argument(
         "--check", action="store_true", help="also compile it here (OUTDIR/build) as a check"

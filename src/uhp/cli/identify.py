@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..logmap import LogMap
+from ..logs.logmap import LogMap
 from .common import BadInput, Formatter, load_optional_map, load_parameters
 
 __all__ = ["add_parser", "cmd_identify"]
@@ -55,14 +55,14 @@ def cmd_identify(args: argparse.Namespace) -> int:
     )
     from ..identify.scales import is_tension_log, is_weight_log
     from ..identify.unhooked import is_unhooked_log
-    from ..logmap import check_plausible
-    from ..params import dump_params
+    from ..logs.logmap import check_plausible
+    from ..model.params import dump_params
 
     if args.output.suffix.lower() != ".toml":
         raise BadInput(f"{args.output}: the parameter file must end in .toml")
     p, p_source = load_parameters(args.params)
     logmap = load_optional_map(args.map)
-    from .. import io as uhp_io
+    from ..logs import files as uhp_io
 
     logs = [(str(path), uhp_io.read_log(path, logmap, p)) for path in args.logs]
     geometry = "geometry" in stages(args.what, logs)

@@ -7,7 +7,7 @@ import argparse
 from dataclasses import fields
 from pathlib import Path
 
-from ..params import Params, derived_quantities
+from ..model.params import Params, derived_quantities
 from .common import PARAMETER_UNITS, Formatter, load_parameters
 
 __all__ = ["add_parser", "cmd_params_check", "cmd_params_show"]

@@ -6,7 +6,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from ..logformat import log_format
+from ..logs.formats import log_format
 from .common import MAX_DURATION, WRITABLE, BadInput, Formatter, load_parameters, truth_seed
 
 __all__ = ["add_parser", "cmd_simulate"]
@@ -32,7 +32,7 @@ sensors), so that the force-sensor calibration of known-weights carries over to 
 def cmd_simulate(args: argparse.Namespace) -> int:
     """``uhp simulate SCENARIO --duration S --out LOG``: write the log; return the exit status
     (0; bad input raises :class:`~uhp.cli.common.BadInput`)."""
-    from .. import io as uhp_io
+    from ..logs import files as uhp_io
     from ..twin import scenarios
     from ..twin.logs import simulate_log
     from ..twin.procedures import PROCEDURES, procedure_log, robot_sensor_errors

@@ -50,7 +50,7 @@ examples:
 
 
 def _study_options(args: argparse.Namespace) -> tuple[object, str, str]:
-    from .. import study
+    from ..experiments import study
     from ..twin.truth import SPEC_TOLERANCES
 
     p, p_source = load_parameters(args.params)
@@ -84,7 +84,7 @@ def cmd_study(args: argparse.Namespace) -> int:
 
 
 def _run_study(args: argparse.Namespace) -> int:
-    from .. import study
+    from ..experiments import study
 
     options, p_source, tol_source = _study_options(args)
     meta = {"parameters": p_source, "tolerance source": tol_source,

@@ -8,7 +8,7 @@ import sys
 from pathlib import Path
 
 from .. import __version__
-from ..params import nominal
+from ..model.params import nominal
 from .common import BadInput, Formatter, duration, load_parameters, progress, truth_seed
 
 __all__ = ["add_parser", "cmd_validate"]
@@ -45,11 +45,11 @@ def cmd_validate(args: argparse.Namespace) -> int:
     report; return the exit status (0; bad input raises :class:`~uhp.cli.common.BadInput`)."""
     import time
 
-    from .. import validation
+    from ..experiments import validation
+    from ..experiments.protocol import run_protocol
+    from ..experiments.validation_report import write_report
     from ..identify import IdentificationError, annex
-    from ..params import dump_params
-    from ..protocol import run_protocol
-    from ..report import write_report
+    from ..model.params import dump_params
 
     p, p_source = load_parameters(args.params)
     if args.truth_params is None or str(args.truth_params) == "nominal":
@@ -104,7 +104,7 @@ def cmd_validate(args: argparse.Namespace) -> int:
 
 def _print_validation(table, args: argparse.Namespace, paths: dict) -> None:
     """The table and its verdicts (identified and nominal), and the files written."""
-    from .. import validation
+    from ..experiments import validation
 
     print(validation.table_markdown(table))
     in_paper = ~table["quantity"].str.contains("not in the paper")

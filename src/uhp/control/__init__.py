@@ -11,7 +11,7 @@ from importlib import import_module
 FEEDBACKS: tuple[str, ...] = ("virtual", "sensor", "truth", "sensor-inclinometer")
 #: The comparison's feedbacks (CONTROL.md §1).
 HEADLINE_FEEDBACKS: tuple[str, ...] = ("virtual", "sensor", "truth")
-#: The exercises of CONTROL.md §5 (:mod:`uhp.exercises`) and their fault injections.
+#: The exercises of CONTROL.md §5 (:mod:`uhp.experiments.exercises`) and their fault injections.
 EXERCISES = ("guidance", "transparency", "admittance", "assist", "coupled_stability", "safety")
 FAULTS = ("nan-pot", "stuck-pot", "encoder-jump", "push-60N")
 

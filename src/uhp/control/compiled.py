@@ -17,10 +17,10 @@ import numba
 import numpy as np
 from numba.experimental import jitclass
 
-from .. import _jit_cache  # noqa: F401 (keys Numba's cache on this module's imports)
-from .. import _online_kernels as OK
-from ..online import OnlineEstimator
-from ..params import Params
+from .. import _jit_cache  # noqa: F401 (keys Numba's cache on this module's imports
+from ..estimators import online_kernels as OK
+from ..estimators.online import OnlineEstimator
+from ..model.params import Params
 from .controller import (
     BAD_FLAGS,
     DEFAULT_FORCE_LOOP,

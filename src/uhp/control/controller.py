@@ -7,7 +7,7 @@ object for the twin's controller hook or a rig's loop (CONTROL.md §1).
              -> encoder PD + Eq 19 feedforward -> mode (hold, passive) -> torque limits
 
 Feedback sources (CONTROL.md §1): ``virtual`` takes everything from the online estimator
-(:class:`uhp.online.OnlineEstimator`, momentum observer) fed with ``q_m, n_SA, n_SB``;
+(:class:`uhp.estimators.online.OnlineEstimator`, momentum observer) fed with ``q_m, n_SA, n_SB``;
 ``sensor`` takes the handle force from the force sensor (projected on the tangent plane) and
 the rest from the same estimator; ``sensor-inclinometer`` also takes ``P_Cn`` from the
 inclinometer on the bar (its 20 ms lag makes it a poor feedback: a curiosity, CONTROL.md §1);
@@ -25,11 +25,11 @@ from typing import Literal, Protocol
 
 import numpy as np
 
-from .. import drive
-from .. import flags as fl
-from .. import pantograph as pg
-from ..online import COLUMNS, OnlineEstimator
-from ..params import Params
+from ..estimators.online import COLUMNS, OnlineEstimator
+from ..model import drive
+from ..model import flags as fl
+from ..model import pantograph as pg
+from ..model.params import Params
 from . import FEEDBACKS
 from .laws import Feedback, tangential
 from .safety import Mode, SafetyLayer, SafetyLimits
@@ -92,7 +92,7 @@ DEFAULT_SEA = SEAGains()
 DEFAULT_LIMITS = SafetyLimits()
 DEFAULT_FORCE_LOOP = ForceLoop()
 #: [1/s] The momentum observer's gain on ``virtual`` feedback, below the estimation default
-#: (:data:`uhp.estimate.MOMENTUM_GAIN`, 300 1/s): the observer's inertia term carries the
+#: (:data:`uhp.estimators.estimate.MOMENTUM_GAIN`, 300 1/s): the observer's inertia term carries the
 #: tracking filter's acceleration of the position noise into the force loop, which at 300 1/s
 #: makes the drum torque chatter (1.35 N·m RMS in ``guidance``, seed 0); at 100 1/s (a 10 ms
 #: time constant) it is halved with the same force errors (docs/control.md §4).

@@ -34,10 +34,10 @@ from typing import NamedTuple
 import numpy as np
 from scipy.linalg import solve_discrete_lyapunov
 
-from .. import drive
-from .. import pantograph as pg
-from ..online import COLUMNS, OnlineEstimator
-from ..params import Params
+from ..estimators.online import COLUMNS, OnlineEstimator
+from ..model import drive
+from ..model import pantograph as pg
+from ..model.params import Params
 from .controller import DEFAULT_SEA
 from .linear import ARM, INPUTS, N_STATE, SLOTS, LoopMatrices, loop_matrices, plant_matrices
 from .safety import SafetyLayer, SafetyLimits
@@ -108,7 +108,7 @@ def estimate_noise(
 ) -> LoopNoise:
     """The noise the loop's inputs carry, measured on the online estimator at the rest pose.
 
-    The estimator (:class:`uhp.online.OnlineEstimator`, the ``virtual`` and ``sensor``
+    The estimator (:class:`uhp.estimators.online.OnlineEstimator`, the ``virtual`` and ``sensor``
     feedbacks' position) is fed the rest pose's readings with the potentiometers' white noise
     ``pot_std`` [m] and their quantisation to ``pot_step`` [m]; ``eta`` is the standard
     deviation of its tangential handle position along ``x`` (the loop's axis) [m].  The

@@ -23,9 +23,9 @@ from typing import NamedTuple
 import numpy as np
 from scipy.linalg import expm
 
-from .. import dynamics as dy
-from ..differentiator import TrackingFilter
-from ..params import Params
+from ..estimators.differentiator import TrackingFilter
+from ..model import dynamics as dy
+from ..model.params import Params
 from .controller import DEFAULT_FORCE_LOOP, DEFAULT_SEA, OBSERVER_GAIN, ForceLoop
 from .sea import SEAGains
 

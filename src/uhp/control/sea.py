@@ -18,8 +18,8 @@ sense over the drum's two cables, from the estimator's smooth rates), not a diff
 noisy set point.
 
 Everything here is compiled and reads the model as a float64 vector
-(:func:`uhp._online_kernels.to_vector`), so that the same call serves a Python loop on a rig
-and a compiled loop.
+(:func:`uhp.estimators.online_kernels.to_vector`), so that the same call serves a Python loop on a
+rig and a compiled loop.
 """
 
 from __future__ import annotations
@@ -29,11 +29,11 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
-from .. import _jit_cache  # noqa: F401 (keys Numba's cache on this module's imports)
-from .. import _kernels as K
-from .. import _online_kernels as OK
-from ..model import CABLE_AXIS, model
-from ..params import Params
+from .. import _jit_cache  # noqa: F401 (keys Numba's cache on this module's imports
+from ..estimators import online_kernels as OK
+from ..model import kernels as K
+from ..model.constants import CABLE_AXIS, model
+from ..model.params import Params
 
 __all__ = [
     "GUARD_STROKE_MARGIN",

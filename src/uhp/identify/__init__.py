@@ -24,7 +24,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import pandas as pd
 
-from ..params import Params
+from ..model.params import Params
 from .geometry import GeometryCalibration, identify_geometry, is_jig_log
 from .motor import (
     IdentificationError,
@@ -462,7 +462,7 @@ def _entries(res: IdentifyResult) -> list[tuple[str, str, float]]:
 
 
 def annex(res: IdentifyResult) -> dict[str, dict]:
-    """The annex tables of the identified parameter file (:func:`uhp.params.dump_params`).
+    """The annex tables of the identified parameter file (:func:`uhp.model.params.dump_params`).
 
     ``provenance``: the procedure behind each identified parameter (the others are the prior
     set's).  ``covariance``: ``names``, ``std`` (standard errors) and ``corr`` of the

@@ -1,8 +1,8 @@
 """Geometry calibration: the lengths and pulley radii that ``P_Cn`` is sensitive to.
 
 The estimate of the handle's position, ``(q_m, n_SA, n_SB) -> P_Tr -> P_Cn``
-(:func:`uhp.estimate.estimate_kinematics`), depends on the drive's ``l1`` and ``r_p1`` (the
-upper cables' pulley: the potentiometers measure cables A and B only), on ``l3`` (the sphere of
+(:func:`uhp.estimators.estimate.estimate_kinematics`), depends on the drive's ``l1`` and ``r_p1``
+(the upper cables' pulley: the potentiometers measure cables A and B only), on ``l3`` (the sphere of
 ``P_Tr``) and on ``L_C = l4 + d1 + l7`` (``P_Cn = P_E + L_C ê``); nothing else of the
 geometry enters it, nor the bar's tilt.  Three kinds of log give a position reference:
 
@@ -41,9 +41,9 @@ from typing import NamedTuple
 import numpy as np
 import pandas as pd
 
-from ..estimate import estimate_kinematics
-from ..flags import INVALIDATING
-from ..params import ParameterError, Params
+from ..estimators.estimate import estimate_kinematics
+from ..model.flags import INVALIDATING
+from ..model.params import ParameterError, Params
 from ..twin.scenarios import JIG_ACCURACY
 from ..twin.sensors import (
     INCL_BIAS_MAX,
@@ -126,7 +126,7 @@ def with_geometry(p: Params, values: dict[str, float]) -> Params:
 
     Raises
     ------
-    uhp.params.ParameterError
+    uhp.model.params.ParameterError
         The values make an invalid set (e.g. a four-bar that does not close).
     """
     sections = {"drive": {}, "pantograph": {}}

@@ -45,11 +45,11 @@ Identifiability
 
 Method
 ------
-Derivatives of the encoder angle come from :mod:`uhp.differentiator` (offline, zero phase).  At
-a velocity reversal the friction flips within a few ms, so the true ``q̈`` has a step there that
-no polynomial window follows: measured on the twin (nominal robot, ideal sensors, the excitation
-scenario, :data:`IDENT_DIFFERENTIATOR`), the torque residual is 49 mN·m RMS within 5 ms of a
-reversal, 4 mN·m at 20-30 ms, and at its floor of 0.2-0.3 mN·m from half a window plus the
+Derivatives of the encoder angle come from :mod:`uhp.estimators.differentiator` (offline, zero
+phase).  At a velocity reversal the friction flips within a few ms, so the true ``q̈`` has a step
+there that no polynomial window follows: measured on the twin (nominal robot, ideal sensors, the
+excitation scenario, :data:`IDENT_DIFFERENTIATOR`), the torque residual is 49 mN·m RMS within 5 ms
+of a reversal, 4 mN·m at 20-30 ms, and at its floor of 0.2-0.3 mN·m from half a window plus the
 position loop's settling time (:data:`SETTLE_TIME`, 45 ms in all) on; with the spec's sensors
 the floor is the current noise (4.8 mN·m).  So the rows that close to a reversal are left out
 of the per-sample equation.  Each reversal is instead covered by one row of the *integrated*
@@ -89,15 +89,15 @@ import numpy as np
 import pandas as pd
 from scipy.optimize import minimize_scalar
 
-from ..differentiator import Differentiator, differentiate, runs, sample_period
-from ..drive import (
+from ..estimators.differentiator import Differentiator, differentiate, runs, sample_period
+from ..model.drive import (
     motor_torque_required,
     motor_values,
     spring_elongations,
     spring_torques,
     tensions,
 )
-from ..params import MotorParams, ParameterError, Params
+from ..model.params import MotorParams, ParameterError, Params
 
 __all__ = [
     "C_F_BOUNDS",
@@ -924,8 +924,8 @@ def validate_motor(
     """RMS error [N·m] of the drum torque that Eq 19 predicts, on a log not used for fitting.
 
     The prediction is ``(k_t_reported / k_t) (I_m q̈ + B_m q̇ + F_c tanh(c_f q̇) + tau_S)`` with
-    ``tau_S`` from the drive model at ``P0`` (:func:`uhp.drive.spring_torques`), over both drums
-    and the rows the fit would use (away from reversals), so that it compares with
+    ``tau_S`` from the drive model at ``P0`` (:func:`uhp.model.drive.spring_torques`), over both
+    drums and the rows the fit would use (away from reversals), so that it compares with
     :attr:`MotorEstimate.rms_residual`.
 
     Parameters
@@ -937,8 +937,8 @@ def validate_motor(
     k_t_reported : float, optional
         Torque constant the drive reports ``tau_m`` with [N·m/A]; default: ``p_identified``'s
         own ``k_t`` (the convention of :func:`identify_motor` and
-        :func:`uhp.validation.spring_series`: the drive reports with the set's constant), so
-        the gain is 1.  For a set from :func:`apply_motor` pass
+        :func:`uhp.experiments.validation.spring_series`: the drive reports with the set's
+        constant), so the gain is 1.  For a set from :func:`apply_motor` pass
         :attr:`MotorIdentification.k_t_reported`, the constant the fit's torques were
         reported with: the drum torque is then ``tau_m k_t / k_t_reported`` with the
         identified ``k_t``.  For a log of the twin, whose drive reports with the nominal

@@ -2,11 +2,11 @@
 
 Model
 -----
-The Lagrangian of :mod:`uhp.dynamics` is ``½ M_alpha(phi1) α̇² + ½ M_phi(phi1) φ̇1² - g cos(alpha)
-S(phi1)``, so ``Q = M q̈ + C q̇ + G`` is linear in the three scalar functions ``M_alpha``,
-``M_phi`` and ``S = Σ m_i w_i``.  If ``M_alpha = Σ_j θ_j μ_j``, ``M_phi = Σ_j θ_j ν_j`` and
-``S = Σ_j θ_j σ_j`` for known functions ``μ_j, ν_j, σ_j`` of ``phi1`` (``'`` = d/dphi1), then
-``Q = Y θ`` with the columns (:func:`uhp.dynamics.inverse_dynamics` written per function)::
+The Lagrangian of :mod:`uhp.model.dynamics` is ``½ M_alpha(phi1) α̇² + ½ M_phi(phi1) φ̇1² - g
+cos(alpha) S(phi1)``, so ``Q = M q̈ + C q̇ + G`` is linear in the three scalar functions
+``M_alpha``, ``M_phi`` and ``S = Σ m_i w_i``.  If ``M_alpha = Σ_j θ_j μ_j``, ``M_phi = Σ_j θ_j ν_j``
+and ``S = Σ_j θ_j σ_j`` for known functions ``μ_j, ν_j, σ_j`` of ``phi1`` (``'`` = d/dphi1), then
+``Q = Y θ`` with the columns (:func:`uhp.model.dynamics.inverse_dynamics` written per function)::
 
     Y_alpha,j = μ_j α̈ + μ_j' α̇ φ̇1 - g sin(alpha) σ_j
     Y_phi,j   = ν_j φ̈1 + ½ ν_j' φ̇1² - ½ μ_j' α̇² + g cos(alpha) σ_j'
@@ -51,7 +51,7 @@ curvatures, third derivatives), skipping any that the previous ones determine.  
 ``M_alpha[0], M_phi[0], S[0], S[2], M_alpha[1], M_phi[1], M_alpha[2], M_phi[2], M_alpha[3]``
 (``S[1]``, ``S[3]``, ... follow from these); ``d1 = 0``: ``M_alpha[0], M_phi[0], S[0],
 M_alpha[2]``.  The change of coordinates is exact: ``regressor(p, q, q̇, q̈) @
-base_parameters(p)`` equals :func:`uhp.dynamics.inverse_dynamics` to rounding.
+base_parameters(p)`` equals :func:`uhp.model.dynamics.inverse_dynamics` to rounding.
 
 Identifiability
 ---------------
@@ -110,8 +110,8 @@ informed ``S``), which :func:`uhp.identify.identify_logs` uses.
 Method
 ------
 From a log with the force sensor (spec §8 columns ``F_Cn_x/y/z``): ``q = (alpha, phi1)`` and the
-tensions from :func:`uhp.estimate.estimate_kinematics`, the gradient-form ``F_Tr`` ("Pretension")
-and the generalised force ``Q = J_Trᵀ (F_Tr - c F_Cn)``. ``q`` and ``Q`` are low-passed by the
+tensions from :func:`uhp.estimators.estimate.estimate_kinematics`, the gradient-form ``F_Tr``
+("Pretension") and the generalised force ``Q = J_Trᵀ (F_Tr - c F_Cn)``. ``q`` and ``Q`` are low-passed by the
 *same* zero-phase Butterworth filter (:data:`FILTER_CUTOFF`, :data:`FILTER_ORDER`; "parallel
 filtering") and ``q̇``, ``q̈`` are central differences of the filtered ``q``. (The offline
 Savitzky-Golay differentiator's smoother and second-derivative filters have different pass bands: at
@@ -160,14 +160,14 @@ from numpy.polynomial import chebyshev
 from scipy.optimize import least_squares
 from scipy.signal import butter, sosfiltfilt
 
-from .. import drive as dr
-from .. import dynamics as dy
-from .. import pantograph as pg
-from ..differentiator import runs, sample_period
-from ..estimate import estimate_kinematics
-from ..flags import INVALIDATING
-from ..model import body_centres
-from ..params import ParameterError, Params
+from ..estimators.differentiator import runs, sample_period
+from ..estimators.estimate import estimate_kinematics
+from ..model import drive as dr
+from ..model import dynamics as dy
+from ..model import pantograph as pg
+from ..model.constants import body_centres
+from ..model.flags import INVALIDATING
+from ..model.params import ParameterError, Params
 from .motor import IdentificationError, require_columns
 
 __all__ = [
@@ -385,7 +385,7 @@ def standard_regressor(
     """Regressor of the standard parameters, shape (..., 2, 16) [N·m per unit parameter].
 
     ``standard_regressor(p, q, q̇, q̈) @ standard_parameters(p)`` is
-    :func:`uhp.dynamics.inverse_dynamics` (``q`` etc. (..., 2), rad and its derivatives).
+    :func:`uhp.model.dynamics.inverse_dynamics` (``q`` etc. (..., 2), rad and its derivatives).
     """
     q = np.asarray(q, dtype=float)
     return _columns(p, _natural(p, q[..., 1]), q, q_dot, q_ddot) @ _natural_map(p)
@@ -517,7 +517,7 @@ def regressor(p: Params, q: np.ndarray, q_dot: np.ndarray, q_ddot: np.ndarray) -
     """Regressor of the base parameters, ``Q = Y θ``, shape (..., 2, n_base).
 
     ``regressor(p, q, q̇, q̈) @ base_parameters(p)`` equals
-    :func:`uhp.dynamics.inverse_dynamics` ``(p, q, q̇, q̈)`` [N·m] (module docstring).
+    :func:`uhp.model.dynamics.inverse_dynamics` ``(p, q, q̇, q̈)`` [N·m] (module docstring).
 
     Parameters
     ----------

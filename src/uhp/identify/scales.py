@@ -32,9 +32,9 @@ import numpy as np
 import pandas as pd
 from scipy.optimize import least_squares
 
-from .. import drive, pantograph
-from .. import dynamics as dy
-from ..params import Params
+from ..model import drive, pantograph
+from ..model import dynamics as dy
+from ..model.params import Params
 from .motor import POT_BOW_MAX, POT_RANGE, IdentificationError, require_columns
 
 __all__ = [
@@ -281,7 +281,7 @@ def inclinometer_bias(
     """The inclinometer's biases ``(incl_x, incl_y)`` [rad] from the unloaded holds.
 
     At rest without a weight the pose from the potentiometers (bows corrected) and encoders is
-    known to micrometres (:func:`uhp.drive.solve_transmission_point`), so each axis's bias is
+    known to micrometres (:func:`uhp.model.drive.solve_transmission_point`), so each axis's bias is
     its mean reading less the bar's tilt there (spec §6: ``incl_y = alpha``, ``incl_x =
     -phi1``); the standard error counts the scatter over the holds and the bows' error over
     ``l3``.  NaN without inclinometer columns or unloaded holds.

@@ -36,8 +36,8 @@ import pandas as pd
 from scipy.optimize import least_squares
 from scipy.signal import butter, sosfiltfilt
 
-from .. import dynamics as dy
-from ..params import Params
+from ..model import dynamics as dy
+from ..model.params import Params
 from . import pantograph as ip
 from .motor import IdentificationError, require_columns
 from .scales import LENGTH_SE

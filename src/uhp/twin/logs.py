@@ -4,7 +4,7 @@
 static equilibrium, :func:`static_equilibrium`) and returns what really happened;
 :func:`simulate_log` passes that through the spec §6 sensors (:mod:`uhp.twin.sensors`) into a
 spec §8 log, with the truth alongside in ``true_*`` columns.  Estimating such a log and
-scoring the estimates is :mod:`uhp.validation`'s business.
+scoring the estimates is :mod:`uhp.experiments.validation`'s business.
 """
 
 from __future__ import annotations
@@ -13,9 +13,9 @@ import numpy as np
 import pandas as pd
 from scipy.optimize import root
 
-from .. import drive, pantograph
-from .. import dynamics as dy
-from ..params import Params
+from ..model import drive, pantograph
+from ..model import dynamics as dy
+from ..model.params import Params
 from .scenarios import DURATION, EXPERIMENTS, ExperimentName, Scenario, scenario
 from .sensors import (
     LOG_COLUMNS,
@@ -224,8 +224,8 @@ def simulate_log(
     DataFrame
         Spec §8 columns at the scenario's period from ``t = 0``, the scenario's
         :attr:`~uhp.twin.scenarios.Scenario.extra_columns`, then ``true_*`` (the columns of
-        :func:`true_signals` but ``t``); no estimates (:func:`uhp.validation.run_experiment`
-        adds them).
+        :func:`true_signals` but ``t``); no estimates
+        (:func:`uhp.experiments.validation.run_experiment` adds them).
     """
     if isinstance(name, Scenario):
         sc = name

@@ -3,7 +3,7 @@ the true signals of a state, and one control period of RK4 (used by :mod:`uhp.tw
 
 State ``x = (alpha, phi1, alpha', phi1', q_m1, q_m2, q_m1', q_m2')`` (rad, rad/s).
 
-* **Drive** (spec §2): the estimator's cable kernels (:mod:`uhp._kernels`) on the model's cable
+* **Drive** (spec §2): the estimator's cable kernels (:mod:`uhp.model.kernels`) on the model's cable
   table; a cable cannot push, so the twin's tension is ``max(0, T0 + k n)`` (the estimators keep
   the linear law and flag ``SLACK_CABLE``).  It acts on the Pantograph by the *gradient form*
   ``F_Tr = -Σ T_i ∂n_i/∂P_Tr`` and on the drums by ``tau_S = ∂U_s/∂q_m``, so the spring energy
@@ -14,13 +14,13 @@ State ``x = (alpha, phi1, alpha', phi1', q_m1, q_m2, q_m1', q_m2')`` (rad, rad/s
   their free length (``n_i = -T0/k_i``, ``T_i = 0``, what the potentiometers then read).
 * **Motors** (Eq 19): ``I_m q̈_m + B_m q̇_m + F_c tanh(c_f q̇_m) = tau_m - tau_S``, ``tau_m`` held
   over the control period (a motor drive's zero-order hold).
-* **Pantograph** (spec §3): :func:`uhp._kernels.eom_terms`, ``M q̈ + C q̇ + G = J_Trᵀ (F_Tr -
+* **Pantograph** (spec §3): :func:`uhp.model.kernels.eom_terms`, ``M q̈ + C q̇ + G = J_Trᵀ (F_Tr -
   c (F_Cn + F_stop)) - D q̇`` with the truth robot's unmodelled joint damping ``D``; optionally
   locked at ``P_Tr = P0``.
 * **User** (spec §7, CONTROL.md §4): an arm impedance on the handle, ``F_Cn = K (P_ref - P_Cn) +
   B (Ṗ_ref - Ṗ_Cn) + F_ext``, whose mass moves with the handle (a point mass at ``P_Cn`` in
-  :func:`~uhp._kernels.eom_terms`).  ``P_ref``, ``Ṗ_ref`` and ``F_ext`` arrive evaluated at each
-  RK4 stage's time (:func:`rk4_period`), so a moving reference adds no spurious damping.
+  :func:`~uhp.model.kernels.eom_terms`).  ``P_ref``, ``Ṗ_ref`` and ``F_ext`` arrive evaluated at
+  each RK4 stage's time (:func:`rk4_period`), so a moving reference adds no spurious damping.
 * **End stops** at the workspace boundary: beyond the horizontal radius ``r_stop`` of the
   handle from its rest point, a stiff, damped radial spring pushes back, ``F_stop = -(K_s δ +
   D_s δ̇) ê_r`` (only pushing); the force sensor does not see it (it acts on the structure).
@@ -33,8 +33,8 @@ from typing import NamedTuple
 import numba
 import numpy as np
 
-from .. import _jit_cache  # noqa: F401 (keys Numba's cache on this module's imports)
-from .. import _kernels as K
+from .. import _jit_cache  # noqa: F401 (keys Numba's cache on this module's imports
+from ..model import kernels as K
 
 __all__ = [
     "N_SPRING",

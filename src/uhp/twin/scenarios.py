@@ -36,8 +36,8 @@ from typing import Literal
 
 import numpy as np
 
-from ..drive import motor_torque_required
-from ..params import Params
+from ..model.drive import motor_torque_required
+from ..model.params import Params
 from .simulator import DrivePD, StageSignals, User, stage_signals
 
 __all__ = [
@@ -749,8 +749,8 @@ def holding_drum_angles(p: Params, xy_Cn: np.ndarray) -> np.ndarray:
     """
     from scipy.optimize import root
 
-    from .. import drive, pantograph
-    from .. import dynamics as dy
+    from ..model import drive, pantograph
+    from ..model import dynamics as dy
 
     P_Tr, flags = pantograph.transmission_from_contact_xy(p, np.asarray(xy_Cn, float))
     if flags:
@@ -845,7 +845,7 @@ def calibration_jig(
         return q0 + s[:, None] * dq, sd[:, None] * dq, x0 + s[:, None] * dx, sd[:, None] * dx
 
     def handle(c: np.ndarray) -> np.ndarray:
-        from .. import pantograph
+        from ..model import pantograph
 
         return pantograph.contact_from_transmission(
             p, pantograph.transmission_from_contact_xy(p, c)[0]

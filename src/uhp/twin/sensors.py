@@ -37,7 +37,7 @@ from typing import NamedTuple
 import numba
 import numpy as np
 
-from .. import _jit_cache  # noqa: F401 (keys Numba's cache on this module's imports)
+from .. import _jit_cache  # noqa: F401 (keys Numba's cache on this module's imports
 from .truth import TruthRobot
 
 __all__ = [

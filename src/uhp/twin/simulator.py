@@ -12,7 +12,7 @@ controller sees what a real one sees.  The drum torque comes from one of:
   (a mapping keyed by :data:`uhp.twin.sensors.LOG_COLUMNS`: ``t, q_m1 ... F_Cn_z`` sampled at the
   period's start, and ``tau_m1, tau_m2`` as measured over the previous period, 0 at the first):
 
-  - a plain Python object with ``reset(p)`` (``p`` the :class:`~uhp.params.Params`) and
+  - a plain Python object with ``reset(p)`` (``p`` the :class:`~uhp.model.params.Params`) and
     ``step(t, readings) -> (tau_m1, tau_m2)``;
   - a compiled one: a Numba jitclass instance with ``reset(m)`` (``m`` the
     :class:`~uhp.model.Model`) and ``step(t, readings) -> (tau_m1, tau_m2)`` with ``readings``
@@ -46,9 +46,9 @@ from typing import Any, NamedTuple
 import numba
 import numpy as np
 
-from .. import _jit_cache  # noqa: F401 (keys Numba's cache on this module's imports)
-from ..model import model
-from ..params import Params
+from .. import _jit_cache  # noqa: F401 (keys Numba's cache on this module's imports
+from ..model.constants import model
+from ..model.params import Params
 from .physics import N_SPRING, N_TRUTH, TRUTH_COLUMNS, TwinConstants, rhs, rk4_period, truth_row
 from .physics import with_torque as _with_torque
 from .sensors import (
@@ -551,9 +551,9 @@ def state_energy(
     gravitational, spring (a slack cable stores nothing more: ``U_i = T0 n + ½ k n²`` while
     ``T0 + k n > 0``, ``-T0² / 2k`` beyond) and end-stop energy.  Conserved when nothing
     dissipates or drives."""
-    from .. import drive
-    from .. import dynamics as dy
-    from .. import pantograph as pg
+    from ..model import drive
+    from ..model import dynamics as dy
+    from ..model import pantograph as pg
 
     x = np.asarray(x, dtype=float)
     q, qd, qm, wm = x[..., 0:2], x[..., 2:4], x[..., 4:6], x[..., 6:8]

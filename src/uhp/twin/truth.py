@@ -12,7 +12,8 @@ of a :class:`Tolerances`; so a seed means the same robot forever (as long as Num
 PCG64 stream of ``Generator.uniform``), and setting one magnitude to zero leaves every other
 drawn value of that seed unchanged (the effect of one tolerance can be isolated).
 
-Two tolerances need care to keep the robot physical (and the :class:`~uhp.params.Params` valid):
+Two tolerances need care to keep the robot physical (and the :class:`~uhp.model.params.Params`
+valid):
 
 * **Inertias.**  Drawing the three principal inertias of a slender bar independently would
   break the triangle inequality about half of the time (its in-plane and normal values are
@@ -25,8 +26,8 @@ Two tolerances need care to keep the robot physical (and the :class:`~uhp.params
 * **Slider extension** ``d1 >= 0``: the drawn ``d1`` is reflected at zero (``|d1 + e|``), which
   keeps it in its band and continuous; only the ``d1 = 0`` variant ever reflects.
 
-Each drum has its own motor (:attr:`~uhp.params.Params.motors`), drawn by its own draws: drum 1
-by the groups ``drum_inertia``, ``friction``, ``k_t`` and drum 2 by ``drum_inertia_2``,
+Each drum has its own motor (:attr:`~uhp.model.params.Params.motors`), drawn by its own draws: drum
+1 by the groups ``drum_inertia``, ``friction``, ``k_t`` and drum 2 by ``drum_inertia_2``,
 ``friction_2``, ``k_t_2``, appended at the end of :data:`DRAW_ORDER` so that every seed kept
 every draw it had before the drums were told apart (drum 2 used to share drum 1's).
 """
@@ -38,7 +39,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..params import DriveParams, MotorParams, PantographParams, Params
+from ..model.params import DriveParams, MotorParams, PantographParams, Params
 
 __all__ = [
     "CM_OFFSET_TOL",
@@ -101,7 +102,7 @@ DRAW_ORDER: tuple[tuple[str, int], ...] = (
     ("friction_2", 2),
     ("k_t_2", 1),
 )
-#: The motor groups of each drum, in the order of :data:`~uhp.params.DRUMS`.
+#: The motor groups of each drum, in the order of :data:`~uhp.model.params.DRUMS`.
 _MOTOR_GROUPS = (("drum_inertia", "friction", "k_t"), ("drum_inertia_2", "friction_2", "k_t_2"))
 #: Number of uniform draws per robot.
 N_DRAWS = sum(n for _, n in DRAW_ORDER)
@@ -353,7 +354,7 @@ def truth_params(
 
     Raises
     ------
-    uhp.params.ParameterError
+    uhp.model.params.ParameterError
         If the drawn set is invalid (only possible with tolerances far beyond spec §6).
     """
     if seed is None:

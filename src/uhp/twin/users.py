@@ -26,7 +26,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..params import Params
+from ..model.params import Params
 from .scenarios import PREROLL, ramp, reference_path, tremor_at, tremor_parameters
 from .simulator import User
 

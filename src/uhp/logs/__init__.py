@@ -1,0 +1,1 @@
+"""Sample logs: their formats, channel maps, and estimating a log file."""
