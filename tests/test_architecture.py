@@ -30,7 +30,7 @@ ONLINE_KERNELS = "uhp.estimators.online_kernels"
 ALLOWED_PRIVATE: set[tuple[str, str, str]] = set()  # none today
 #: The package's layers: each package, and the packages it may import (itself included).
 #: What runs on a rig (the model, the estimators, logs, the exported C, identification,
-#: control, assessment) never imports the simulator.  ``uhp.assessment`` has no module yet:
+#: control, assessment) never imports the simulator.  ``uhp.assess`` (assessment) has no module yet:
 #: its rule stands for the package to come.
 INFRASTRUCTURE = {"uhp", "uhp._jit_cache", "uhp._moved", "uhp.data"}
 RIG = {"uhp.model", "uhp.estimators", "uhp.logs"}
@@ -42,9 +42,9 @@ LAYERS: dict[str, set[str]] = {
     "uhp.twin": {"uhp.model", "uhp.twin"},
     "uhp.identify": RIG | {"uhp.identify"},
     "uhp.control": RIG | {"uhp.control"},
-    "uhp.assessment": RIG | {"uhp.assessment"},
+    "uhp.assess": RIG | {"uhp.assess"},
     "uhp.experiments": RIG
-    | {"uhp.export", "uhp.twin", "uhp.identify", "uhp.control", "uhp.assessment"}
+    | {"uhp.export", "uhp.twin", "uhp.identify", "uhp.control", "uhp.assess"}
     | {"uhp.experiments"},
     "uhp.cli": set(),  # the command line may import every layer
 }
