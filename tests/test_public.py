@@ -12,6 +12,7 @@ from pathlib import Path
 import pytest
 
 import uhp
+from uhp._moved import MOVED
 
 README = Path(__file__).resolve().parents[1] / "README.md"
 #: What ``import uhp`` must not load (the heavy dependencies and the package's own modules).
@@ -45,11 +46,47 @@ def _run(code: str) -> str:
 
 
 def test_import_uhp_loads_nothing_heavy():
-    """In a fresh interpreter: ``import uhp`` loads none of :data:`HEAVY` and no submodule."""
+    """In a fresh interpreter: ``import uhp`` loads none of :data:`HEAVY` and no submodule but
+    the finder of the old module paths (:mod:`uhp._moved`, which imports nothing)."""
     loaded = json.loads(_run("import json, sys, uhp; print(json.dumps(sorted(sys.modules)))"))
     heavy = [m for m in loaded if m.split(".")[0] in HEAVY]
     assert not heavy, heavy
-    assert [m for m in loaded if m.startswith("uhp")] == ["uhp"]
+    assert [m for m in loaded if m.startswith("uhp")] == ["uhp", "uhp._moved"]
+
+
+def test_an_old_module_path_loads_the_new_module_with_a_warning():
+    """In a fresh interpreter, for every old path: ``import OLD`` gives the new module object
+    itself with one DeprecationWarning that names the new path and points at the importing
+    line; ``uhp.NAME`` is then that module, with no second warning."""
+    code = (
+        "import importlib, json, warnings\nimport uhp\nfrom uhp._moved import MOVED\nout = {}\n"
+        "for old, new in MOVED.items():\n"
+        "    with warnings.catch_warnings(record=True) as w:\n"
+        "        warnings.simplefilter('always')\n"
+        "        exec(f'import {old} as a', globals())\n"
+        "        b = getattr(uhp, old.rsplit('.', 1)[1])\n"
+        "    out[old] = [a is b is importlib.import_module(new),"
+        " [(x.category.__name__, str(x.message), x.filename) for x in w]]\n"
+        "print(json.dumps(out))"
+    )
+    found = json.loads(_run(code))
+    assert sorted(found) == sorted(MOVED)
+    for old, (same, warned) in found.items():
+        assert same, old
+        assert len(warned) == 1, (old, warned)
+        category, message, filename = warned[0]
+        assert category == "DeprecationWarning"
+        assert message.startswith(f"{old} is now {MOVED[old]};"), message
+        assert filename == "<string>", (old, filename)  # the importing line, not the finder
+
+
+def test_the_old_paths_are_gone_from_the_tree():
+    """No file remains at an old path (the finder serves them all), and every new path is a
+    module of the tree."""
+    root = Path(uhp.__file__).parent
+    for old, new in MOVED.items():
+        assert not (root.parent / (old.replace(".", "/") + ".py")).exists(), old
+        assert (root.parent / (new.replace(".", "/") + ".py")).exists(), new
 
 
 def test_the_command_line_loads_nothing_heavy_for_help_and_argument_errors():
