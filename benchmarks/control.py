@@ -45,8 +45,9 @@ from uhp.control import Impedance, InteractionController  # noqa: E402
 from uhp.control.compiled import compiled_impedance  # noqa: E402
 from uhp.experiments import exercises as ex  # noqa: E402
 from uhp.model.params import nominal  # noqa: E402
+from uhp.model.sensors import SPEC_SENSORS  # noqa: E402
 from uhp.twin.scenarios import PREROLL  # noqa: E402
-from uhp.twin.sensors import SPEC_SENSORS, loop_sensors  # noqa: E402
+from uhp.twin.sensors import loop_sensors  # noqa: E402
 from uhp.twin.simulator import simulate, stage_signals  # noqa: E402
 from uhp.twin.truth import truth_params  # noqa: E402
 from uhp.twin.users import passive_user  # noqa: E402

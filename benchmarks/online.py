@@ -40,11 +40,12 @@ import _timing
 import numpy as np
 
 from uhp.estimators.estimate import estimate_kinematics
-from uhp.estimators.online import OnlineEstimator, c_sources_for, online_config
+from uhp.estimators.online import OnlineEstimator, online_config
 from uhp.export import clib
+from uhp.export.cestimator import c_sources_for
 from uhp.model.params import nominal
+from uhp.model.sensors import SPEC_SENSORS
 from uhp.twin.logs import simulate_log
-from uhp.twin.sensors import SPEC_SENSORS
 from uhp.twin.truth import truth_params
 
 _HARNESS = r"""

@@ -84,6 +84,7 @@ from scipy.integrate import solve_ivp  # noqa: E402
 
 from uhp.model.constants import model  # noqa: E402
 from uhp.model.params import Params, nominal  # noqa: E402
+from uhp.model.sensors import SPEC_SENSORS  # noqa: E402
 from uhp.twin.logs import simulate_log, static_equilibrium  # noqa: E402
 from uhp.twin.physics import N_SPRING, TwinConstants, rhs  # noqa: E402
 from uhp.twin.scenarios import (  # noqa: E402
@@ -93,7 +94,7 @@ from uhp.twin.scenarios import (  # noqa: E402
     scenario,
     tremor_parameters,
 )
-from uhp.twin.sensors import SPEC_SENSORS, LoopSensors, loop_sensors  # noqa: E402
+from uhp.twin.sensors import LoopSensors, loop_sensors  # noqa: E402
 from uhp.twin.simulator import TAU_PEAK, SimResult, simulate, stage_signals  # noqa: E402
 from uhp.twin.truth import TruthRobot, truth_params  # noqa: E402
 

@@ -24,8 +24,8 @@ from _timing import time_call
 from uhp.estimators.uncertainty import tolerance_covariance
 from uhp.logs import files as uhp_io
 from uhp.model.params import nominal
+from uhp.model.sensors import SPEC_SENSORS
 from uhp.twin.logs import simulate_log
-from uhp.twin.sensors import SPEC_SENSORS
 from uhp.twin.truth import truth_params
 
 

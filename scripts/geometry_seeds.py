@@ -22,9 +22,9 @@ from uhp.experiments import validation as va
 from uhp.identify import identify_logs
 from uhp.identify.geometry import GEOMETRY_NAMES
 from uhp.model.params import nominal
+from uhp.model.sensors import SPEC_SENSORS
 from uhp.twin.logs import simulate_log
 from uhp.twin.scenarios import calibration_jig, motor_excitation, workspace_excitation
-from uhp.twin.sensors import SPEC_SENSORS
 from uhp.twin.truth import truth_params
 
 SHOWN = ("drive.l1", "drive.r_p1", "pantograph.l3")

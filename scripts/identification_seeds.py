@@ -14,9 +14,9 @@ import sys
 from uhp.identify import identify_logs
 from uhp.identify import pantograph as ip
 from uhp.model.params import nominal
+from uhp.model.sensors import SPEC_SENSORS
 from uhp.twin.logs import simulate_log
 from uhp.twin.scenarios import motor_excitation, pantograph_excitation, workspace_excitation
-from uhp.twin.sensors import SPEC_SENSORS
 from uhp.twin.truth import truth_params
 
 

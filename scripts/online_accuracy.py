@@ -26,9 +26,9 @@ import pandas as pd
 from uhp.experiments import validation
 from uhp.logs import files as uhp_io
 from uhp.model.params import nominal
+from uhp.model.sensors import SPEC_SENSORS
 from uhp.twin.logs import simulate_log
 from uhp.twin.scenarios import EXPERIMENTS
-from uhp.twin.sensors import SPEC_SENSORS
 from uhp.twin.truth import truth_params
 
 WAYS = {

@@ -23,10 +23,10 @@ from uhp.identify.motor import validate_motor
 from uhp.identify.pantograph import validate_pantograph
 from uhp.identify.scales import correct_force, torque_constant_se
 from uhp.model.params import nominal
+from uhp.model.sensors import SPEC_SENSORS
 from uhp.twin.logs import simulate_log
 from uhp.twin.procedures import procedure_log, robot_sensor_errors
 from uhp.twin.scenarios import motor_excitation, pantograph_excitation, workspace_excitation
-from uhp.twin.sensors import SPEC_SENSORS
 from uhp.twin.truth import truth_params
 
 WEIGHTS_DURATION = 160.0  #: [s] known-weights log

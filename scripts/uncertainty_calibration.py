@@ -40,8 +40,8 @@ from uhp.experiments.validation import force_series
 from uhp.logs.files import estimate_frame
 from uhp.model.flags import INVALIDATING
 from uhp.model.params import nominal
+from uhp.model.sensors import SPEC_SENSORS
 from uhp.twin.logs import simulate_log
-from uhp.twin.sensors import SPEC_SENSORS
 from uhp.twin.truth import truth_params
 
 #: Which logs judge which columns (by the first index of the column's block in ESTIMATED).

@@ -50,7 +50,7 @@ def main(argv: list[str] | None = None) -> int:
         nominal_results = None if res.identified is None else res.nominal
         tables[f"seed {seed}"] = va.validation_table(res.main, nominal_results)
     if a.none:
-        from uhp.twin.sensors import IDEAL_SENSORS
+        from uhp.model.sensors import IDEAL_SENSORS
 
         tables["nominal robot, ideal sensors"] = va.validation_table(
             va.run_all(p, None, sensor_config=IDEAL_SENSORS)

@@ -15,8 +15,9 @@ from hypothesis import strategies as st
 from conftest import NOMINAL, angles, fractions, on_sphere, workspace_xy
 from test_online import INPUTS, make_twin_log, spoil
 from uhp.cli import main
-from uhp.estimators.online import COLUMNS, CEstimator, OnlineEstimator, c_sources_for, online_config
+from uhp.estimators.online import COLUMNS, OnlineEstimator, online_config
 from uhp.export import clib
+from uhp.export.cestimator import CEstimator, c_sources_for
 from uhp.model import drive
 from uhp.model.constants import model
 from uhp.model.flags import Flag

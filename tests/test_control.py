@@ -402,7 +402,7 @@ def test_virtual_sweep_figure_is_a_settling_time():
     spec's sensors and as much without any sensor noise (within 15 %), without a capped
     force or a trip, yet the response decays (its last second under a fifth of its first in
     the window) and a 16 s run (the same criterion on its last 5 s) passes."""
-    from uhp.twin.sensors import SensorConfig
+    from uhp.model.sensors import SensorConfig
 
     runs = [ex.pulse_response(NOMINAL, ROBOT, "virtual", 1300.0, sensors=s)
             for s in (ex.SPEC_SENSORS, SensorConfig.noiseless())]  # fmt: skip
@@ -442,7 +442,8 @@ def test_compiled_impedance_equals_the_python_controller():
     """The jitclass port gives the Python controller's torques (rounding only) with the spec's
     sensors, through a NaN potentiometer sample."""
     from uhp.control.compiled import READING_COLUMNS, compiled_impedance
-    from uhp.twin.sensors import LOG_COLUMNS, SPEC_SENSORS, loop_sensors
+    from uhp.model.sensors import SPEC_SENSORS
+    from uhp.twin.sensors import LOG_COLUMNS, loop_sensors
 
     assert READING_COLUMNS == LOG_COLUMNS
     n, t0 = ex._grid(1.5, 1.0)

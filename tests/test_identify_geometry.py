@@ -14,16 +14,16 @@ from uhp.experiments import validation as va
 from uhp.identify import IdentificationError, identify_logs
 from uhp.identify import geometry as ig
 from uhp.model.params import load_params, nominal
+from uhp.model.sensors import IDEAL_SENSORS, INCL_TIME_CONSTANT, SPEC_SENSORS
+from uhp.model.tolerances import JIG_ACCURACY, LENGTH_TOL, PULLEY_RADIUS_TOL
 from uhp.twin.logs import simulate_log
 from uhp.twin.scenarios import (
-    JIG_ACCURACY,
     JIG_POINTS,
     calibration_jig,
     motor_excitation,
     workspace_excitation,
 )
-from uhp.twin.sensors import IDEAL_SENSORS, INCL_TIME_CONSTANT, SPEC_SENSORS
-from uhp.twin.truth import LENGTH_TOL, PULLEY_RADIUS_TOL, TruthRobot, truth_params
+from uhp.twin.truth import TruthRobot, truth_params
 
 P = nominal()
 SEEDS = range(8)

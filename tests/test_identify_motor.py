@@ -12,9 +12,9 @@ import pytest
 from conftest import NOMINAL
 from uhp.identify import motor as im
 from uhp.model.params import Params, params_from_dict, params_to_dict
+from uhp.model.sensors import IDEAL_SENSORS, SPEC_SENSORS
 from uhp.twin import scenarios
 from uhp.twin.logs import simulate_log
-from uhp.twin.sensors import IDEAL_SENSORS, SPEC_SENSORS
 from uhp.twin.truth import truth_params
 
 SEEDS = (0, 1, 2)

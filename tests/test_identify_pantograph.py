@@ -17,10 +17,11 @@ from uhp.identify import pantograph as ip
 from uhp.model import dynamics as dy
 from uhp.model import pantograph as pg
 from uhp.model.params import Params, dump_params, params_from_dict
+from uhp.model.sensors import IDEAL_SENSORS, SPEC_SENSORS
+from uhp.model.tolerances import JOINT_DAMPING
 from uhp.twin import scenarios
 from uhp.twin.logs import simulate_log, true_signals
-from uhp.twin.sensors import IDEAL_SENSORS, SPEC_SENSORS
-from uhp.twin.truth import JOINT_DAMPING, truth_params
+from uhp.twin.truth import truth_params
 
 # Random states for the identities: poses over the whole workspace, rates and accelerations far
 # beyond the experiments' (|Q| up to ~35 N m); float64 rounding of these sums stays near 1e-13.

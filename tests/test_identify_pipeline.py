@@ -6,9 +6,9 @@ import pytest
 
 from uhp.identify import identify_logs
 from uhp.model.params import nominal, with_motors
+from uhp.model.sensors import SPEC_SENSORS
 from uhp.twin.logs import simulate_log
 from uhp.twin.scenarios import motor_excitation, pantograph_excitation, workspace_excitation
-from uhp.twin.sensors import SPEC_SENSORS
 from uhp.twin.truth import truth_params
 
 P = nominal()

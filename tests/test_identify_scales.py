@@ -16,6 +16,7 @@ from uhp.identify import scales as S
 from uhp.identify import unhooked as U
 from uhp.identify.motor import apply_motor, identify_motor
 from uhp.model.params import nominal
+from uhp.model.sensors import SPEC_SENSORS, SensorConfig
 from uhp.twin.logs import simulate_log
 from uhp.twin.procedures import procedure_log, robot_sensor_errors
 from uhp.twin.scenarios import (
@@ -24,7 +25,6 @@ from uhp.twin.scenarios import (
     pantograph_excitation,
     workspace_excitation,
 )
-from uhp.twin.sensors import SPEC_SENSORS, SensorConfig
 from uhp.twin.truth import truth_params
 
 P = nominal()

@@ -14,8 +14,8 @@ from uhp.estimators.online import COLUMNS, OnlineEstimator, online_config
 from uhp.logs import files as uhp_io
 from uhp.model import drive
 from uhp.model.flags import Flag
+from uhp.model.sensors import SPEC_SENSORS
 from uhp.twin.logs import simulate_log
-from uhp.twin.sensors import SPEC_SENSORS
 from uhp.twin.truth import truth_params
 
 INPUTS = ("t", "q_m1", "q_m2", "n_SA", "n_SB")

@@ -34,7 +34,7 @@ EXPECTED = {
     "pantograph_excitation": "uhp.twin.scenarios",
     "workspace_excitation": "uhp.twin.scenarios",
     "truth_params": "uhp.twin.truth",
-    "SPEC_SENSORS": "uhp.twin.sensors",
+    "SPEC_SENSORS": "uhp.model.sensors",
 }
 
 

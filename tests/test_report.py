@@ -16,8 +16,8 @@ import pytest
 from uhp.experiments import validation as va
 from uhp.experiments import validation_report as report
 from uhp.model import params
+from uhp.model.sensors import SPEC_SENSORS
 from uhp.twin.scenarios import EXPERIMENTS
-from uhp.twin.sensors import SPEC_SENSORS
 from uhp.twin.truth import truth_params
 
 DURATION = 6.0  # s: over one 5 s period, and short enough to keep the module under ~10 s

@@ -23,8 +23,8 @@ from uhp.cli import main
 from uhp.experiments import study
 from uhp.experiments.study_report import summary_markdown
 from uhp.experiments.validation import run_all
+from uhp.model.tolerances import DEVIATION_NAMES, SPEC_TOLERANCES, Tolerances
 from uhp.twin.scenarios import EXPERIMENTS
-from uhp.twin.truth import DEVIATION_NAMES, SPEC_TOLERANCES, Tolerances
 
 # the scheduler's HTTP server (no dashboard) tries 8787 on 127.0.0.1 first, then any free port
 pytestmark = pytest.mark.filterwarnings("ignore:Port 8787 is already in use")

@@ -14,15 +14,9 @@ from numba import float64
 from numba.experimental import jitclass
 
 from conftest import NOMINAL
+from uhp.model.sensors import SPEC_SENSORS
 from uhp.twin.physics import TRUTH_COLUMNS
-from uhp.twin.sensors import (
-    LOG_COLUMNS,
-    R_Q1,
-    R_Q2,
-    SPEC_SENSORS,
-    encoder,
-    loop_sensors,
-)
+from uhp.twin.sensors import LOG_COLUMNS, R_Q1, R_Q2, encoder, loop_sensors
 from uhp.twin.simulator import TAU_PEAK, DrivePD, Fault, User, simulate
 from uhp.twin.truth import truth_params
 

@@ -11,16 +11,18 @@ import pytest
 
 from conftest import NOMINAL
 from uhp.model.pantograph import P_Tr_from_angles
-from uhp.twin.sensors import (
+from uhp.model.sensors import (
     IDEAL_SENSORS,
-    LOG_COLUMNS,
     SPEC_SENSORS,
     SensorConfig,
     SensorErrors,
+    first_order_lag,
+)
+from uhp.twin.sensors import (
+    LOG_COLUMNS,
     apply_sensors,
     draw_sensor_errors,
     encoder,
-    first_order_lag,
     force_sensor,
     inclinometer,
     motor_torque,

@@ -9,15 +9,17 @@ import pytest
 
 from conftest import D1_ZERO, NOMINAL
 from uhp.model.params import DRUMS, Params, params_to_dict
-from uhp.twin.truth import (
+from uhp.model.tolerances import (
     DEVIATION_NAMES,
     LENGTH_NAMES,
     N_DRAWS,
     NO_TOLERANCES,
     SPEC_TOLERANCES,
     Tolerances,
-    TruthRobot,
     deviation_bands,
+)
+from uhp.twin.truth import (
+    TruthRobot,
     drawn_deviations,
     truth_draws,
     truth_from_draws,
@@ -236,9 +238,9 @@ def test_no_log_draws_its_sensors_from_the_truth_robots_stream():
     experiment's used ``default_rng([seed, 0])``, which is the same stream (a trailing zero
     word leaves a SeedSequence unchanged), so its potentiometer bows were the robot's first
     length draws."""
+    from uhp.model.sensors import SPEC_SENSORS
     from uhp.twin.logs import experiment_sensor_errors
     from uhp.twin.scenarios import EXPERIMENTS
-    from uhp.twin.sensors import SPEC_SENSORS
 
     for seed in (0, 1, 7):
         u = truth_draws(seed)[:2]

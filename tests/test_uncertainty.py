@@ -29,15 +29,11 @@ from uhp.model import drive, pantograph
 from uhp.model import dynamics as dy
 from uhp.model.flags import INVALIDATING
 from uhp.model.params import ParameterError, dump_params, load_params
+from uhp.model.sensors import IDEAL_SENSORS, SPEC_SENSORS, SensorConfig
+from uhp.model.tolerances import LENGTH_TOL, SPRING_REL_TOL
 from uhp.twin.logs import simulate_log
-from uhp.twin.sensors import (
-    IDEAL_SENSORS,
-    SPEC_SENSORS,
-    SensorConfig,
-    encoder,
-    potentiometer,
-)
-from uhp.twin.truth import LENGTH_TOL, SPRING_REL_TOL, truth_params
+from uhp.twin.sensors import encoder, potentiometer
+from uhp.twin.truth import truth_params
 
 NO_PARAMETERS = U.ParameterCovariance((), np.zeros(0), np.zeros((0, 0)))
 

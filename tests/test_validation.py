@@ -7,8 +7,8 @@ import pytest
 
 from conftest import NOMINAL
 from uhp.experiments import validation as va
+from uhp.model.sensors import IDEAL_SENSORS, SPEC_SENSORS
 from uhp.twin.scenarios import EXPERIMENTS
-from uhp.twin.sensors import IDEAL_SENSORS, SPEC_SENSORS
 from uhp.twin.truth import truth_params
 
 

@@ -8,7 +8,7 @@ loads neither Numba nor pandas nor Matplotlib.
 * estimators (:mod:`uhp.estimators.estimate`): :func:`estimate_kinematics`,
   :func:`estimate_contact_force`; per-sample flags :class:`Flag` (:mod:`uhp.model.flags`); the
   causal one-sample estimator for a control loop :class:`OnlineEstimator`
-  (:mod:`uhp.estimators.online`; :class:`uhp.estimators.online.CEstimator` runs the generated C
+  (:mod:`uhp.estimators.online`; :class:`uhp.export.cestimator.CEstimator` runs the generated C
   library, ``uhp export-c``);
 * the digital twin (:mod:`uhp.twin`): :func:`simulate` (the simulator), :func:`simulate_log`
   (a scenario through the sensors into a log), :func:`scenario` (the paper's four
@@ -56,7 +56,7 @@ _LAZY: dict[str, tuple[str, str]] = {
     "pantograph_excitation": ("uhp.twin.scenarios", "pantograph_excitation"),
     "workspace_excitation": ("uhp.twin.scenarios", "workspace_excitation"),
     "truth_params": ("uhp.twin.truth", "truth_params"),
-    "SPEC_SENSORS": ("uhp.twin.sensors", "SPEC_SENSORS"),
+    "SPEC_SENSORS": ("uhp.model.sensors", "SPEC_SENSORS"),
     "run_validation": ("uhp.experiments.validation", "run_all"),
 }
 

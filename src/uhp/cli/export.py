@@ -15,7 +15,8 @@ def cmd_export_c(args: argparse.Namespace) -> int:
     """``uhp export-c OUTDIR`` (or ``--params-struct FILE``): write (and with ``--check``
     compile) the C library, or print a set's initialiser; return the exit status (0)."""
     from ..estimators.estimate import MOMENTUM_GAIN
-    from ..estimators.online import c_sources_for, online_config
+    from ..estimators.online import online_config
+    from ..export.cestimator import c_sources_for
     from ..export.clib import CFLAGS, CLibraryError, build, params_initialiser
     from ..model.constants import model
 

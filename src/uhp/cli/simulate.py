@@ -33,10 +33,10 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     """``uhp simulate SCENARIO --duration S --out LOG``: write the log; return the exit status
     (0; bad input raises :class:`~uhp.cli.common.BadInput`)."""
     from ..logs import files as uhp_io
+    from ..model.sensors import SPEC_SENSORS
     from ..twin import scenarios
     from ..twin.logs import simulate_log
     from ..twin.procedures import PROCEDURES, procedure_log, robot_sensor_errors
-    from ..twin.sensors import SPEC_SENSORS
     from ..twin.truth import truth_params
 
     if log_format(args.out) not in WRITABLE:

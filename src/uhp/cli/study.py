@@ -35,7 +35,7 @@ truth, every drawn deviation dev_<name>, wall_s, worker), summary.csv and summar
 metric), one_at_a_time.csv (the top ones checked by runs with only that deviation), failures.csv,
 figures/*.png and *.svg, study.html.
 
-tolerance file (TOML; fields of uhp.twin.truth.Tolerances, SI units, relative bands as
+tolerance file (TOML; fields of uhp.model.tolerances.Tolerances, SI units, relative bands as
 fractions; the fields left out keep spec §6's values):
   [tolerances]
   length = 0.0001      # machine every length to +-0.1 mm
@@ -51,7 +51,7 @@ examples:
 
 def _study_options(args: argparse.Namespace) -> tuple[object, str, str]:
     from ..experiments import study
-    from ..twin.truth import SPEC_TOLERANCES
+    from ..model.tolerances import SPEC_TOLERANCES
 
     p, p_source = load_parameters(args.params)
     try:

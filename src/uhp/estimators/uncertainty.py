@@ -4,7 +4,7 @@ Every component of ``P_Cn``, ``F_Tr`` and ``F_Cn_est`` gets a standard uncertain
 (:data:`UNCERTAINTY_COLUMNS`: ``P_Cn_x_std`` ... ``F_Cn_est_z_std``), the square root of the
 sum of four independent parts (docs/estimators.md, section 10):
 
-* **Sensor noise** (spec §6, :class:`SensorNoise` from :class:`uhp.twin.sensors.SensorConfig`):
+* **Sensor noise** (spec §6, :class:`SensorNoise` from :class:`uhp.model.sensors.SensorConfig`):
   encoder quantisation (uniform, ``step/√12``), potentiometer white noise and ADC
   quantisation, white from sample to sample.  ``P_Cn`` and ``F_Tr`` are functions of one
   sample's readings: their variance is ``H Σ Hᵀ`` with ``H`` the Jacobian of the estimate with
@@ -57,8 +57,14 @@ from ..model.params import (
     params_to_dict,
     with_motors,
 )
-from ..twin.sensors import SPEC_SENSORS, SensorConfig, potentiometer_reading
-from ..twin.truth import JOINT_DAMPING, N_DRAWS, SPEC_TOLERANCES, Tolerances, truth_from_draws
+from ..model.sensors import SPEC_SENSORS, SensorConfig, potentiometer_reading
+from ..model.tolerances import (
+    JOINT_DAMPING,
+    N_DRAWS,
+    SPEC_TOLERANCES,
+    Tolerances,
+    params_from_draws,
+)
 from .differentiator import GAP_TOLERANCE, Differentiator, log_period, runs
 from .estimate import estimate_contact_force, estimate_kinematics
 
@@ -299,10 +305,10 @@ def tolerance_covariance(
     """The covariance of the spec §6 tolerances around ``p`` (a nominal set).
 
     The truth robot's parameters are a linear map of uniform draws in ``[-1, 1]``
-    (:func:`uhp.twin.truth.truth_from_draws`, with its bands and its mixing of the principal
-    second moments into the inertias); each draw has variance ``1/3``, so the covariance is
-    ``T Tᵀ / 3`` with ``T`` the parameters' change per unit draw, computed by calling
-    ``truth_from_draws`` with one draw at a time.  Only the drive and Pantograph parameters
+    (:func:`uhp.model.tolerances.params_from_draws`, with its bands and its mixing of the
+    principal second moments into the inertias); each draw has variance ``1/3``, so the
+    covariance is ``T Tᵀ / 3`` with ``T`` the parameters' change per unit draw, computed by
+    calling ``params_from_draws`` with one draw at a time.  Only the drive and Pantograph parameters
     are kept (the motor's do not enter the estimates), and only those with a band.  (A slider
     extension ``d1 = 0`` is reflected at zero by the draws: its band is taken as ``±``.)
     """
@@ -312,7 +318,7 @@ def tolerance_covariance(
     for i in range(N_DRAWS):
         u = np.zeros(N_DRAWS)
         u[i] = 1.0
-        T[:, i] = parameter_values(truth_from_draws(p, u, tolerances).params, names) - base
+        T[:, i] = parameter_values(params_from_draws(p, u, tolerances), names) - base
     cov = T @ T.T / 3.0
     keep = np.flatnonzero(np.diag(cov) > 0)
     return ParameterCovariance.from_cov([names[i] for i in keep], cov[np.ix_(keep, keep)])
@@ -401,7 +407,7 @@ class SensorNoise:
 
     @classmethod
     def from_config(cls, config: SensorConfig = SPEC_SENSORS) -> SensorNoise:
-        """From the twin's sensor specification (:class:`uhp.twin.sensors.SensorConfig`)."""
+        """From the sensors' datasheet (:class:`uhp.model.sensors.SensorConfig`)."""
         enc = config.encoder_step / math.sqrt(12.0) if config.encoder_quantise else 0.0
         adc = config.adc_step**2 / 12.0 if config.pot_quantise else 0.0
         return cls(
@@ -418,7 +424,7 @@ class SensorNoise:
 
     def bowed(self, n: np.ndarray, bow: float) -> np.ndarray:
         """A reading ``n`` [m] with a bow of amplitude ``bow`` [m] added (the twin's formula,
-        :func:`uhp.twin.sensors.potentiometer_reading` without noise or quantisation)."""
+        :func:`uhp.model.sensors.potentiometer_reading` without noise or quantisation)."""
         return potentiometer_reading(n, bow, 0.0, self.pot_range, 0.0, 1.0, 1.0, False)
 
 

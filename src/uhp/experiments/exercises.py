@@ -32,9 +32,10 @@ from ..control import (
 )
 from ..control.describing import LoopNoise, estimate_noise
 from ..model.params import Params
+from ..model.sensors import SPEC_SENSORS, SensorConfig
 from ..twin.physics import TRUTH_COLUMNS
 from ..twin.scenarios import PREROLL
-from ..twin.sensors import LOG_COLUMNS, SPEC_SENSORS, SensorConfig, loop_sensors
+from ..twin.sensors import LOG_COLUMNS, loop_sensors
 from ..twin.simulator import SimResult, simulate
 from ..twin.truth import TruthRobot
 from ..twin.users import (

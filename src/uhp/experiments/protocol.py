@@ -32,6 +32,8 @@ from ..estimators.uncertainty import parameter_values
 from ..identify import IdentifyResult, annex, identify_logs
 from ..identify.pantograph import base_parameters
 from ..model.params import Params
+from ..model.sensors import SPEC_SENSORS, SensorConfig, SensorErrors
+from ..model.tolerances import SPEC_TOLERANCES, Tolerances
 from ..twin.logs import simulate_log
 from ..twin.procedures import procedure_log, robot_sensor_errors
 from ..twin.scenarios import (
@@ -41,8 +43,7 @@ from ..twin.scenarios import (
     pantograph_excitation,
     workspace_excitation,
 )
-from ..twin.sensors import SPEC_SENSORS, SensorConfig, SensorErrors
-from ..twin.truth import SPEC_TOLERANCES, Tolerances, TruthRobot, truth_params
+from ..twin.truth import TruthRobot, truth_params
 from .validation import DURATION, ExperimentResult, run_all_sets
 
 __all__ = [

@@ -39,18 +39,17 @@ import pandas as pd
 from scipy import stats
 
 from ..model.params import Params, nominal
-from ..twin.logs import experiment_sensor_errors
-from ..twin.scenarios import DURATION, EXPERIMENTS
-from ..twin.sensors import SPEC_SENSORS
-from ..twin.truth import (
+from ..model.sensors import SPEC_SENSORS
+from ..model.tolerances import (
     DEVIATION_NAMES,
     N_DRAWS,
     SPEC_TOLERANCES,
     Tolerances,
     deviation_bands,
-    drawn_deviations,
-    truth_from_draws,
 )
+from ..twin.logs import experiment_sensor_errors
+from ..twin.scenarios import DURATION, EXPERIMENTS
+from ..twin.truth import drawn_deviations, truth_from_draws
 from .validation import EXTRA, PAPER, run_all
 
 __all__ = [
@@ -216,7 +215,7 @@ def run_seed(
     dict of str to float
         ``"<experiment>.<quantity>.<stat>.<reference|truth>"`` for every metric of
         :func:`uhp.experiments.validation.metrics` (SI units), then with the seed's own draws
-        ``dev_<name>`` for :data:`uhp.twin.truth.DEVIATION_NAMES` and for
+        ``dev_<name>`` for :data:`uhp.model.tolerances.DEVIATION_NAMES` and for
         :func:`sensor_deviations`.
     """
     robot = None

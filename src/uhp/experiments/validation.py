@@ -34,10 +34,11 @@ from ..model import drive, pantograph
 from ..model import dynamics as dy
 from ..model.flags import INVALIDATING
 from ..model.params import Params
+from ..model.sensors import SPEC_SENSORS, SensorConfig
+from ..model.tolerances import SPEC_TOLERANCES, Tolerances
 from ..twin.logs import simulate_log
 from ..twin.scenarios import DURATION, EXPERIMENTS, ExperimentName
-from ..twin.sensors import SPEC_SENSORS, SensorConfig
-from ..twin.truth import SPEC_TOLERANCES, Tolerances, TruthRobot, truth_params
+from ..twin.truth import TruthRobot, truth_params
 
 __all__ = [
     "EDGE",
@@ -359,7 +360,7 @@ def run_experiment(
     truth_robot : TruthRobot
         The robot simulated (:func:`uhp.twin.truth.truth_params`).
     sensor_config : SensorConfig
-        Its sensors (e.g. :data:`uhp.twin.sensors.SPEC_SENSORS`).
+        Its sensors (e.g. :data:`uhp.model.sensors.SPEC_SENSORS`).
     seed : int
         Seed of the tremor and the sensor noise (:func:`uhp.twin.logs.simulate_log`).
     duration : float

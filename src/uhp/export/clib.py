@@ -10,7 +10,7 @@ come from :data:`uhp.estimators.online_kernels.COLUMNS`, :class:`uhp.model.flags
 state's slots.
 
 :func:`c_library` writes the two files; :func:`build` compiles them into a shared library (a
-cache directory, by the source's hash) for :class:`uhp.estimators.online.CEstimator`.
+cache directory, by the source's hash) for :class:`uhp.export.cestimator.CEstimator`.
 """
 
 from __future__ import annotations

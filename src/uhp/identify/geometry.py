@@ -44,17 +44,16 @@ import pandas as pd
 from ..estimators.estimate import estimate_kinematics
 from ..model.flags import INVALIDATING
 from ..model.params import ParameterError, Params
-from ..twin.scenarios import JIG_ACCURACY
-from ..twin.sensors import (
+from ..model.sensors import (
     INCL_BIAS_MAX,
     INCL_NOISE_STD,
     INCL_TIME_CONSTANT,
+    POT_BOW_MAX,
     POT_NOISE_STD,
-    POT_NONLINEARITY_FS,
     POT_RANGE,
     first_order_lag,
 )
-from ..twin.truth import LENGTH_TOL, PULLEY_RADIUS_TOL
+from ..model.tolerances import JIG_ACCURACY, LENGTH_TOL, PULLEY_RADIUS_TOL
 from .motor import IdentificationError, require_columns
 
 __all__ = [
@@ -226,7 +225,7 @@ def _layout(p: Params, logs: list[_Log], fixed: dict[str, float]) -> _Layout:
     prior = [float(getattr(getattr(p, n.split(".")[0]), n.split(".")[1])) for n in names]
     std = [fixed.get(n, _prior_std(n)) for n in names]
     own = []
-    bow_std = _uniform_std(POT_NONLINEARITY_FS * 2 * POT_RANGE)
+    bow_std = _uniform_std(POT_BOW_MAX)
     for g in logs:
         start = len(names)
         names += [f"{g.name}: bow n_SA", f"{g.name}: bow n_SB"]

@@ -98,6 +98,7 @@ from ..model.drive import (
     tensions,
 )
 from ..model.params import MotorParams, ParameterError, Params
+from ..model.sensors import POT_BOW_MAX, POT_RANGE
 
 __all__ = [
     "C_F_BOUNDS",
@@ -109,8 +110,6 @@ __all__ = [
     "MIN_DURATION",
     "MIN_PEAK_SPEED",
     "MIN_REVERSALS",
-    "POT_BOW_MAX",
-    "POT_RANGE",
     "REQUIRED_COLUMNS",
     "SETTLE_TIME",
     "TRANSITION_DIFFERENTIATOR",
@@ -164,10 +163,6 @@ TRANSITION_MIN_TIME = 0.004
 #: Time [s] after a reversal's window edge during which the drum's position loop still rejects
 #: the friction flip: two closed-loop time constants of the twin's PD loop (1/(ζ ω_n) ≈ 10 ms).
 SETTLE_TIME = 0.02
-#: The potentiometers' half range [m] and largest bow [m] (spec §6: ±30 mm, 0.1 % of the 60 mm
-#: span), which bound the bias of the drum radius from their slope.
-POT_RANGE = 0.030
-POT_BOW_MAX = 60e-6
 #: Search interval of the friction slope ``c_f`` [s/rad] (the nominal value is 50).
 C_F_BOUNDS = (1.0, 1.0e4)
 #: Smallest share of the drum acceleration's energy (clean rows) that ``q``, ``q̇`` and

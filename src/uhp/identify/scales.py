@@ -35,7 +35,8 @@ from scipy.optimize import least_squares
 from ..model import drive, pantograph
 from ..model import dynamics as dy
 from ..model.params import Params
-from .motor import POT_BOW_MAX, POT_RANGE, IdentificationError, require_columns
+from ..model.sensors import POT_BOW_MAX, POT_RANGE
+from .motor import IdentificationError, require_columns
 
 __all__ = [
     "FORCE_COLUMNS",

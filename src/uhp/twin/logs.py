@@ -16,15 +16,9 @@ from scipy.optimize import root
 from ..model import drive, pantograph
 from ..model import dynamics as dy
 from ..model.params import Params
+from ..model.sensors import SensorConfig, SensorErrors
 from .scenarios import DURATION, EXPERIMENTS, ExperimentName, Scenario, scenario
-from .sensors import (
-    LOG_COLUMNS,
-    LoopSensors,
-    SensorConfig,
-    SensorErrors,
-    draw_sensor_errors,
-    loop_sensors,
-)
+from .sensors import LOG_COLUMNS, LoopSensors, draw_sensor_errors, loop_sensors
 from .simulator import SimResult, User, simulate
 from .truth import TruthRobot
 
@@ -206,7 +200,7 @@ def simulate_log(
     truth_robot : TruthRobot
         The robot simulated (:func:`uhp.twin.truth.truth_params`).
     sensor_config : SensorConfig
-        The sensors (e.g. :data:`uhp.twin.sensors.SPEC_SENSORS`).
+        The sensors (e.g. :data:`uhp.model.sensors.SPEC_SENSORS`).
     seed : int
         Draws the experiment's tremor and, unless ``noise_seed`` is given, the sensor noise.
     duration : float

@@ -22,9 +22,10 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
+from ..model.sensors import SensorConfig, SensorErrors
 from . import scenarios
 from .logs import simulate_log
-from .sensors import SensorConfig, SensorErrors, draw_sensor_errors
+from .sensors import draw_sensor_errors
 from .truth import TruthRobot
 
 __all__ = [

@@ -38,6 +38,7 @@ import numpy as np
 
 from ..model.drive import motor_torque_required
 from ..model.params import Params
+from ..model.tolerances import JIG_ACCURACY
 from .simulator import DrivePD, StageSignals, User, stage_signals
 
 __all__ = [
@@ -48,7 +49,6 @@ __all__ = [
     "EXPERIMENTS",
     "FIRM_ARM",
     "HOLDING_ARM",
-    "JIG_ACCURACY",
     "JIG_CLAMP",
     "JIG_MOVE_SHARE",
     "JIG_POINTS",
@@ -726,9 +726,6 @@ JIG_POINTS: tuple[tuple[float, float], ...] = (
     *((0.060 * math.cos(a), 0.060 * math.sin(a)) for a in np.radians([45, 135, 225, 315])),
     *((0.120 * math.cos(a), 0.120 * math.sin(a)) for a in np.radians(np.arange(0, 360, 45))),
 )
-#: Stated accuracy of the jig's points, per horizontal axis [m]: the twin places each point
-#: within ``±JIG_ACCURACY`` of its stated position (uniform, seeded).
-JIG_ACCURACY = 0.02e-3
 #: The fixture that clamps the handle to a jig point: stiff and well damped, its moving part
 #: light (at 2e5 N/m a 1 N residual force deflects it by 5 µm, a quarter of the jig's
 #: accuracy; its ≈ 85 Hz stays well inside the integrator's stability at 1 kHz x 2).
