@@ -37,7 +37,7 @@ def logs_for(p, seed: int):
     for kind, sc, noises in (
         ("motor", motor_excitation(robot.params, duration=20.0, seed=seed), (1, 2)),
         ("workspace", workspace_excitation(robot.params, duration=40.0, seed=seed), (1,)),
-        ("jig", calibration_jig(robot.params, seed=seed), (3,)),
+        ("jig", calibration_jig(robot.params, seed=seed, hold_params=p), (3,)),
     ):
         for n in noises:
             log = simulate_log(sc, robot, SPEC_SENSORS, seed=seed, noise_seed=10 * seed + n)

@@ -73,17 +73,21 @@ def identified(seed: int):
         np.asarray(table["std"])[keep],
         np.asarray(table["corr"])[np.ix_(keep, keep)],
     )
-    return ident.params, own.merged(U.tolerance_covariance(ident.params)), robot
+    # the unmodelled joint damping as the lab knows it: what the Pantograph fit found per log
+    damping = np.nanmean(np.atleast_2d(ident.pantograph.damping), axis=0)
+    damping = np.where(np.isfinite(damping), np.maximum(damping, 0.0), 0.0)
+    return ident.params, own.merged(U.tolerance_covariance(ident.params)), robot, damping
 
 
 def one_seed(seed: int, identify: bool = False) -> dict:
     """Sums over one seed's logs, per column: n, within 2 sigma, err², sigma, parts²."""
     if identify:
-        p, cov, robot = identified(seed)
-    else:
+        p, cov, robot, damping = identified(seed)
+    else:  # the nominal set knows no joint damping
         p = nominal()
         cov = U.tolerance_covariance(p)
         robot = truth_params(p, seed)
+        damping = 0.0
     acc = {k: np.zeros(9) for k in ("n", "in2", "err2", "sd", *PARTS)}
     for name, blocks in JUDGED.items():
         log = simulate_log(name, robot, SPEC_SENSORS, seed=seed)
@@ -92,6 +96,7 @@ def one_seed(seed: int, identify: bool = False) -> dict:
         parts = U.uncertainty_parts(
             p, log["t"].to_numpy(), log[["q_m1", "q_m2"]].to_numpy(),
             log["n_SA"].to_numpy(), log["n_SB"].to_numpy(), covariance=cov,
+            joint_damping=damping,
         )  # fmt: skip
         err = est[list(U.ESTIMATED)].to_numpy(float) - truth_of(p, log)
         sd = parts.std

@@ -23,7 +23,11 @@ sum of four independent parts (docs/estimators.md, section 10):
   ``σ = half-width/√3``).  The covariance is factored into independent directions
   (:meth:`ParameterCovariance.directions`); the whole estimator runs once with the parameters
   moved by ``±`` each direction, and the central difference is that direction's contribution.
-* **The estimator's known model error**: the Pantograph's unmodelled joint damping of spec §6.
+* **The estimator's known model error**: an unmodelled viscous joint damping of the Pantograph,
+  as far as the user knows it (``joint_damping``: e.g. the damping that the Pantograph
+  identification fits on its logs,
+  :attr:`uhp.identify.pantograph.PantographIdentification.damping`; none by default, since a
+  lab cannot know the twin's).
   (The span form of ``F_Tr``, which the spec's estimators used, was one more, up to 0.2 N in
   ``z``; the estimators now use the energy gradient the drive exerts, docs/estimators.md §10.)
 
@@ -59,7 +63,6 @@ from ..model.params import (
 )
 from ..model.sensors import SPEC_SENSORS, SensorConfig, potentiometer_reading
 from ..model.tolerances import (
-    JOINT_DAMPING,
     N_DRAWS,
     SPEC_TOLERANCES,
     Tolerances,
@@ -659,16 +662,24 @@ def _parameter_variance(p, t, q_m, n_SA, n_SB, cov: ParameterCovariance, s: _Set
     return out
 
 
-def _model_variance(p: Params, est, f) -> np.ndarray:
+def _model_variance(p: Params, est, f, joint_damping: np.ndarray) -> np.ndarray:
     """``(N, 9)`` variances of the estimator's known model error (module docstring): the
-    Pantograph's unmodelled joint damping, an unknown generalised torque ``JOINT_DAMPING q̇``
-    (it enters ``F_Cn_est`` only)."""
+    Pantograph's unmodelled joint damping, a generalised torque ``-joint_damping q̇`` the
+    estimator leaves out (it enters ``F_Cn_est`` only)."""
     out = np.zeros((len(est.alpha), 9))
-    if f is not None:
+    if f is not None and np.any(joint_damping):
         zero = np.zeros((len(est.alpha), 3))
-        damp = dy.tangential_contact_force(p, f.q, zero, -JOINT_DAMPING * f.q_dot)
+        damp = dy.tangential_contact_force(p, f.q, zero, -joint_damping * f.q_dot)
         out[:, 6:] = damp**2
     return out
+
+
+def _damping(joint_damping: float | Sequence[float]) -> np.ndarray:
+    """``joint_damping`` as a checked ``(2,)`` array [N·m·s/rad]."""
+    b = np.broadcast_to(np.asarray(joint_damping, dtype=float), (2,)).copy()
+    if not np.all(np.isfinite(b) & (b >= 0)):
+        raise ValueError(f"joint_damping must be finite and >= 0 N·m·s/rad, got {joint_damping!r}")
+    return b
 
 
 class UncertaintyParts(NamedTuple):
@@ -679,7 +690,7 @@ class UncertaintyParts(NamedTuple):
     sensor : white reading noise (encoder and ADC quantisation, potentiometer noise)
     bow : the potentiometers' static nonlinearity
     parameters : the parameter covariance
-    model : the estimator's known model error (the joint damping)
+    model : the estimator's known model error (the joint damping the user states)
     """
 
     sensor: np.ndarray
@@ -706,6 +717,7 @@ def uncertainty_parts(
     causal: bool = False,
     dt: float | None = None,
     gap_tolerance: float = GAP_TOLERANCE,
+    joint_damping: float | Sequence[float] = 0.0,
 ) -> UncertaintyParts:
     """The variances of ``P_Cn``, ``F_Tr`` and ``F_Cn_est`` by source (module docstring).
 
@@ -732,6 +744,10 @@ def uncertainty_parts(
         Sample period [s]; default as :func:`uhp.logs.files.estimate_frame` takes it.
     gap_tolerance : float
         Relative tolerance of a time step [-].
+    joint_damping : float or (2,) array
+        The Pantograph's viscous damping on ``(alpha, phi1)`` [N·m·s/rad] that the estimator's
+        model leaves out, as the user knows it (e.g. the Pantograph identification's fitted
+        damping); it is banded as the model error of ``F_Cn_est``.  Default 0: no model term.
 
     Returns
     -------
@@ -750,5 +766,5 @@ def uncertainty_parts(
         sensor=_sensor_variance(p, t, q_m, n_SA, n_SB, est, f, noise, s) + nan,
         bow=_bow_variance(p, t, q_m, n_SA, n_SB, noise, s) + nan,
         parameters=_parameter_variance(p, t, q_m, n_SA, n_SB, cov, s, (est, f)) + nan,
-        model=_model_variance(p, est, f) + nan,
+        model=_model_variance(p, est, f, _damping(joint_damping)) + nan,
     )

@@ -81,13 +81,12 @@ class Procedure:
 
 
 def _scenario_log(
-    make: Callable[[Params, int], Scenario], *, on_truth: bool = False
+    make: Callable[[Params, TruthRobot, int], Scenario],
 ) -> Callable[..., pd.DataFrame]:
-    """A :attr:`Procedure.log` that simulates the scenario ``make(p, seed)`` (``on_truth``:
-    ``make(robot.params, seed)``, for a fixture that fits the real robot, not its model)."""
+    """A :attr:`Procedure.log` that simulates the scenario ``make(p, robot, seed)``."""
 
     def log(p: Params, robot: TruthRobot, seed: int, noise: int, errors: SensorErrors):
-        sc = make(robot.params if on_truth else p, seed)
+        sc = make(p, robot, seed)
         return simulate_log(
             sc, robot, SPEC_SENSORS, seed=seed, noise_seed=noise, sensor_errors=errors
         )
@@ -116,17 +115,24 @@ def _lab_log(name: str, duration: float) -> Callable[..., pd.DataFrame]:
 PROCEDURES: tuple[Procedure, ...] = (
     Procedure("known-weights", _lab_log("known-weights", 160.0)),
     Procedure("tension-meter", _lab_log("tension-meter", 5.0)),
-    Procedure("motor", _scenario_log(lambda p, s: motor_excitation(p, duration=20.0, seed=s)), 2),
+    Procedure(
+        "motor", _scenario_log(lambda p, r, s: motor_excitation(p, duration=20.0, seed=s)), 2
+    ),
     Procedure("cables-unhooked", _lab_log("cables-unhooked", 40.0)),
     # the jig's pins fix the handle's x, y and leave its height free: the twin's clamp (a stiff
-    # spring in 3-D) must hold it on the real robot's own sphere, not the model's
-    Procedure("jig", _scenario_log(lambda p, s: calibration_jig(p, seed=s), on_truth=True)),
+    # spring in 3-D) holds it on the real robot's own sphere; the lab computes the drum angles
+    # that hold it there with its own (prior) set
     Procedure(
-        "workspace", _scenario_log(lambda p, s: workspace_excitation(p, duration=40.0, seed=s))
+        "jig",
+        _scenario_log(lambda p, r, s: calibration_jig(r.params, seed=s, hold_params=p)),
+    ),
+    Procedure(
+        "workspace",
+        _scenario_log(lambda p, r, s: workspace_excitation(p, duration=40.0, seed=s)),
     ),
     Procedure(
         "pantograph",
-        _scenario_log(lambda p, s: pantograph_excitation(p, duration=20.0, seed=s)),
+        _scenario_log(lambda p, r, s: pantograph_excitation(p, duration=20.0, seed=s)),
         2,
     ),
 )

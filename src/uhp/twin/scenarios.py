@@ -786,12 +786,14 @@ def calibration_jig(
     points: Sequence[tuple[float, float]] = JIG_POINTS,
     accuracy: float = JIG_ACCURACY,
     dt: float = DT,
+    hold_params: Params | None = None,
 ) -> Scenario:
     """The handle clamped to the points of a calibration jig in turn (geometry calibration).
 
     The drums move the handle from point to point (a smoothstep over the first third of each
     point's ``duration / len(points)``) and then hold it at the angles of
-    :func:`holding_drum_angles`; a stiff fixture (:data:`JIG_CLAMP`) clamps the handle to the
+    :func:`holding_drum_angles`, computed with the lab's parameter set ``hold_params``; a stiff
+    fixture (:data:`JIG_CLAMP`) clamps the handle to the
     point throughout, so the log sees the drive's sensors at known handle positions.  Each
     point really lies within ``±accuracy`` of its stated position (uniform per axis, drawn
     from ``seed``); the log's ``jig_x, jig_y`` columns give the *stated* position on the rows
@@ -801,9 +803,8 @@ def calibration_jig(
     Parameters
     ----------
     p : Params
-        The robot the drum angles and the handle's sphere are computed for (the twin's truth
-        robot: the fixture clamps the real handle; a lab computes its drum angles with its
-        parameter set, and the fixture takes the small difference).
+        The robot whose handle the fixture clamps (the twin's truth robot): the handle's sphere
+        through the jig's points is the real one.
     duration : float
         Logged duration [s], shared equally by the points (3 s each by default).
     seed : int
@@ -814,6 +815,9 @@ def calibration_jig(
         Half-width of the points' placement errors [m].
     dt : float
         Control (and sample) period [s].
+    hold_params : Params, optional
+        The set the lab computes the holding drum angles with (it knows its own set, not the
+        truth robot's: the fixture takes the small difference); default ``p``.
 
     Returns
     -------
@@ -828,7 +832,8 @@ def calibration_jig(
         raise ValueError(f"{duration:g} s leaves no settled time at {len(xy)} jig points")
     t = _time_grid(duration, dt)[0]
     true_xy = xy + accuracy * np.random.default_rng(seed).uniform(-1.0, 1.0, xy.shape)
-    q_hold = np.array([holding_drum_angles(p, c) for c in true_xy])
+    lab = p if hold_params is None else hold_params
+    q_hold = np.array([holding_drum_angles(lab, c) for c in xy])  # at the stated points
     rest = np.zeros((1, 2))
     q_from = np.concatenate([rest, q_hold[:-1]])
     xy_from = np.concatenate([rest, true_xy[:-1]])
