@@ -22,7 +22,7 @@ process), then the median of ``--repeats`` timed calls.  Each timed call builds 
 controller (its construction is a few microseconds of the call).  One thread.
 
 The last line printed is ``ratio: X`` with ``X`` = the closed loop's real-time factor (the
-issue's target: >= 100).  The open loop's factor is printed above it.
+target: >= 100).  The open loop's factor is printed above it.
 
     python benchmarks/control.py
     python benchmarks/control.py --duration 5 --repeats 3   # quick

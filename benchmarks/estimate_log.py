@@ -13,7 +13,7 @@ repeated, written with pyarrow in row groups.  Then, each in a child process:
   (:data:`uhp.logs.stream.PARQUET_OPTIONS`).
 
 Prints the rows/s, the peak RSS of both, and, last, ``ratio: X``: uhp's time over the floor's.
-Targets (issue 12): >= 0.5 M rows/s, ratio <= 3, peak < 1 GiB.  The files are deleted after.
+Targets: >= 0.5 M rows/s, ratio <= 3, peak < 1 GiB.  The files are deleted after.
 
     python benchmarks/estimate_log.py               # 10 M rows, a few minutes
     python benchmarks/estimate_log.py --rows 1000000

@@ -33,7 +33,7 @@ ratio line, when they do not.  Everything runs on one thread: ``NUMBA_NUM_THREAD
 are set to 1 below, before NumPy, SciPy and Numba are imported.
 
 The last line printed is ``ratio: X`` with ``X`` = uhp throughput / baseline throughput.
-Targets (from the issue): >= 2 M samples/s for uhp on one core, ratio >= 200.
+Targets: >= 2 M samples/s for uhp on one core, ratio >= 200.
 
 Run it (about 20 s)::
 

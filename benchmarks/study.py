@@ -17,7 +17,7 @@ fails (exit 1, no ratio line) unless the two clusters' per-seed metrics and devi
 equal bit for bit (the seeds fix everything).
 
 The last line printed is ``ratio: X`` with ``X`` = time with one worker / time with two.
-Target (issue 13): >= 1.5 on this machine's two shared cores.
+Target: >= 1.5 on this machine's two shared cores.
 
 Run it (about 3 minutes)::
 

@@ -49,7 +49,7 @@ Everything runs on one thread: ``NUMBA_NUM_THREADS``, ``OMP_NUM_THREADS``,
 before NumPy, SciPy and Numba are imported.
 
 The last line printed is ``ratio: X`` with ``X`` = uhp real-time factor / baseline real-time
-factor.  Targets (issue 9): the experiment >= 400x real time, a trivial Python controller
+factor.  Targets: the experiment >= 400x real time, a trivial Python controller
 through the hook >= 50x, a trivial compiled one >= 300x.
 
 Run it (about 20 s)::

@@ -304,7 +304,7 @@ def errata_rows(p: Params, ws: Workspace) -> list[Row]:
             "27-36°", f"low end {verdict(e3.min(), 27.0, 0)}, high end {verdict(v, 36.0, 0)}")
     )  # fmt: skip
 
-    # Erratum 13: angular velocities.  The spec's omega (§3) is written here, there is no
+    # Erratum 13: angular velocities.  The omega of spec §3 is written here, there is no
     # dynamics module yet: omega = alpha' e_y + phi' n, n = (-cos a, 0, sin a), with phi' =
     # phi1' (E1-E3), phi2' (E5), -phi3' (E4).
     psi = np.linspace(0.0, 2 * np.pi, 24, endpoint=False)
@@ -339,7 +339,7 @@ def errata_rows(p: Params, ws: Workspace) -> list[Row]:
 
 
 def claim_rows(p: Params, ws: Workspace) -> list[Row]:
-    """Rows for the spec's other numeric claims (§2, §3, §5)."""
+    """Rows for the other numeric claims of spec §2, §3, §5."""
     d, l3 = p.drive, p.pantograph.l3
     k = np.asarray(d.k_S)
     P, PP, q = ws.P, ws.P[:, None, :], ws.q
@@ -353,12 +353,12 @@ def claim_rows(p: Params, ws: Workspace) -> list[Row]:
         v, wh = where_max(ws, np.linalg.norm(dF, axis=-1))
         vt, wht = where_max(ws, np.linalg.norm(tangential(PP, dF, l3), axis=-1))
         rows.append(
-            Row("§2", "24-27", f"|F_span - F_gradient|, T0 = {T0:g} N, full vector",
+            Row("spec §2", "24-27", f"|F_span - F_gradient|, T0 = {T0:g} N, full vector",
                 f"{v:.3f} N", wh, f"at most {claim} N", verdict(v, claim, 2))
         )  # fmt: skip
         rows.append(
-            Row("§2", "24-27", f"same, part tangent to the sphere, T0 = {T0:g} N", f"{vt:.3f} N",
-                wht, "(not stated)", "-")
+            Row("spec §2", "24-27", f"same, part tangent to the sphere, T0 = {T0:g} N",
+                f"{vt:.3f} N", wht, "(not stated)", "-")
         )  # fmt: skip
 
     dq = derived_quantities(p)
@@ -373,20 +373,20 @@ def claim_rows(p: Params, ws: Workspace) -> list[Row]:
         ("|F_Tr| range c·|F_Cn|max", p.F_Tr_max, "N", 192.0, 0, p.F_Tr_max),
     ):
         rows.append(
-            Row("§5", "", what, f"{v:.4g} {unit}", f"samples; params: {ref:.4g} {unit}",
+            Row("spec §5", "", what, f"{v:.4g} {unit}", f"samples; params: {ref:.4g} {unit}",
                 f"{claim:g} {unit}", verdict(v, claim, dec))
         )  # fmt: skip
     tau = drive.spring_torques(p, k * n)
     v, wh = where_max(ws, np.abs(tau).max(axis=-1))
     rows.append(
-        Row("§5", "20-23", "largest |tau_S| with springs in stroke", f"{v:.3g} N·m", wh,
+        Row("spec §5", "20-23", "largest |tau_S| with springs in stroke", f"{v:.3g} N·m", wh,
             "drum torque <= 2.4 N·m", verdict(v, 2.4, 1))
     )  # fmt: skip
 
     sol = drive.solve_transmission_point(p, q[:, 0], n[:, 0, 0], n[:, 0, 1])
     err = np.linalg.norm(sol.P_Tr - P, axis=-1).max()
     rows.append(
-        Row("§2", "5-9", "forward solve: Newton iterations, round-trip error",
+        Row("spec §2", "5-9", "forward solve: Newton iterations, round-trip error",
             f"<= {sol.iterations.max()} iterations, {err:.1g} m", "all", "a few iterations",
             "agrees")
     )  # fmt: skip
@@ -411,8 +411,8 @@ def claim_rows(p: Params, ws: Workspace) -> list[Row]:
     h = 1e-5
     G0 = (potential(p, np.array(h)) - potential(p, np.array(-h))) / (2 * h)
     rows.append(
-        Row("§3", "44", "G_phi(0) (d1 = 0.04 m), from fourbar + §5 bodies", f"{G0:.4f} N·m",
-            "P_Tr = P0", "≈ 0.013 N·m", verdict(float(G0), 0.013, 3))
+        Row("spec §3", "44", "G_phi(0) (d1 = 0.04 m), from fourbar + spec §5 bodies",
+            f"{G0:.4f} N·m", "P_Tr = P0", "≈ 0.013 N·m", verdict(float(G0), 0.013, 3))
     )  # fmt: skip
 
     p1 = nominal_d1_zero()
@@ -420,7 +420,7 @@ def claim_rows(p: Params, ws: Workspace) -> list[Row]:
     fb1 = pantograph.fourbar(p1, f1)
     e = max(np.abs(fb1.phi2 - f1).max(), np.abs(fb1.phi3).max())
     rows.append(
-        Row("§3", "36-38", "d1 = 0 variant: max |phi2 - phi1|, |phi3|", f"{e:.1g} rad", "all",
+        Row("spec §3", "36-38", "d1 = 0 variant: max |phi2 - phi1|, |phi3|", f"{e:.1g} rad", "all",
             "phi2 ≡ phi1, phi3 ≡ 0", "agrees" if e < 1e-12 else "**disagrees**")
     )  # fmt: skip
     return rows

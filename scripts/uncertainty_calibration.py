@@ -1,4 +1,4 @@
-"""Calibration of ``uhp estimate --uncertainty`` over many truth robots (issue 14, item 5).
+"""Calibration of ``uhp estimate --uncertainty`` over many truth robots.
 
 Per truth seed (one draw of the spec §6 tolerances each): the validation experiments' twin
 logs (:func:`uhp.twin.logs.simulate_log`, the scenarios of :mod:`uhp.experiments.validation`, spec

@@ -48,7 +48,7 @@ LAYERS: dict[str, set[str]] = {
     | {"uhp.experiments"},
     "uhp.cli": set(),  # the command line may import every layer
 }
-#: Within the model layer (STYLE.md: params -> drive, pantograph -> dynamics): the parameter
+#: Within the model layer (params -> drive, pantograph -> dynamics): the parameter
 #: set and the model's constants import no other physics.
 MODEL_BASE = ("uhp.model.params", "uhp.model.constants", "uhp.model.flags")
 MAX_FUNCTION_LINES = 120

@@ -24,7 +24,7 @@ from uhp.twin.truth import truth_params
 
 CC = shutil.which("cc")
 pytestmark = pytest.mark.skipif(CC is None, reason="no C compiler (cc) on this machine")
-ISSUE_FLAGS = ["-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-pedantic"]
+STRICT_FLAGS = ["-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-pedantic"]
 
 
 @pytest.fixture(scope="module", autouse=True)
@@ -38,11 +38,11 @@ def private_cache(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def exported(tmp_path_factory):
-    """``uhp export-c`` of the nominal set, compiled with the issue's flags."""
+    """``uhp export-c`` of the nominal set, compiled with the strict flags (``STRICT_FLAGS``)."""
     out = tmp_path_factory.mktemp("export")
     assert main(["export-c", str(out)]) == 0
     lib = out / "libuhp.so"
-    cmd = [CC, *ISSUE_FLAGS, "-shared", "-fPIC", "-o", str(lib), str(out / "uhp_estimator.c")]
+    cmd = [CC, *STRICT_FLAGS, "-shared", "-fPIC", "-o", str(lib), str(out / "uhp_estimator.c")]
     res = subprocess.run([*cmd, "-lm"], capture_output=True, text=True, check=False)
     assert res.returncode == 0 and not res.stderr, res.stderr
     return out, lib
@@ -67,11 +67,11 @@ def test_the_files_compile_without_a_warning_and_need_only_math_h(exported):
 
 def _compile_and_run(tmp_path, lib_dir, body: str) -> list[str]:
     """Compile ``body`` (after ``stdio.h`` and the header) with the library's source under the
-    issue's flags, run it, and return the words it printed."""
+    strict flags, run it, and return the words it printed."""
     prog, exe = tmp_path / "caller.c", tmp_path / "caller"
     prog.write_text('#include <stdio.h>\n#include "uhp_estimator.h"\n' + body)
     src = str(lib_dir / "uhp_estimator.c")
-    cmd = [CC, *ISSUE_FLAGS, f"-I{lib_dir}", "-o", str(exe), str(prog), src, "-lm"]
+    cmd = [CC, *STRICT_FLAGS, f"-I{lib_dir}", "-o", str(exe), str(prog), src, "-lm"]
     subprocess.run(cmd, check=True, capture_output=True)
     return subprocess.run([str(exe)], check=True, capture_output=True, text=True).stdout.split()
 

@@ -98,7 +98,7 @@ DT_TRACK = 1e-3
 
 
 def test_tracking_velocity_meets_the_control_grade_frequency_bounds():
-    """Issue 10's bounds, on the exact response of the discrete filter at 1 kHz: gain within
+    """The control-grade bounds, on the exact response of the discrete filter at 1 kHz: gain within
     [0.9, 1.1] and lag <= 45° up to 5 Hz; gain <= 1 and lag < 90° in the tremor band;
     gain <= 1.2 at every frequency up to 500 Hz."""
     f = TrackingFilter()

@@ -1,4 +1,4 @@
-"""Contact-force estimators on exact synthetic data (spec §3, issue: both causal-capable)."""
+"""Contact-force estimators on exact synthetic data (spec §3; both causal-capable)."""
 
 from __future__ import annotations
 

@@ -341,7 +341,7 @@ def test_main_help_and_usage_errors(capsys):
     ],
 )  # fmt: skip
 def test_issue_examples_give_one_line(capsys, work, argv, code, words):
-    """The inputs issue 12 found by trying: each is one line naming the cause."""
+    """Inputs found by trying them: each is one line naming the cause."""
     (work / "latin1.toml").write_bytes("[drive]\nl1 = 0.25 # caf\xe9\n".encode("latin-1"))
     got = main([a.format(d=work) for a in argv])
     err = capsys.readouterr().err
@@ -350,8 +350,8 @@ def test_issue_examples_give_one_line(capsys, work, argv, code, words):
 
 
 def test_help_does_not_load_the_heavy_modules():
-    """`uhp --help` answers without SciPy's signal, Numba, Matplotlib or the twin (issue 12
-    item 6: they are imported by the commands that need them)."""
+    """`uhp --help` answers without SciPy's signal, Numba, Matplotlib or the twin (they
+    are imported by the commands that need them)."""
     import subprocess
     import sys
 

@@ -168,7 +168,7 @@ def seeds():
 @pytest.mark.slow
 @pytest.mark.parametrize("name", [*IDENTIFIED, "L_C"])
 def test_identified_beats_nominal_on_every_seed(seeds, name):
-    """Issue 14's rule on seeds 0-7: identified error <= max(½ nominal error, 2 standard
+    """The acceptance rule on seeds 0-7: identified error <= max(½ nominal error, 2 standard
     errors); the parameter is reported identified on every seed."""
     for seed, (robot, cal, _) in seeds.items():
         if name == "L_C":
@@ -188,7 +188,7 @@ def test_identified_beats_nominal_on_every_seed(seeds, name):
 
 @pytest.mark.slow
 def test_the_kinematics_target(seeds):
-    """The kinematics row against the truth: <= 0.3 mm on every seed (issue 14), and within
+    """The kinematics row against the truth: <= 0.3 mm on every seed, and within
     5 µm of what the truth's own parameters achieve (the potentiometers' bows and noise of
     the validation log itself: 0.10-0.20 mm); nominal is up to 0.58 mm.  The median target of
     0.15 mm is below that floor (median 0.177 mm) and is not claimed (docs)."""

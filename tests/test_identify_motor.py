@@ -18,7 +18,7 @@ from uhp.twin.sensors import IDEAL_SENSORS, SPEC_SENSORS
 from uhp.twin.truth import truth_params
 
 SEEDS = (0, 1, 2)
-#: I_m, B_m, F_c against the truth robot's (the issue's check).  The spring-sum assumption alone
+#: I_m, B_m, F_c against the truth robot's.  The spring-sum assumption alone
 #: makes up to 2 % (spec §6: k_S ±2 %); the products g·I_m, g·B_m, g·F_c were within 0.6 % of
 #: the truth on 8 truth seeds.
 PHYSICAL_RTOL = 0.05

@@ -239,7 +239,7 @@ def test_force_sensor_gains_identified(spec_fits, seed):
 def test_joint_damping_identified_against_a_damping_free_twin(spec_fits):
     """The truth robot's joint damping (0.02 N m s/rad) is identified, and a run without it gives
     none: the twin's user force is evaluated at the integration stages, so no sample-and-hold
-    lead appears as damping (it added ~0.17 N m s/rad before issue 9)."""
+    lead appears as damping (it added ~0.17 N m s/rad to a sample-and-hold twin)."""
     robot, p_fit, _, res = spec_fits[0]
     free = dataclasses.replace(robot, joint_damping=0.0)
     sc = scenarios.pantograph_excitation(robot.params, seed=0)

@@ -12,7 +12,7 @@ from uhp.twin.sensors import SPEC_SENSORS
 from uhp.twin.truth import truth_params
 
 P = nominal()
-# The bound on I_m, B_m, F_c and on the base inertial parameters.
+# The bound on I_m, B_m, F_c and on the base inertial parameters (docs/identification.md).
 REL_TOL = 0.05
 
 

@@ -185,7 +185,7 @@ def test_unhooked_identifiability(unhooked_ideal):
 
 
 # ---------------------------------------------------------------------------------------------
-# the discriminating rule over truth seeds 0-7 (issue 14, item 2)
+# the discriminating rule over truth seeds 0-7 (the acceptance rule, docs/identification.md)
 
 SEEDS = range(8)
 

@@ -42,10 +42,10 @@ RTOL_DYNAMICS = 1e-12
 # Positions from the two kinematics (MuJoCo's chain of body frames, uhp's plane-π formulas):
 # a few ulps of 1 m.
 ATOL_POSITION = 1e-14  # m
-# Free motion (issue): P_Cn within 0.1 mm, loop residual at P_H below 10 µm.
-ISSUE_P_CN = 1e-4  # m
-ISSUE_LOOP = 1e-5  # m
-# What the settings actually deliver, so a regression shows long before the issue's bounds:
+# Free motion, the acceptance bounds: P_Cn within 0.1 mm, loop residual at P_H below 10 µm.
+ACCEPT_P_CN = 1e-4  # m
+ACCEPT_LOOP = 1e-5  # m
+# What the settings actually deliver, so a regression shows long before the acceptance bounds:
 # RK4 at 0.1 ms is fourth order (measured 3.4e-10 m at 0.2 ms, 8e-11 m at 0.1 ms, where the
 # loop residual's own effect dominates); spec §3 quotes a residual of ~1e-10 m for these
 # solref/solimp.  Each bound is ten times the largest measured figure.
@@ -55,8 +55,8 @@ LOOP_TOL = 3e-9  # m
 # docs/model.md): both exact, measured 2e-16 m and 1.4e-15.
 HELIX_ATOL = 1e-12  # m, and dimensionless for the Jacobians
 
-DURATION = 1.0  # s, free-motion horizon (issue)
-IVP_RTOL = 1e-10  # issue: uhp's forward dynamics integrated with solve_ivp at rtol 1e-10
+DURATION = 1.0  # s, free-motion horizon
+IVP_RTOL = 1e-10  # uhp's forward dynamics integrated with solve_ivp at rtol 1e-10
 IVP_ATOL = 1e-12  # rad, rad/s: far below the 1e-9 m target at lever arms <= 1 m
 
 
@@ -381,16 +381,16 @@ def test_free_motion(robot, case):
     _report(f"{name}, {label}: P_Cn travel", travel, "m")
     _report(f"{name}, {label}: P_Cn MuJoCo vs uhp, largest difference", float(err.max()), "m")
     _report(f"{name}, {label}: loop residual at P_H, largest", float(loop.max()), "m")
-    assert err.max() < ISSUE_P_CN and loop.max() < ISSUE_LOOP  # the issue's acceptance
+    assert err.max() < ACCEPT_P_CN and loop.max() < ACCEPT_LOOP  # the acceptance bounds
     assert err.max() < P_CN_TOL
     assert loop.max() < LOOP_TOL
 
 
 def test_wrench_once_per_step_is_first_order():
-    """The finding behind ``per_stage``: a wrench set once per 0.1 ms step misses the issue's
-    0.1 mm in 1 s (0.21-0.34 mm, measured), and the miss halves with the step.  The lever arms
-    of the torque about the centre of mass are frozen at the step's start, a lag of half a step:
-    a harness error, not a model error (per stage the two agree to 1e-10 m)."""
+    """The finding behind ``per_stage``: a wrench set once per 0.1 ms step misses the acceptance
+    bound of 0.1 mm in 1 s (0.21-0.34 mm, measured), and the miss halves with the step.  The lever
+    arms of the torque about the centre of mass are frozen at the step's start, a lag of half a
+    step: a harness error, not a model error (per stage the two agree to 1e-10 m)."""
     p = NOMINAL
     label, q0, q0_dot, F_Tr, F_Cn = FREE_MOTION[1]
     duration = 0.25  # s: enough to see the slope, cheap

@@ -62,7 +62,7 @@ def online(log: pd.DataFrame, force: str) -> np.ndarray:
 
 
 def assert_equal_to_batch(b: pd.DataFrame, o: np.ndarray) -> None:
-    """The issue's agreement: ``|online - batch| <= 1e-12 (1 + |batch|)``, identical flags."""
+    """The required agreement: ``|online - batch| <= 1e-12 (1 + |batch|)``, identical flags."""
     for j, name in enumerate(COLUMNS):
         ref = b[name].to_numpy(dtype=float)
         if name == "flag":

@@ -85,8 +85,8 @@ def test_the_truth_is_drawn_around_the_base_not_the_estimators_set():
 
 @pytest.mark.slow
 def test_identified_parameters_beat_the_nominal_set_on_every_seed(protocol):
-    """Issue 14's rule, on every seed and every parameter claimed; and it can fail: the
-    nominal set itself, taken as "identified", fails it on every seed."""
+    """The acceptance rule (docs/identification.md), on every seed and every parameter claimed;
+    and it can fail: the nominal set itself, taken as "identified", fails it on every seed."""
     bad = []
     for seed, (_, _, errors) in protocol.items():
         e = errors.set_index("name")

@@ -60,7 +60,7 @@ def test_without_noise_or_parameter_error_the_errors_vanish(ideal):
 
 def test_with_the_spec_noise_the_paper_is_beaten_where_the_model_allows():
     """Seed 0 with the spec's sensors and tolerances: the kinematic and force rows beat the
-    paper, and the contact force is within 1 N (the issue's target)."""
+    paper, and the contact force is within 1 N (the validation's target)."""
     tr = truth_params(NOMINAL, 0)
     for name in ("kinematics", "whole"):
         m = va.run_experiment(name, NOMINAL, tr, SPEC_SENSORS, seed=0).metrics

@@ -90,7 +90,7 @@ def add_parser(verbs: argparse._SubParsersAction) -> None:
     ctl = verbs.add_parser(
         "control",
         help="interaction control on the virtual sensors, against the force sensor (twin)",
-        description="Interaction-control exercises on the digital twin (CONTROL.md).",
+        description="Interaction-control exercises on the digital twin (docs/spec/CONTROL.md).",
         epilog=_EPILOG_CONTROL,
         formatter_class=Formatter,
     )

@@ -1,5 +1,5 @@
-"""Interaction control on the UHP (CONTROL.md): SEA force control, the interaction laws and the
-safety layer, on the virtual sensors (the online estimator), a force sensor, or the truth.
+"""Interaction control on the UHP (docs/spec/CONTROL.md): SEA force control, the interaction laws
+and the safety layer, on the virtual sensors (the online estimator), a force sensor, or the truth.
 
 The same objects run in the twin's controller hook (:func:`uhp.twin.simulator.simulate`) and
 in a rig's Python loop: nothing here imports the twin.

@@ -3,7 +3,7 @@
 :class:`InteractionController` with an :class:`~uhp.control.laws.Impedance` law, ``virtual``
 feedback, the PI force loop and the whole safety layer, as a Numba ``jitclass`` that the twin
 steps inside its compiled loop (``reset(m)``, ``step(t, readings)`` with the readings a float64
-row in MODEL.md §8 order): what a fast closed loop (``benchmarks/control.py``, Monte Carlo over
+row in spec §8 order): what a fast closed loop (``benchmarks/control.py``, Monte Carlo over
 users) needs.  It is a port of the Python objects, step for step (the online estimator's and
 the set points' kernels are the same compiled functions); ``tests/test_control.py`` checks that
 it gives the Python controller's torques.  Build it with :func:`compiled_impedance`.
@@ -35,7 +35,7 @@ from .sea import N_SETPOINT, SEAGains, drum_setpoints, model_vector
 
 __all__ = ["READING_COLUMNS", "compiled_impedance"]
 
-#: MODEL.md §8's input columns, the order of a reading row (the twin's ``LOG_COLUMNS``).
+#: spec §8's input columns, the order of a reading row (the twin's ``LOG_COLUMNS``).
 READING_COLUMNS = ("t", "q_m1", "q_m2", "n_SA", "n_SB", "tau_m1", "tau_m2", "incl_x",
                    "incl_y", "F_Cn_x", "F_Cn_y", "F_Cn_z")  # fmt: skip
 _ACTIVE, _HOLD = int(Mode.ACTIVE), int(Mode.HOLD)

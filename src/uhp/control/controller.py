@@ -13,7 +13,7 @@ the rest from the same estimator; ``sensor-inclinometer`` also takes ``P_Cn`` fr
 inclinometer on the bar (its 20 ms lag makes it a poor feedback: a curiosity, CONTROL.md §1);
 ``truth`` takes the twin's true signals (the bound; the controller then has ``wants_truth``).
 The controller imports nothing of the twin: ``step`` reads a mapping of the readings of
-MODEL.md §8 (and, for ``truth``, one of the true signals).
+spec §8 (and, for ``truth``, one of the true signals).
 """
 
 from __future__ import annotations
@@ -251,7 +251,7 @@ class InteractionController:
     def step(
         self, t: float, readings: Mapping[str, float], truth: Mapping[str, float] | None = None
     ) -> tuple[float, float]:
-        """One control period: the readings of MODEL.md §8 at ``t`` [s] (and the true signals
+        """One control period: the readings of spec §8 at ``t`` [s] (and the true signals
         for ``truth`` feedback) to the two drum torques [N·m]."""
         r = readings
         q, bad_reading = self.safety.screen(r["q_m1"], r["q_m2"], r["n_SA"], r["n_SB"])

@@ -62,7 +62,7 @@ class Differentiator:
     ----------
     span : float, optional
         Window length in time [s]; default 0.1 s offline, 0.16 s causal.  With the spec's
-        sensors (§6) at 1 kHz they keep the contact-force noise near 0.23 N (offline) and
+        sensors (spec §6) at 1 kHz they keep the contact-force noise near 0.23 N (offline) and
         0.27 N (causal) while following the experiments' motions (docs/estimators.md).
     window : int, optional
         Window length in samples; overrides ``span`` (odd for the offline fit).

@@ -1,4 +1,4 @@
-"""Online estimation: the estimators as virtual sensors inside a control loop (issue 10).
+"""Online estimation: the estimators as virtual sensors inside a control loop.
 
 :class:`OnlineEstimator` takes one sample at a time, causally, and returns every estimate of
 spec §8, the rates a controller needs, and the sample's flag, in the order of

@@ -2,7 +2,7 @@
 
 Every component of ``P_Cn``, ``F_Tr`` and ``F_Cn_est`` gets a standard uncertainty
 (:data:`UNCERTAINTY_COLUMNS`: ``P_Cn_x_std`` ... ``F_Cn_est_z_std``), the square root of the
-sum of four independent parts (docs/estimators.md, section 10):
+sum of four independent parts (docs/estimators.md §10):
 
 * **Sensor noise** (spec §6, :class:`SensorNoise` from :class:`uhp.twin.sensors.SensorConfig`):
   encoder quantisation (uniform, ``step/√12``), potentiometer white noise and ADC

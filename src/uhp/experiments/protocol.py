@@ -283,7 +283,7 @@ def _base_rows(ident: IdentifyResult, truth: Params, prior: Params) -> list[tupl
 
 def parameter_errors(ident: IdentifyResult, robot: TruthRobot, prior: Params) -> pd.DataFrame:
     """Every parameter the protocol identifies, against the truth robot, beside the prior's
-    error: the test of issue 14 (docs/identification.md).
+    error: what the acceptance rule of docs/identification.md compares.
 
     Columns: ``name``, ``truth``, ``prior``, ``identified``, ``se`` (the standard error the
     identified file records, :func:`uhp.identify.annex`; the base parameters' from their fit),

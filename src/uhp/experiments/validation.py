@@ -1,4 +1,4 @@
-"""The paper's four validation experiments (Section 5, spec §7) as metrics and tables.
+"""The paper's four validation experiments (paper §5, spec §7) as metrics and tables.
 
 Each experiment simulates the *truth* robot (nominal parameters with seeded tolerances,
 :mod:`uhp.twin.truth`) on its scenario (:func:`uhp.twin.scenarios.scenario`), logs it through
@@ -64,7 +64,7 @@ __all__ = [
 # ---------------------------------------------------------------------------------------------
 # targets
 
-#: The paper's published figures (Section 5) and what they are measured on.
+#: The paper's published figures (paper §5) and what they are measured on.
 PAPER: dict[str, tuple[str, float, str]] = {
     "kinematics.P_Cn.mean": ("P_Cn position error, mean", 3.0e-3, "m"),
     "kinematics.P_Cn.max": ("P_Cn position error, max", 6.0e-3, "m"),

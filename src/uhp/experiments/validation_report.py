@@ -1,7 +1,7 @@
 """Figures in the style of the paper's Figs 15-19 and the HTML validation report.
 
 :func:`figures` draws, from the results of :func:`uhp.experiments.validation.run_experiment`, one
-figure per validation figure of the paper (Section 5) and one the paper does not have:
+figure per validation figure of the paper (paper §5) and one the paper does not have:
 
 * ``fig15_kinematics``: ``x_Cn``, ``y_Cn`` estimated from ``q_m, n_SA, n_SB`` against the
   inclinometer reference and the truth, and the horizontal position error below.
@@ -451,8 +451,8 @@ def _report_html(
 spec's seeded tolerances; its signals pass through the simulated sensors and are estimated with
 the parameter set. Every quantity is measured twice: against the simulated reference sensor
 (inclinometer, force sensor, potentiometers: the paper's protocol, comparable with the paper's
-numbers) and against the truth, which only the twin knows. The paper's figures are from its
-Section 5 (Figs 15-19).</p>
+numbers) and against the truth, which only the twin knows. The paper's figures are those of
+paper §5 (Figs 15-19).</p>
 <h2>Run</h2>
 {_meta_html(meta)}
 <h2>Validation table</h2>

@@ -1,4 +1,4 @@
-"""C99 from the kernels' formulas: a translator of their restricted scalar Python (issue 10).
+"""C99 from the kernels' formulas: a translator of their restricted scalar Python.
 
 The formulas of :mod:`uhp.model.kernels` are written once, as plain scalar Python that NumPy
 broadcasts and Numba compiles.  This module reads the same functions (their :mod:`ast`, through

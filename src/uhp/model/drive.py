@@ -1,4 +1,4 @@
-"""SEA drive system (paper Section 3, spec §2): cables, springs, forward solve, forces, Eq 19.
+"""SEA drive system (paper §3, spec §2): cables, springs, forward solve, forces, Eq 19.
 
 Conventions (spec §1-2): ``P_Tr`` is ``(..., 3)`` in the world frame with origin ``P0``;
 ``q_m = (q_m1, q_m2)`` is ``(..., 2)`` drum angles; spring elongations ``n_S = (n_SA, n_SB, n_SC,

@@ -1,4 +1,4 @@
-"""Pantograph dynamics in ``q = (alpha, phi1)`` (paper Section 4.2, spec §3 "Dynamics").
+"""Pantograph dynamics in ``q = (alpha, phi1)`` (paper §4.2, spec §3 "Dynamics").
 
 Lagrangian model ``M(q) q̈ + C(q, q̇) q̇ + G(q) = J_Trᵀ (F_Tr + J_xᵀ F_Cn)`` of the five bodies
 E1..E5, derived by hand from the plane-π kinematics of :mod:`uhp.model.pantograph`:

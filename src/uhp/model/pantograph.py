@@ -1,4 +1,4 @@
-"""Pantograph kinematics in ARM mode (paper Section 4.1, spec §3).
+"""Pantograph kinematics in ARM mode (paper §4.1, spec §3).
 
 The actuated bar pivots about ``P_E = (0, 0, l3)``; ``P_Tr`` lies on the sphere of radius
 ``l3`` about it (lower hemisphere).  The bars move in the plane π through the y-line at
@@ -171,7 +171,7 @@ def transmission_from_contact_xy(p: Params, xy_Cn: np.ndarray) -> tuple[np.ndarr
 def workspace_flags(p: Params, P_Tr: np.ndarray) -> np.ndarray:
     """``OUTSIDE_WORKSPACE`` where ``P_Tr`` is off its sphere or beyond the workspace disc.
 
-    The workspace is the disc ``|P_Cn,xy| <= r_Cn`` (paper Section 5), i.e.
+    The workspace is the disc ``|P_Cn,xy| <= r_Cn`` (paper §5), i.e.
     ``|P_Tr,xy| <= r_Cn / c``; parameter validation guarantees that the four-bar closes over it.
     """
     P = np.asarray(P_Tr, dtype=float)

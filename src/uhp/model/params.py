@@ -3,7 +3,7 @@
 The parameter set is the *model* in Pinocchio's sense: immutable data that every algorithm takes
 as its first argument.  It is loaded from a TOML file with the layout of spec §5
 (``[drive]``, ``[motor]``, ``[pantograph]``, plus an optional ``[workspace]`` table whose
-defaults are the paper's Section 5 figures).  Each drum has its own motor: ``[motor]`` holds
+defaults are the figures of paper §5).  Each drum has its own motor: ``[motor]`` holds
 the values the two share, and the optional sub-tables ``[motor.drum1]`` and ``[motor.drum2]``
 the values of one drum (drum 1 drives ``q_m1``, drum 2 ``q_m2``).  Two optional annex tables
 that :func:`load_params` passes over are written by ``uhp identify``: ``[provenance]`` (the
@@ -179,7 +179,7 @@ class PantographParams:
 
 @dataclass(frozen=True)
 class WorkspaceParams:
-    """Workspace and force range (paper Section 5; optional table, these are the defaults).
+    """Workspace and force range (paper §5; optional table, these are the defaults).
 
     Attributes
     ----------

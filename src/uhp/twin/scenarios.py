@@ -5,7 +5,7 @@ tremor force), sampled at the control rate from the start of an unlogged pre-rol
 every reference ramps in smoothly from the static equilibrium (:func:`ramp`).
 :func:`uhp.twin.logs.simulate_log` turns one into a sensor log.
 
-The paper's experiments (Section 5; spec §7 defaults: 20 s = four 5 s periods at 1 kHz after a
+The paper's experiments (paper §5; spec §7 defaults: 20 s = four 5 s periods at 1 kHz after a
 3 s pre-roll), :func:`scenario`:
 
 * ``kinematics``: drums follow ``q_m = 3.5 (sin, cos)(2πt/5)`` rad, nobody at the handle.
@@ -954,7 +954,7 @@ def known_weight_forces(
 
 
 def known_weights(p: Params, duration: float = 160.0, seed: int = 0, *, dt: float = DT) -> Scenario:
-    """Known weights on the handle, the drums held at 0 (spec: issue 14, item 3).
+    """Known weights on the handle, the drums held at 0 (docs/identification.md, known weights).
 
     The drives hold the drums at ``q_m = 0`` (their position loop) and nobody touches the
     handle but the weights of :data:`KNOWN_WEIGHTS`, hung over a pulley so that they pull

@@ -7,7 +7,7 @@ damping) and its signals as a function of time, ``t -> (P_ref, V_ref, F_ext)`` (
 (:func:`uhp.twin.scenarios.ramp`), as in the paper's experiments.
 
 * :func:`leading_user`: 1.5 kg, 400 N/m, 20 N·s/m on the user's own intended path, the
-  pantograph experiment's circle (90 mm, 0.2 Hz) then figure-eight (MODEL.md §7), projected
+  pantograph experiment's circle (90 mm, 0.2 Hz) then figure-eight (spec §7), projected
   radially onto the handle's sphere (CONTROL.md §0), with tremor.
 * :func:`passive_user`: a relaxed arm, 1.5 kg, 50 N/m, 5 N·s/m about the rest point.
 * :func:`drifting_user`: the leading user whose intended path drifts off the target by a slow
