@@ -15,7 +15,6 @@ from pathlib import Path
 
 import numpy as np
 
-from ..logs import formats as logformat
 from ..logs.logmap import LogMap, load_map
 from ..model.params import PARAM_UNITS, ParameterError, Params, load_params, nominal
 from ..model.params import nominal_d1_zero as _nominal_d1_zero
@@ -24,7 +23,6 @@ __all__ = [
     "MAX_DURATION",
     "PARAMETER_UNITS",
     "PROG",
-    "WRITABLE",
     "BadInput",
     "Formatter",
     "csv_choice",
@@ -43,8 +41,6 @@ __all__ = [
 PROG = "uhp"
 #: Longest simulated log [s] (``uhp simulate``, ``uhp validate --duration``): an hour at 1 kHz.
 MAX_DURATION = 3600.0
-#: Formats ``uhp estimate`` writes (:data:`uhp.logs.formats.WRITABLE`).
-WRITABLE = logformat.WRITABLE
 
 #: SI unit of every parameter, by dotted name (``-`` for dimensionless).
 PARAMETER_UNITS = PARAM_UNITS  # the parameter set's own table (uhp.model.params)

@@ -6,12 +6,11 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from ..logs.formats import log_format
+from ..logs import formats
 from ..logs.logmap import GAP_TOLERANCE, LogMap
 from ..model.flags import Flag
 from ..model.params import ParameterError, Params
 from .common import (
-    WRITABLE,
     BadInput,
     Formatter,
     finite_positive,
@@ -43,8 +42,7 @@ def cmd_estimate(args: argparse.Namespace) -> int:
     from ..logs import files as uhp_io
     from ..logs import stream
 
-    if log_format(args.output) not in WRITABLE:  # refuse a bad output before any work
-        raise BadInput(f"{args.output}: cannot write TDMS (write .csv, .parquet or .mat)")
+    formats.writer_of(args.output)  # refuse a bad output before any work
     if not args.output.parent.is_dir():
         raise BadInput(f"{args.output}: cannot write: No such directory")
     if args.online and (args.causal or args.velocity != "savgol" or args.force == "none"):
@@ -164,7 +162,7 @@ n_SB in SI, or a rig's own names and units through --map; other columns pass thr
 estimates P_Tr, n_SC, n_SD, T_A..T_D, F_Tr, tau_S, alpha, phi1..3, P_H, P_Cn, the user's
 contact force F_Cn_est (its tangential part: the component along the bar is
 unobservable from the drive) and a per-row flag, and writes the log with these columns
-appended (format by the extension of OUT: .csv, .parquet, .pq, .mat).  Bad rows are kept,
+appended (format by the extension of OUT: {out}).  Bad rows are kept,
 with NaN estimates and a flag naming the cause.  Logs of any length are processed in chunks in
 bounded memory; a log whose values cannot be SI is refused, naming the column and its probable
 unit.
@@ -187,13 +185,16 @@ def add_parser(verbs: argparse._SubParsersAction) -> None:
         "estimate",
         help="estimate every sample of a log",
         description="Estimate the kinematics, drive forces and contact force of a log.",
-        epilog=_EPILOG_ESTIMATE,
+        epilog=_EPILOG_ESTIMATE.format(
+            out=formats.extension_list(writable=True, sep=", ", every=True)
+        ),
         formatter_class=Formatter,
     )
     inp = est.add_mutually_exclusive_group(required=True)
     inp.add_argument(
-        "log", nargs="?", type=Path, metavar="LOG", help="input log (.csv/.parquet/.tdms/.mat)"
-    )
+        "log", nargs="?", type=Path, metavar="LOG",
+        help=f"input log ({formats.extension_list(sep='/')})",
+    )  # fmt: skip
     inp.add_argument("--example", action="store_true", help="use the shipped synthetic log")
     est.add_argument("-o", "--output", type=Path, required=True, metavar="OUT", help="output log")
     est.add_argument("--params", type=Path, metavar="FILE", help="parameter file (TOML)")

@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..logs import formats
 from ..logs.logmap import LogMap
 from .common import BadInput, Formatter, load_optional_map, load_parameters
 
@@ -186,8 +187,9 @@ def add_parser(verbs: argparse._SubParsersAction) -> None:
         formatter_class=Formatter,
     )
     ide.add_argument(
-        "logs", nargs="+", type=Path, metavar="LOG", help="logs (.csv/.parquet/.tdms/.mat)"
-    )
+        "logs", nargs="+", type=Path, metavar="LOG",
+        help=f"logs ({formats.extension_list(sep='/')})",
+    )  # fmt: skip
     ide.add_argument(
         "--what", choices=("motor", "geometry", "pantograph", "all"), default="all",
         help="what to identify (all: motor and pantograph, and geometry when a calibration-jig "

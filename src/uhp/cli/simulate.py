@@ -6,8 +6,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from ..logs.formats import log_format
-from .common import MAX_DURATION, WRITABLE, BadInput, Formatter, load_parameters, truth_seed
+from ..logs import formats
+from .common import MAX_DURATION, BadInput, Formatter, load_parameters, truth_seed
 
 __all__ = ["add_parser", "cmd_simulate"]
 
@@ -39,8 +39,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     from ..twin.sensors import SPEC_SENSORS
     from ..twin.truth import truth_params
 
-    if log_format(args.out) not in WRITABLE:
-        raise BadInput(f"{args.out}: cannot write TDMS (write .csv, .parquet or .mat)")
+    formats.writer_of(args.out)  # refuse a bad output before any work
     if not (0 < args.duration <= MAX_DURATION):  # also NaN and inf
         raise BadInput(
             f"--duration must be positive and at most {MAX_DURATION:g} s, got {args.duration}"
@@ -116,7 +115,10 @@ def add_parser(verbs: argparse._SubParsersAction) -> None:
         "--duration", type=float, required=True, metavar="S",
         help=f"seconds to log (at most {MAX_DURATION:g})",
     )  # fmt: skip
-    sim.add_argument("--out", type=Path, required=True, metavar="LOG", help="log (.csv/.parquet)")
+    sim.add_argument(
+        "--out", type=Path, required=True, metavar="LOG",
+        help=f"log ({formats.extension_list(writable=True, sep='/')})",
+    )  # fmt: skip
     sim.add_argument("--params", type=Path, metavar="FILE", help="parameter file (TOML)")
     sim.add_argument(
         "--truth-seed", type=truth_seed, default=0, metavar="N",

@@ -8,11 +8,11 @@ A log has one row per sample and one column per signal, named as in spec §8, in
 * estimates (written by :func:`estimate_log`): :data:`ESTIMATE_COLUMNS`;
 * anything else passes through untouched, in its place.
 
-Files are CSV (``.csv``), Parquet (``.parquet``, ``.pq``), LabVIEW TDMS (``.tdms``, read only)
-or MATLAB (``.mat``), chosen by the extension (:mod:`uhp.logs.readers`); a rig's own column names
-and units are mapped to these by :mod:`uhp.logs.logmap` (docs/logs.md).  Rows are
-never dropped, reordered or deduplicated: a bad sample stays in its row, with NaN estimates and
-a :class:`~uhp.model.flags.Flag` bit mask that names the cause.
+Files are of a registered format, chosen by the extension (:mod:`uhp.logs.formats`: CSV
+``.csv``, Parquet ``.parquet`` ``.pq``, LabVIEW TDMS ``.tdms`` read only, MATLAB ``.mat``); a
+rig's own column names and units are mapped to these by :mod:`uhp.logs.logmap`
+(docs/logs.md).  Rows are never dropped, reordered or deduplicated: a bad sample stays in its
+row, with NaN estimates and a :class:`~uhp.model.flags.Flag` bit mask that names the cause.
 """
 
 from __future__ import annotations
@@ -27,7 +27,6 @@ from typing import TYPE_CHECKING, Literal
 
 import numpy as np
 import pandas as pd
-import pyarrow as pa
 
 from ..estimators.differentiator import Differentiator, TrackingFilter, log_period
 from ..estimators.estimate import (
@@ -43,8 +42,9 @@ from ..model.constants import model
 from ..model.flags import Flag, check_gap_tolerance, flag_counts
 from ..model.kernels import contact_velocity
 from ..model.params import Params
+from .formats import LogFormatError, log_format, writer_of
 from .logmap import GAP_TOLERANCE, SPEC_KINDS, Converter, LogMap, MapError, default_converter
-from .readers import LogFormatError, log_format, one_line, read_table, table_info, write_mat
+from .readers import read_table, table_info
 
 if TYPE_CHECKING:
     from ..estimators.uncertainty import ParameterCovariance
@@ -225,7 +225,8 @@ def read_log(
     logmap: LogMap | None = None,
     p: Params | None = None,
 ) -> pd.DataFrame:
-    """Read a log (spec §8) from CSV, Parquet, TDMS or MAT, by the extension of ``path``.
+    """Read a log (spec §8) of any registered format (:mod:`uhp.logs.formats`: CSV, Parquet,
+    TDMS, MAT), by the extension of ``path``.
 
     The required columns (:data:`REQUIRED_COLUMNS`) are made float64; a non-numeric cell in
     them becomes NaN (see :func:`coerce_required`) and the number of such cells per column is
@@ -237,9 +238,11 @@ def read_log(
     Parameters
     ----------
     path : str or Path
-        ``.csv``, ``.parquet``, ``.pq``, ``.tdms`` or ``.mat`` file.
+        A file with an extension of :data:`uhp.logs.formats.FORMATS` (``.csv``, ``.parquet``,
+        ``.pq``, ``.tdms``, ``.mat``).
     logmap : LogMap, optional
-        The log's column names and units (:mod:`uhp.logs.logmap`); default spec §8 names in SI.
+        The log's column names and units, and the formats' options (:mod:`uhp.logs.logmap`);
+        default spec §8 names in SI.
     p : Params, optional
         Parameter set for unit conversions that need one (motor current); default nominal.
 
@@ -258,10 +261,11 @@ def read_log(
     conv = default_converter(p)
     if logmap is not None:
         conv = Converter(logmap, conv.p)
-    info = table_info(path, tdms_group=conv.logmap.tdms_group, time_name=conv.logmap.name("t"))
-    if info.waveform_time:
+    options = conv.logmap.read_options()
+    info = table_info(path, options)
+    if info.made_time:
         conv = Converter(without_time(conv.logmap), conv.p)
-    raw = read_table(path, tdms_group=conv.logmap.tdms_group, time_name=conv.logmap.name("t"))
+    raw = read_table(path, options)
     if conv.logmap.name("t") in raw.columns:
         conv = conv.anchored(time_values(raw[conv.logmap.name("t")]))
     df = apply_map(raw, conv, str(path))
@@ -270,7 +274,8 @@ def read_log(
 
 
 def without_time(m: LogMap) -> LogMap:
-    """``m`` without its entries for ``t`` (the time came from TDMS waveform properties)."""
+    """``m`` without its entries for ``t`` (the reader made the time in seconds, as TDMS from
+    waveform properties)."""
     from dataclasses import replace
 
     def drop(d: dict) -> dict:
@@ -283,7 +288,8 @@ def without_time(m: LogMap) -> LogMap:
 
 
 def write_log(df: pd.DataFrame, path: str | Path) -> None:
-    """Write a log to CSV, Parquet or MAT, by the extension of ``path``.
+    """Write a log in a writable registered format (CSV, Parquet, MAT), by the extension of
+    ``path``.
 
     The index is not written.  CSV floats are written in their shortest exact form, so that
     :func:`read_log` reads back the same bits; NaN is an empty cell; lines end in ``\\n`` on
@@ -298,19 +304,7 @@ def write_log(df: pd.DataFrame, path: str | Path) -> None:
         The file cannot be written (missing directory, permissions).
     """
     path = Path(path)
-    fmt = log_format(path)
-    if fmt == "csv":
-        df.to_csv(path, index=False, lineterminator="\n")
-        return
-    if fmt == "mat":
-        write_mat(df, path)
-        return
-    if fmt != "parquet":
-        raise LogFormatError(f"{path}: cannot write {fmt.upper()} (write .csv, .parquet or .mat)")
-    try:
-        df.to_parquet(path, index=False)
-    except (pa.ArrowInvalid, pa.ArrowTypeError, pa.ArrowNotImplementedError) as exc:
-        raise LogFormatError(f"{path}: cannot write as PARQUET: {one_line(exc)}") from exc
+    writer_of(path).write(df, path)
 
 
 def estimates_to_frame(

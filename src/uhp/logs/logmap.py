@@ -15,7 +15,7 @@ readers convert it to SI on reading (docs/logs.md)::
     [scale]              # SI = unit(sign * scale * (raw - offset))
     [offset]
     [sign]               # +1 or -1 (default +1)
-    [tdms]
+    [tdms]               # a format's own options, in the table of its name
     group = "Sensors"
     [encoder]
     counts_per_rev = 52000
@@ -41,6 +41,7 @@ import numpy as np
 
 from ..model.flags import GAP_TOLERANCE
 from ..model.params import Params, nominal
+from . import formats
 
 __all__ = [
     "GAP_TOLERANCE",
@@ -77,7 +78,15 @@ UNITS: dict[str, dict[str, float | None]] = {
 #: Units that are not a physical unit: they need a ``[scale]`` (SI per unit).
 _NEEDS_SCALE = {"V", "code"}
 _ALIASES = {"µs": "us", "Nm": "N m", "N·m": "N m", "mNm": "mN m", "mN·m": "mN m"}
-_TABLES = ("columns", "units", "scale", "offset", "sign", "tdms", "encoder", "motor")
+_COLUMN_TABLES = ("columns", "units", "scale", "offset", "sign")
+_DEVICE_TABLES = ("encoder", "motor")
+
+
+def _tables() -> tuple[str, ...]:
+    """A map's tables: the columns', then one per registered format with options (``tdms``),
+    then the devices'."""
+    options = tuple(f.name for f in formats.formats() if f.has_options)
+    return (*_COLUMN_TABLES, *options, *_DEVICE_TABLES)
 
 
 class MapError(ValueError):
@@ -96,8 +105,10 @@ class LogMap:
         Spec name -> unit of that column in the log (default SI).
     scale, offset, sign : dict of str to float
         ``SI = unit(sign * scale * (raw - offset))`` per spec name (defaults 1, 0, +1).
-    tdms_group : str or None
-        TDMS group of the channels (optional when the file has one group).
+    format_options : dict of str to dict
+        Each log format's own options, by format name, from the map's table of that name
+        (``{"tdms": {"group": "Sensors"}}``: the TDMS group of the channels, optional when the
+        file has one group); see :meth:`read_options`.
     counts_per_rev : float or None
         Encoder counts per drum revolution (for ``counts``).
     k_t_reported : float or None
@@ -113,7 +124,7 @@ class LogMap:
     scale: Mapping[str, float] = field(default_factory=dict)
     offset: Mapping[str, float] = field(default_factory=dict)
     sign: Mapping[str, float] = field(default_factory=dict)
-    tdms_group: str | None = None
+    format_options: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
     counts_per_rev: float | None = None
     k_t_reported: float | None = None
     source: str = "no map"
@@ -121,6 +132,11 @@ class LogMap:
     def name(self, spec: str) -> str:
         """The log's name of spec column ``spec``."""
         return self.columns.get(spec, spec)
+
+    def read_options(self) -> formats.ReadOptions:
+        """What the readers take from the map: the formats' options and the log's name of
+        ``t`` (:class:`uhp.logs.formats.ReadOptions`)."""
+        return formats.ReadOptions(self.format_options, self.name("t"))
 
     def is_identity(self) -> bool:
         """Whether the map changes nothing (spec names, SI units)."""
@@ -185,10 +201,11 @@ def map_from_dict(data: Mapping[str, Any], source: str = "map") -> LogMap:
         a missing ``[scale]`` for V or codes, a missing ``counts_per_rev`` for counts, two
         spec names mapped to one column, a sign other than +-1.
     """
+    tables = _tables()
     for key in data:
-        if key not in _TABLES:
-            raise MapError(f"{source}: unknown table [{key}] (expected {', '.join(_TABLES)})")
-    tabs = {k: _table(data, k, source) for k in _TABLES}
+        if key not in tables:
+            raise MapError(f"{source}: unknown table [{key}] (expected {', '.join(tables)})")
+    tabs = {k: _table(data, k, source) for k in tables}
     for k in ("columns", "units", "scale", "offset", "sign"):
         _spec_keys(tabs[k], k, source)
     columns = {k: str(v) for k, v in tabs["columns"].items()}
@@ -204,7 +221,7 @@ def map_from_dict(data: Mapping[str, Any], source: str = "map") -> LogMap:
         scale=_numbers(tabs["scale"], "scale", source),
         offset=_numbers(tabs["offset"], "offset", source),
         sign=_numbers(tabs["sign"], "sign", source),
-        tdms_group=None if "group" not in tabs["tdms"] else str(tabs["tdms"]["group"]),
+        format_options=_format_options(tabs, source),
         counts_per_rev=_positive(tabs["encoder"], "counts_per_rev", "encoder", source),
         k_t_reported=_positive(tabs["motor"], "k_t_reported", "motor", source),
         source=source,
@@ -218,6 +235,18 @@ def map_from_dict(data: Mapping[str, Any], source: str = "map") -> LogMap:
         if unit == "counts" and m.counts_per_rev is None:
             raise MapError(f"{source}: [units] {name} = 'counts' needs [encoder] counts_per_rev")
     return m
+
+
+def _format_options(tabs: dict[str, dict[str, Any]], src: str) -> dict[str, dict[str, Any]]:
+    """Each format's options from its table, as the format parses them."""
+    out = {}
+    for fmt in formats.formats():
+        if fmt.has_options:
+            try:
+                out[fmt.name] = fmt.parse_options(tabs[fmt.name])
+            except ValueError as exc:
+                raise MapError(f"{src}: [{fmt.name}] {' '.join(str(exc).split())}") from exc
+    return out
 
 
 def load_map(path: str | Path) -> LogMap:

@@ -1,49 +1,51 @@
 """Estimating a log file of any length in bounded memory (``uhp estimate``).
 
-The file is read in chunks (pyarrow record batches, pandas' chunked CSV reader, TDMS channel
-ranges), each chunk converted to SI (:mod:`uhp.logs.logmap`), estimated by
-:func:`uhp.logs.files.estimate_frame` over the chunk with an overlap of :func:`overlap_rows` samples
-(at least a full differentiator window) on each side, and written at once (pyarrow's
-``ParquetWriter``, CSV appended).  The kinematic estimates are per sample; the offline,
-zero-phase differentiator's output at a row depends only on the run around it within one
-window, so with that overlap the chunked output equals the whole log's (tested to
-``1e-12 (1 + |x|)``).  The sample period is taken from the log's first window and checked in
-every later one.
+The file is read in chunks by its format (:mod:`uhp.logs.formats`: pyarrow record batches,
+pandas' chunked CSV reader, TDMS channel ranges), each chunk converted to SI
+(:mod:`uhp.logs.logmap`), estimated by :func:`uhp.logs.files.estimate_frame` over the chunk with
+an overlap of :func:`overlap_rows` samples (at least a full differentiator window) on each side,
+and written at once by the output's format (pyarrow's ``ParquetWriter``, CSV appended).  The
+kinematic estimates are per sample; the offline, zero-phase differentiator's output at a row
+depends only on the run around it within one window, so with that overlap the chunked output
+equals the whole log's (tested to ``1e-12 (1 + |x|)``).  The sample period is taken from the
+log's first window and checked in every later one.
 
-Processed in memory as a whole instead, with a note that says why: ``.mat`` input or output,
-the causal paths (``--causal``, ``--force momentum``, ``--velocity tracking``, whose filters
-carry state along the log), the online estimator (``--online``, the same), a log that goes
-back in time (it is estimated in time order), and a
-pass-through column whose type changes along a CSV (Parquet needs one schema).
+Processed in memory as a whole instead, with a note that says why: input or output of a format
+that is not chunked (``.mat``), the causal paths (``--causal``, ``--force momentum``,
+``--velocity tracking``, whose filters carry state along the log), the online estimator
+(``--online``, the same), a log that goes back in time (it is estimated in time order), and
+rows the output's format cannot append (:class:`~uhp.logs.formats.NeedsWhole`: a pass-through
+column whose type changes along a CSV, as Parquet needs one schema).
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterator
-from concurrent.futures import Future, ThreadPoolExecutor
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Literal
 
 import numpy as np
 import pandas as pd
-import pyarrow as pa
 
 from ..estimators.differentiator import Differentiator, sample_period
 from ..estimators.uncertainty import UNCERTAINTY_COLUMNS, ParameterCovariance, tolerance_covariance
 from ..model.flags import Flag, flag_counts
 from ..model.params import Params
 from . import files as uhp_io
+from .formats import ChunkWriter, LogFormat, LogFormatError, NeedsWhole, format_of, writer_of
+from .formats.parquet import WRITE_OPTIONS
 from .logmap import Converter, LogMap, check_plausible
-from .readers import LogFormatError, iter_tables, log_format, row_count, table_info
+from .readers import iter_tables, read_table, row_count, table_info
 
 __all__ = ["CHUNK_ROWS", "PARQUET_OPTIONS", "EstimateRun", "estimate_file", "overlap_rows"]
 
 #: Rows read per chunk (some 30 MB of estimates; the peak RSS stays near 0.5-1 GiB).
 CHUNK_ROWS = 131_072
 #: ParquetWriter options of ``uhp estimate`` (and of the benchmark's I/O floor): no
-#: dictionary encoding (float columns do not repeat), Snappy compression.
-PARQUET_OPTIONS: dict[str, object] = {"use_dictionary": False, "compression": "snappy"}
+#: dictionary encoding (float columns do not repeat), Snappy compression (the Parquet
+#: format's :data:`uhp.logs.formats.parquet.WRITE_OPTIONS`).
+PARQUET_OPTIONS: dict[str, object] = WRITE_OPTIONS
 
 
 @dataclass
@@ -63,10 +65,6 @@ class EstimateRun:
             self.counts[f] += n
         self.flagged += int(np.count_nonzero(flags))
         self.rows += flags.size
-
-
-class _InMemory(Exception):
-    """Chunked processing cannot give the whole log's answer: process the log as a whole."""
 
 
 def overlap_rows(dt: float) -> int:
@@ -100,66 +98,6 @@ class _Options:
         )  # fmt: skip
 
 
-class _Writer:
-    """Writes output chunks to CSV or Parquet as they come."""
-
-    def __init__(self, path: Path) -> None:
-        self.path, self.fmt = path, log_format(path)
-        self.pq: object | None = None
-        self.schema: pa.Schema | None = None
-        self.first = True
-        self.pool: ThreadPoolExecutor | None = None
-        self.pending: Future | None = None
-
-    def write(self, base: pd.DataFrame, est: pd.DataFrame) -> None:
-        """Write the input columns ``base`` and the estimates ``est`` (same rows) side by side."""
-        if self.fmt == "csv":
-            df = pd.concat([base.reset_index(drop=True), est.reset_index(drop=True)], axis=1)
-            df.to_csv(
-                self.path, index=False, lineterminator="\n", header=self.first,
-                mode="w" if self.first else "a",
-            )  # fmt: skip
-            self.first = False
-            return
-        import pyarrow.parquet as pq
-
-        # Two conversions instead of one concatenated frame: the estimates' block goes to
-        # pyarrow without a copy into a 39-column frame first.
-        parts = [pa.Table.from_pandas(x, preserve_index=False) for x in (base, est)]
-        table = pa.Table.from_arrays(
-            parts[0].columns + parts[1].columns, names=parts[0].column_names + parts[1].column_names
-        )
-        if self.pq is None:
-            self.schema = table.schema.remove_metadata()
-            self.pq = pq.ParquetWriter(self.path, self.schema, **PARQUET_OPTIONS)
-        try:
-            table = table.cast(self.schema)
-        except (pa.ArrowInvalid, pa.ArrowTypeError, pa.ArrowNotImplementedError) as exc:
-            raise _InMemory("a pass-through column changes type along the log") from exc
-        # Encoded and written on a second thread while the next chunk is estimated (pyarrow
-        # releases the GIL); at most one chunk waits, so memory stays bounded.
-        self._wait()
-        if self.pool is None:
-            self.pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="uhp-writer")
-        self.pending = self.pool.submit(self.pq.write_table, table)  # type: ignore[attr-defined]
-
-    def _wait(self) -> None:
-        if self.pending is not None:
-            pending, self.pending = self.pending, None
-            pending.result()  # the writer's error, if any, is raised here
-
-    def close(self) -> None:
-        try:
-            self._wait()
-        finally:
-            if self.pool is not None:
-                self.pool.shutdown()
-                self.pool = None
-            if self.pq is not None:
-                self.pq.close()  # type: ignore[attr-defined]
-                self.pq = None
-
-
 def _base(raw: pd.DataFrame, si: pd.DataFrame, conv: Converter) -> pd.DataFrame:
     """The input columns written out: as read (a map), or the coerced spec log (no map);
     columns with an estimate's name are left out (the new estimate replaces them)."""
@@ -184,7 +122,7 @@ def _check_window(t: np.ndarray, dt0: float | None, tol: float, row: int, src: s
     """The window's sample period, refused when it differs from the log's first."""
     finite = t[np.isfinite(t)]
     if np.any(np.diff(finite) < 0):
-        raise _InMemory(f"{src} goes back in time near row {row}")
+        raise NeedsWhole(f"{src} goes back in time near row {row}")
     try:
         dt = sample_period(t)
     except ValueError:
@@ -201,7 +139,7 @@ def _check_window(t: np.ndarray, dt0: float | None, tol: float, row: int, src: s
 class _Stream:
     """The chunk pipeline of :func:`estimate_file` (one pass over the file)."""
 
-    def __init__(self, opts: _Options, conv: Converter, writer: _Writer, src: str) -> None:
+    def __init__(self, opts: _Options, conv: Converter, writer: ChunkWriter, src: str) -> None:
         self.opts, self.conv, self.writer, self.src = opts, conv, writer, src
         self.raw: pd.DataFrame | None = None  # buffered rows (raw and SI), from row `start`
         self.si: pd.DataFrame | None = None
@@ -267,7 +205,7 @@ class _Stream:
 
 
 def _in_memory(path: Path, out: Path, opts: _Options, conv: Converter, src: str) -> EstimateRun:
-    raw = pd.concat(list(_chunks(path, conv, None)), ignore_index=True)
+    raw = read_table(path, conv.logmap.read_options())
     tname = conv.logmap.name("t")
     if tname in raw.columns:
         conv = conv.anchored(uhp_io.time_values(raw[tname]))
@@ -321,15 +259,16 @@ def estimate_file(
         uncertainty = tolerance_covariance(p)
     opts = _Options(p, force, causal, gain, velocity, gap_tolerance, online, uncertainty)
     conv = Converter(logmap or LogMap(), p)
-    info = table_info(path, tdms_group=conv.logmap.tdms_group, time_name=conv.logmap.name("t"))
-    if info.waveform_time:
+    info = table_info(path, conv.logmap.read_options())
+    if info.made_time:
         conv = Converter(uhp_io.without_time(conv.logmap), p)
-    why = _whole_reason(path, out, opts)
+    fout = writer_of(out)
+    why = _whole_reason(format_of(path), fout, opts)
     run: EstimateRun | None = None
     if why is None:
         try:
-            run = _chunked(path, out, opts, conv, chunk_rows, progress)
-        except _InMemory as exc:
+            run = _chunked(path, fout.chunk_writer(out), opts, conv, chunk_rows, progress)
+        except NeedsWhole as exc:
             why = str(exc)
     if run is None:
         run = _in_memory(path, out, opts, conv, str(path))
@@ -338,9 +277,11 @@ def estimate_file(
     return run
 
 
-def _whole_reason(path: Path, out: Path, opts: _Options) -> str | None:
-    if log_format(path) == "mat" or log_format(out) == "mat":
-        return ".mat files are read and written whole"
+def _whole_reason(fin: LogFormat, fout: LogFormat, opts: _Options) -> str | None:
+    for fmt in (fin, fout):
+        if not fmt.chunked:
+            how = "read and written" if fmt.writable else "read"
+            return f"{fmt.extensions[0]} files are {how} whole"
     if opts.online:
         return "the online estimator takes the log row by row, its state along the whole log"
     if opts.force is not None and (
@@ -350,24 +291,19 @@ def _whole_reason(path: Path, out: Path, opts: _Options) -> str | None:
     return None
 
 
-def _chunks(path: Path, conv: Converter, rows: int | None) -> Iterator[pd.DataFrame]:
-    m = conv.logmap
-    return iter_tables(path, rows, tdms_group=m.tdms_group, time_name=m.name("t"))
-
-
 def _chunked(
     path: Path,
-    out: Path,
+    writer: ChunkWriter,
     opts: _Options,
     conv: Converter,
     rows: int,
     progress: Callable[[int, int], None] | None,
 ) -> EstimateRun:
-    writer = _Writer(out)
     stream = _Stream(opts, conv, writer, str(path))
-    total = row_count(path, tdms_group=conv.logmap.tdms_group)
+    options = conv.logmap.read_options()
+    total = row_count(path, options)
     try:
-        for raw in _chunks(path, conv, rows):
+        for raw in iter_tables(path, rows, options):
             stream.feed(raw)
             if progress is not None and total:
                 progress(min(stream.done, total), total)
