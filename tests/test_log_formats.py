@@ -126,7 +126,9 @@ def test_the_command_line_lists_a_new_format(tsv, tmp_path, capsys):
         assert main([verb, "--help"]) == 0
         assert words in " ".join(capsys.readouterr().out.split()), verb
     assert main(["estimate", "--help"]) == 0
-    assert "OUT: .csv, .parquet, .pq, .mat, .tsv)" in " ".join(capsys.readouterr().out.split())
+    text = " ".join(capsys.readouterr().out.split())
+    assert "OUT: .csv, .parquet, .pq, .mat, .tsv)" in text
+    assert "[sign], [tdms], [tsv], [encoder], [motor]; docs/logs.md)" in text  # --map's tables
     assert main(["estimate", "--example", "-o", str(tmp_path / "o.tdms")]) == 1
     assert "cannot write TDMS (write .csv, .parquet, .mat or .tsv)" in capsys.readouterr().err
     assert main(["estimate", str(tmp_path / "x.txt"), "-o", str(tmp_path / "o.csv")]) == 1

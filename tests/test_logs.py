@@ -389,3 +389,27 @@ def test_torques_are_rescaled_to_each_drums_torque_constant(tmp_path):
     mapped = uhp_io.read_log(path, load_map(tmp_path / "map.toml"), p)
     np.testing.assert_allclose(mapped["tau_m1"], 2.0 * raw["tau_m1"], rtol=1e-15)
     np.testing.assert_allclose(mapped["tau_m2"], 2.2 * raw["tau_m2"], rtol=1e-15)
+
+
+def test_a_column_that_changes_type_along_the_log_is_written_whole(tmp_path):
+    """Parquet has one schema per file: a pass-through column that is numbers in the first
+    chunks and text later cannot be appended, so the log is processed whole (the chunk that
+    mixes both types fails in pyarrow's conversion already, before the schema cast)."""
+    df = _gappy_log(1).drop(columns=["note"])
+    df["status"] = ["1.5"] * 500 + ["stuck"] * (len(df) - 500)
+    src = tmp_path / "in.csv"
+    df.to_csv(src, index=False)
+    res = stream.estimate_file(nominal(), src, tmp_path / "o.parquet", chunk_rows=50)
+    assert not res.chunked and res.rows == len(df)
+    assert res.notes[-1].endswith("a pass-through column changes type along the log")
+    got = pd.read_parquet(tmp_path / "o.parquet")
+    assert list(got["status"].iloc[[0, -1]]) == ["1.5", "stuck"]
+
+
+def test_a_read_only_format_is_refused_as_output(tmp_path):
+    with uhp_io.example_log() as path, pytest.raises(uhp_io.LogFormatError) as exc:
+        stream.estimate_file(nominal(), path, tmp_path / "o.tdms")
+    assert (
+        str(exc.value) == f"{tmp_path / 'o.tdms'}: cannot write TDMS (write .csv, .parquet or .mat)"
+    )
+    assert not (tmp_path / "o.tdms").exists()

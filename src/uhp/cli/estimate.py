@@ -7,7 +7,7 @@ import argparse
 from pathlib import Path
 
 from ..logs import formats
-from ..logs.logmap import GAP_TOLERANCE, LogMap
+from ..logs.logmap import GAP_TOLERANCE, LogMap, map_tables
 from ..model.flags import Flag
 from ..model.params import ParameterError, Params
 from .common import (
@@ -237,8 +237,8 @@ def add_parser(verbs: argparse._SubParsersAction) -> None:
     )
     est.add_argument(
         "--map", type=Path, metavar="MAP.toml",
-        help="the log's column names and units (TOML: [columns], [units], [scale], [offset], "
-        "[tdms], [encoder], [motor]; docs/logs.md)",
+        help="the log's column names and units (TOML: "
+        f"{', '.join(f'[{t}]' for t in map_tables())}; docs/logs.md)",
     )  # fmt: skip
     est.add_argument(
         "--gap-tolerance", type=fraction, default=GAP_TOLERANCE, metavar="R",

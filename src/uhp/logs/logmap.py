@@ -54,6 +54,7 @@ __all__ = [
     "default_converter",
     "load_map",
     "map_from_dict",
+    "map_tables",
 ]
 
 
@@ -82,7 +83,7 @@ _COLUMN_TABLES = ("columns", "units", "scale", "offset", "sign")
 _DEVICE_TABLES = ("encoder", "motor")
 
 
-def _tables() -> tuple[str, ...]:
+def map_tables() -> tuple[str, ...]:
     """A map's tables: the columns', then one per registered format with options (``tdms``),
     then the devices'."""
     options = tuple(f.name for f in formats.formats() if f.has_options)
@@ -201,7 +202,7 @@ def map_from_dict(data: Mapping[str, Any], source: str = "map") -> LogMap:
         a missing ``[scale]`` for V or codes, a missing ``counts_per_rev`` for counts, two
         spec names mapped to one column, a sign other than +-1.
     """
-    tables = _tables()
+    tables = map_tables()
     for key in data:
         if key not in tables:
             raise MapError(f"{source}: unknown table [{key}] (expected {', '.join(tables)})")
