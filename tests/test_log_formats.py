@@ -117,6 +117,14 @@ def test_a_new_format_takes_its_options_from_the_map(tsv, example, tmp_path, cap
         map_from_dict({"tsv": {"sep": ";"}}, "m.toml")
 
 
+def test_uhp_simulate_writes_a_new_format(tsv, tmp_path, capsys):
+    out = tmp_path / "s.tsv"
+    assert main(["simulate", "whole", "--duration", "0.05", "--out", str(out)]) == 0
+    assert "(50 rows)" in capsys.readouterr().out
+    log = uhp_io.read_log(out)
+    assert len(log) == 50 and {"t", "q_m1", "true_P_Cn_x"} <= set(log.columns)
+
+
 def test_the_command_line_lists_a_new_format(tsv, tmp_path, capsys):
     for verb, words in (
         ("estimate", "(.csv/.parquet/.tdms/.mat/.tsv)"),
