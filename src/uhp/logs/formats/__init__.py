@@ -33,7 +33,9 @@ from .base import (
 __all__ = [
     "FORMATS",
     "SHIPPED",
+    "WRITABLE",
     "ChunkWriter",
+    "Format",
     "LogFormat",
     "LogFormatError",
     "NeedsWhole",
@@ -55,6 +57,9 @@ __all__ = [
 #: The shipped formats' modules in this package (each has a ``FORMAT``), in the order the
 #: messages list them.  A new shipped format: its module, and its name here.
 SHIPPED: tuple[str, ...] = ("csv", "parquet", "tdms", "mat")
+
+#: A format's name (``"csv"``), as :func:`log_format` gives it.
+Format = str
 
 _BY_NAME: dict[str, LogFormat] = {}
 #: Format name by file extension (lower case), of every registered format; kept up to date
@@ -170,6 +175,14 @@ def extension_list(*, writable: bool = False, sep: str | None = None, every: boo
     if sep is not None or len(exts) < 2:
         return (sep or ", ").join(exts)
     return f"{', '.join(exts[:-1])} or {exts[-1]}"
+
+
+def __getattr__(name: str) -> object:
+    # WRITABLE, the names of the writable formats (uhp 0.1's constant), computed when asked
+    # so that it names the formats registered since.
+    if name == "WRITABLE":
+        return tuple(f.name for f in writable())
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 for _module in SHIPPED:
