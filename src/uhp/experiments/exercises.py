@@ -44,6 +44,7 @@ from ..twin.users import (
     passive_user,
     rigid_contact_user,
 )
+from .report_page import markdown_table
 
 __all__ = [
     "DT",
@@ -531,17 +532,23 @@ def table(runs: Iterable[ExerciseRun]) -> pd.DataFrame:
                                        "value", "unit"])  # fmt: skip
 
 
-def table_markdown(tab: pd.DataFrame) -> str:
-    """The comparison table: one row per exercise, law, fault and metric, one column per
-    feedback (CONTROL.md §5's headline comparison)."""
+def comparison(tab: pd.DataFrame) -> tuple[list[str], list[list[object]]]:
+    """The comparison table's header and rows: one row per exercise, law, fault and metric,
+    one column per feedback (CONTROL.md §5's headline comparison); NaN where a feedback has no
+    value."""
     keys = ["exercise", "law", "fault", "metric", "unit"]
     cols = [f for f in FEEDBACKS if f in set(tab["feedback"])]
-    lines = ["| " + " | ".join(keys + cols) + " |", "|" + "---|" * (len(keys) + len(cols))]
+    rows: list[list[object]] = []
     for key, group in tab.groupby(keys, sort=False):
         by = dict(zip(group["feedback"], group["value"], strict=True))
-        vals = ["n/a" if pd.isna(by.get(c, np.nan)) else f"{by[c]:.3g}" for c in cols]
-        lines.append("| " + " | ".join([*map(str, key), *vals]) + " |")
-    return "\n".join(lines)
+        rows.append([*map(str, key), *(float(by.get(c, np.nan)) for c in cols)])
+    return keys + cols, rows
+
+
+def table_markdown(tab: pd.DataFrame) -> str:
+    """The comparison table (:func:`comparison`) in Markdown, ``n/a`` where there is no
+    value."""
+    return markdown_table(*comparison(tab), missing="n/a")
 
 
 def write_control(runs: list[ExerciseRun], out_dir, meta: dict[str, object]) -> dict[str, object]:

@@ -9,21 +9,22 @@ import it): the per-seed table, :func:`uhp.experiments.study.summarise`,
 * ``sensitivity``: per metric with a target (against the truth), the deviations that explain
   most of its variance across the seeds.
 
-Figures are made without :mod:`matplotlib.pyplot` and saved as PNG and SVG.
+Figures are made without :mod:`matplotlib.pyplot` and saved as PNG and SVG; the page is a
+:class:`uhp.experiments.report_page.Page` (the reports' one builder).
 """
 
 from __future__ import annotations
 
-import html
 import math
 from collections.abc import Mapping
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 import pandas as pd
 from matplotlib.figure import Figure
 
-from .validation_report import CSS
+from .report_page import Cell, Num, Page, markdown_table, panel_grid, write_atomic
 
 __all__ = ["FIGURES", "figures", "summary_markdown", "write_study_report"]
 
@@ -36,52 +37,62 @@ FIGURES: dict[str, str] = {
     "explained by one deviation (least squares on the standardised deviation and its "
     "magnitude): the eight largest per metric.",
 }
-DPI = 110
 TOP = 3  #: sensitivities listed per metric in the summary
 BARS = 8  #: deviations per panel of the sensitivity figure
+AGAINST = ("reference", "truth")  #: the errors' references, as in the per-seed table
+_STYLE = {"reference": {"color": "C1"}, "truth": {"color": "k"}}
 
 
 def _scale(unit: str) -> float:
     return 1e3 if unit == "mm" else 1.0
 
 
-def _panel_grid(n: int, cols: int, width: float, height: float) -> tuple[Figure, list]:
-    rows = max(1, math.ceil(n / cols))
-    fig = Figure(figsize=(width, height * rows), dpi=DPI, layout="constrained")
-    axes = fig.subplots(rows, cols, squeeze=False).ravel()
-    for ax in axes[n:]:
-        ax.set_visible(False)
-    return fig, list(axes[:n])
+class _Panel(NamedTuple):
+    """One histogram panel: its metric, unit, target [unit] and values [unit] per reference."""
+
+    experiment: str
+    metric: str
+    unit: str
+    goal: float
+    values: dict[str, np.ndarray]
 
 
-def _histograms(table: pd.DataFrame, summary: pd.DataFrame) -> Figure:
-    keys = list(dict.fromkeys(zip(summary["experiment"], summary["metric"], strict=True)))
-    fig, axes = _panel_grid(len(keys), 4, 12.0, 2.4)
-    for ax, (experiment, metric) in zip(axes, keys, strict=True):
+def _histogram_panels(table: pd.DataFrame, summary: pd.DataFrame) -> list[_Panel]:
+    """A panel per metric of ``summary`` with a finite value in ``table`` (no empty panel)."""
+    panels = []
+    for experiment, metric in dict.fromkeys(zip(summary["experiment"], summary["metric"],
+                                                strict=True)):  # fmt: skip
         rows = summary[(summary["experiment"] == experiment) & (summary["metric"] == metric)]
         unit, goal = rows["unit"].iloc[0], float(rows["target"].iloc[0])
-        for against, style in (("reference", {"color": "C1"}), ("truth", {"color": "k"})):
+        values = {}
+        for against in AGAINST:
             col = f"{experiment}.{metric}.{against}"
-            if col not in table:
-                continue
-            v = table[col].to_numpy(dtype=float)
-            v = v[np.isfinite(v)] * _scale(unit)
-            if v.size:
-                ax.hist(v, bins=20, histtype="step", label=f"vs {against}", **style)
-        if math.isfinite(goal):
-            ax.axvline(goal, color="C3", lw=0.9, alpha=0.7, label="paper / target")
-        ax.set_title(f"{experiment}: {metric}", fontsize=9)
-        ax.set_xlabel(unit, fontsize=8)
+            v = table[col].to_numpy(dtype=float) if col in table else np.empty(0)
+            if np.isfinite(v).any():
+                values[against] = v[np.isfinite(v)] * _scale(unit)
+        if values:
+            panels.append(_Panel(experiment, metric, unit, goal, values))
+    return panels
+
+
+def _histograms(panels: list[_Panel], n_robots: int) -> Figure:
+    fig, axes = panel_grid(len(panels), 4, 12.0, 2.4)
+    for ax, panel in zip(axes, panels, strict=True):
+        for against, v in panel.values.items():
+            ax.hist(v, bins=20, histtype="step", label=f"vs {against}", **_STYLE[against])
+        if math.isfinite(panel.goal):
+            ax.axvline(panel.goal, color="C3", lw=0.9, alpha=0.7, label="paper / target")
+        ax.set_title(f"{panel.experiment}: {panel.metric}", fontsize=9)
+        ax.set_xlabel(panel.unit, fontsize=8)
         ax.tick_params(labelsize=7)
         ax.grid(alpha=0.3)
-    if axes:
-        axes[0].legend(fontsize=7)
-    fig.suptitle(f"uhp study: errors over {len(table)} truth robots")
+    axes[0].legend(fontsize=7)
+    fig.suptitle(f"uhp study: errors over {n_robots} truth robots")
     return fig
 
 
 def _sensitivity_figure(sens: pd.DataFrame, metrics: list[str]) -> Figure:
-    fig, axes = _panel_grid(len(metrics), 2, 12.0, 2.6)
+    fig, axes = panel_grid(len(metrics), 2, 12.0, 2.6)
     for ax, metric in zip(axes, metrics, strict=True):
         rows = sens[sens["metric"] == metric].nsmallest(BARS, "rank")[::-1]
         colours = ["C0" if abs(s) >= abs(m) else "C2"
@@ -97,9 +108,12 @@ def _sensitivity_figure(sens: pd.DataFrame, metrics: list[str]) -> Figure:
 
 
 def figures(table: pd.DataFrame, summary: pd.DataFrame, sens: pd.DataFrame) -> dict[str, Figure]:
-    """The study's figures (:data:`FIGURES`), by name; the sensitivity figure only if ``sens``
-    has rows."""
-    out = {"histograms": _histograms(table, summary)}
+    """The study's figures (:data:`FIGURES`), by name: the histograms of the metrics with a
+    finite value, the sensitivity figure if ``sens`` has rows (none without data)."""
+    out = {}
+    panels = _histogram_panels(table, summary)
+    if panels:
+        out["histograms"] = _histograms(panels, len(table))
     with_target = summary[np.isfinite(summary["target"]) & (summary["against"] == "truth")]
     metrics = [f"{r.experiment}.{r.metric}.truth" for r in with_target.itertuples()]
     metrics = [m for m in metrics if (sens["metric"] == m).any()]
@@ -112,17 +126,11 @@ def figures(table: pd.DataFrame, summary: pd.DataFrame, sens: pd.DataFrame) -> d
 # tables as text
 
 
-def _g(x: float, unit: str = "") -> str:
-    if not math.isfinite(x):
-        return "–"
-    return f"{x:.3g} {unit}".strip()
-
-
 def _pct(x: float) -> str:
     return "–" if not math.isfinite(x) else f"{100 * x:.0f} %"
 
 
-def _paper_rows(summary: pd.DataFrame) -> list[list[str]]:
+def _paper_rows(summary: pd.DataFrame) -> list[list[Cell]]:
     rows = []
     goal = summary[np.isfinite(summary["target"])]
     for (experiment, _), g in goal.groupby(["experiment", "metric"], sort=False):
@@ -134,9 +142,10 @@ def _paper_rows(summary: pd.DataFrame) -> list[list[str]]:
         )
         u = first["unit"]
         rows.append(
-            [experiment, first["quantity"], _g(first["target"], u), _g(ref["median"], u),
-             _g(ref["p95"], u), _g(ref["worst"], u), _pct(ref["pass_rate"]),
-             _g(tru["median"], u), _g(tru["p95"], u), _g(tru["worst"], u), _pct(tru["pass_rate"])]
+            [experiment, first["quantity"], Num(first["target"], u), Num(ref["median"], u),
+             Num(ref["p95"], u), Num(ref["worst"], u), _pct(ref["pass_rate"]),
+             Num(tru["median"], u), Num(tru["p95"], u), Num(tru["worst"], u),
+             _pct(tru["pass_rate"])]
         )  # fmt: skip
     return rows
 
@@ -151,10 +160,10 @@ OAT_HEAD = ["metric", "deviation", "one-at-a-time +band", "fit +band (95 % CI)",
             "one-at-a-time -band", "fit -band (95 % CI)"]  # fmt: skip
 
 
-def _all_rows(summary: pd.DataFrame) -> list[list[str]]:
+def _all_rows(summary: pd.DataFrame) -> list[list[Cell]]:
     return [
-        [r.experiment, r.metric, r.against, str(r.n), _g(r.median, r.unit), _g(r.p95, r.unit),
-         _g(r.worst, r.unit)]
+        [r.experiment, r.metric, r.against, int(r.n), Num(r.median, r.unit), Num(r.p95, r.unit),
+         Num(r.worst, r.unit)]
         for r in summary.itertuples()
     ]  # fmt: skip
 
@@ -163,7 +172,7 @@ def _ci(v: float, lo: float, hi: float) -> str:
     return f"{v:+.3g} [{lo:+.3g}, {hi:+.3g}]"
 
 
-def _sens_rows(sens: pd.DataFrame, metrics: list[str]) -> list[list[str]]:
+def _sens_rows(sens: pd.DataFrame, metrics: list[str]) -> list[list[Cell]]:
     rows = []
     for metric in metrics:
         for r in sens[sens["metric"] == metric].nsmallest(TOP, "rank").itertuples():
@@ -176,7 +185,7 @@ def _sens_rows(sens: pd.DataFrame, metrics: list[str]) -> list[list[str]]:
     return rows
 
 
-def _oat_rows(oat: pd.DataFrame) -> list[list[str]]:
+def _oat_rows(oat: pd.DataFrame) -> list[list[Cell]]:
     def pm(v: float, ci: float) -> str:
         return f"{v:+.3g} ± {ci:.2g}"
 
@@ -187,19 +196,13 @@ def _oat_rows(oat: pd.DataFrame) -> list[list[str]]:
     ]  # fmt: skip
 
 
-def _md_table(head: list[str], rows: list[list[str]]) -> str:
-    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
-    lines += ["| " + " | ".join(r) + " |" for r in rows]
-    return "\n".join(lines)
-
-
 def _sens_metrics(summary: pd.DataFrame, sens: pd.DataFrame) -> list[str]:
     goal = summary[np.isfinite(summary["target"])]
     names = [f"{r.experiment}.{r.metric}.{r.against}" for r in goal.itertuples()]
     return [m for m in names if (sens["metric"] == m).any()]
 
 
-def _failure_rows(failures: Mapping[int, str]) -> list[list[str]]:
+def _failure_rows(failures: Mapping[int, str]) -> list[list[Cell]]:
     return [[str(seed), error] for seed, error in sorted(failures.items())]
 
 
@@ -212,13 +215,17 @@ def summary_markdown(
 ) -> str:
     """``summary.md``: the run, the paper's rows with pass rates, every metric, the top
     sensitivities, the one-at-a-time check and the failed seeds with their errors."""
-    parts = ["# uhp study", "", _md_table(["", ""], [[str(k), str(v)] for k, v in meta.items()])]
+    parts = [
+        "# uhp study",
+        "",
+        markdown_table(["", ""], [[str(k), str(v)] for k, v in meta.items()]),
+    ]
     parts += [
         "", "## The paper's rows and the further targets", "",
         "Pass rate: the fraction of the seeds done whose error is below the paper's figure "
         "(the target for the rows not in the paper). Positions in mm, forces in N.", "",
-        _md_table(PAPER_HEAD, _paper_rows(summary)),
-        "", "## Every metric", "", _md_table(ALL_HEAD, _all_rows(summary)),
+        markdown_table(PAPER_HEAD, _paper_rows(summary)),
+        "", "## Every metric", "", markdown_table(ALL_HEAD, _all_rows(summary)),
     ]  # fmt: skip
     metrics = _sens_metrics(summary, sens)
     if metrics:
@@ -230,80 +237,71 @@ def summary_markdown(
             "per standard deviation, SI units (m, N). \"a (= b)\": the draws of a and b are "
             "proportional over the seeds, so the fit cannot tell their effects apart (the "
             "one-at-a-time check can, for a robot deviation).", "",
-            _md_table(SENS_HEAD, _sens_rows(sens, metrics)),
+            markdown_table(SENS_HEAD, _sens_rows(sens, metrics)),
         ]  # fmt: skip
     if len(oat):
         parts += [
             "", "## One-at-a-time check of the top robot deviations", "",
             "The change of the metric (SI units) from the nominal robot to the robot with only "
             "that deviation, at the edges of its band, against the sensitivity fit's.", "",
-            _md_table(OAT_HEAD, _oat_rows(oat)),
+            markdown_table(OAT_HEAD, _oat_rows(oat)),
         ]  # fmt: skip
     parts += ["", "## Failed seeds", ""]
     if failures:
-        parts.append(_md_table(["seed", "error"], _failure_rows(failures)))
+        parts.append(markdown_table(["seed", "error"], _failure_rows(failures)))
     else:
         parts.append("None.")
     return "\n".join(parts) + "\n"
 
 
-def _e(x: object) -> str:
-    return html.escape(str(x), quote=True)
-
-
-def _html_table(head: list[str], rows: list[list[str]]) -> str:
-    out = ["<tr>" + "".join(f"<th>{_e(h)}</th>" for h in head) + "</tr>"]
-    out += ["<tr>" + "".join(f"<td>{_e(c)}</td>" for c in r) + "</tr>" for r in rows]
-    return "<table>\n" + "\n".join(out) + "\n</table>"
-
-
-def _study_html(
+def _study_page(
+    out: Path,
+    figs: Mapping[str, Figure],
     summary: pd.DataFrame,
     sens: pd.DataFrame,
     oat: pd.DataFrame,
     failures: Mapping[int, str],
     meta: Mapping[str, object],
-    links: Mapping[str, tuple[str, str]],
-) -> str:
-    figs = [
-        f'<figure id="{_e(name)}"><a href="{_e(svg)}"><img src="{_e(png)}" alt="{_e(name)}">'
-        f"</a><figcaption><b>{_e(name)}</b>: {_e(FIGURES[name])} "
-        f'(<a href="{_e(svg)}">SVG</a>)</figcaption></figure>'
-        for name, (png, svg) in links.items()
-    ]
-    metrics = _sens_metrics(summary, sens)
-    fail = _html_table(["seed", "error"], _failure_rows(failures)) if failures else "<p>None.</p>"
-    oat_html = _html_table(OAT_HEAD, _oat_rows(oat)) if len(oat) else "<p>Not run.</p>"
-    return f"""<!DOCTYPE html>
-<html lang="en">
-<head>
-<meta charset="utf-8">
-<title>uhp study</title>
-<style>{CSS}</style>
-</head>
-<body>
-<h1>uhp study: the paper's experiments over the truth robots the tolerances allow</h1>
-{_html_table(["", ""], [[str(k), str(v)] for k, v in meta.items()])}
-<h2>The paper's rows and the further targets</h2>
-<p>Pass rate: the fraction of the seeds done whose error is below the paper's figure (the
-target for the rows not in the paper). Positions in mm, forces in N.</p>
-{_html_table(PAPER_HEAD, _paper_rows(summary))}
-<h2>Figures</h2>
-{chr(10).join(figs)}
-<h2>Sensitivities</h2>
-<p class="note">Each deviation fitted on its own: least squares of the metric on the
-standardised deviation and on its standardised magnitude, 95 % confidence intervals, SI units
-per standard deviation.</p>
-{_html_table(SENS_HEAD, _sens_rows(sens, metrics))}
-<h2>One-at-a-time check</h2>
-{oat_html}
-<h2>Every metric</h2>
-{_html_table(ALL_HEAD, _all_rows(summary))}
-<h2>Failed seeds</h2>
-{fail}
-</body>
-</html>
-"""
+) -> Page:
+    page = Page(out, "uhp study")
+    page.heading("uhp study: the paper's experiments over the truth robots the tolerances allow", 1)
+    page.fields(meta)
+    page.heading("The paper's rows and the further targets")
+    page.paragraph(
+        "Pass rate: the fraction of the seeds done whose error is below the paper's figure (the "
+        "target for the rows not in the paper). Positions in mm, forces in N."
+    )
+    page.table(PAPER_HEAD, _paper_rows(summary))
+    page.heading("Figures")
+    for name, fig in figs.items():
+        page.figure(name, fig, FIGURES[name])
+    if not figs:
+        page.paragraph("None: no seed has a finite metric.")
+    page.heading("Sensitivities")
+    sens_rows = _sens_rows(sens, _sens_metrics(summary, sens))
+    if sens_rows:
+        page.paragraph(
+            "Each deviation fitted on its own: least squares of the metric on the standardised "
+            "deviation and on its standardised magnitude, 95 % confidence intervals, SI units "
+            "per standard deviation.",
+            note=True,
+        )
+        page.table(SENS_HEAD, sens_rows)
+    else:
+        page.paragraph("None: too few seeds done for the fits.")
+    page.heading("One-at-a-time check")
+    if len(oat):
+        page.table(OAT_HEAD, _oat_rows(oat))
+    else:
+        page.paragraph("Not run.")
+    page.heading("Every metric")
+    page.table(ALL_HEAD, _all_rows(summary))
+    page.heading("Failed seeds")
+    if failures:
+        page.table(["seed", "error"], _failure_rows(failures))
+    else:
+        page.paragraph("None.")
+    return page
 
 
 def write_study_report(
@@ -323,22 +321,12 @@ def write_study_report(
         ``"summary_md"``, ``"html"`` and ``"<figure>.<png|svg>"``.
     """
     out = Path(out_dir)
-    (out / "figures").mkdir(parents=True, exist_ok=True)
-    paths: dict[str, Path] = {"summary_md": out / "summary.md"}
-    paths["summary_md"].write_text(
-        summary_markdown(summary, sens, oat, failures, meta), encoding="utf-8"
-    )
-    links: dict[str, tuple[str, str]] = {}
-    if len(table):
-        for name, fig in figures(table, summary, sens).items():
-            for fmt in ("png", "svg"):
-                path = out / "figures" / f"{name}.{fmt}"
-                metadata = {"Date": None} if fmt == "svg" else {"Software": None}
-                fig.savefig(path, format=fmt, metadata=metadata)
-                paths[f"{name}.{fmt}"] = path
-            links[name] = (f"figures/{name}.png", f"figures/{name}.svg")
-    paths["html"] = out / "study.html"
-    paths["html"].write_text(
-        _study_html(summary, sens, oat, failures, meta, links), encoding="utf-8"
-    )
-    return paths
+    out.mkdir(parents=True, exist_ok=True)
+    paths: dict[str, Path] = {
+        "summary_md": write_atomic(out / "summary.md",
+                                   summary_markdown(summary, sens, oat, failures, meta)),
+    }  # fmt: skip
+    figs = figures(table, summary, sens) if len(table) else {}
+    page = _study_page(out, figs, summary, sens, oat, failures, meta)
+    page.write("study.html")
+    return {**paths, **page.paths}

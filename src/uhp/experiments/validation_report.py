@@ -19,7 +19,8 @@ the full log (the figures draw the same series: :func:`uhp.experiments.validatio
 this module imports :mod:`uhp.experiments.validation`, never the other way round); only the plotted
 lines are thinned to at most :data:`MAX_PLOT_POINTS` points.
 The metric values in the titles are those of the results.  :func:`write_report` saves the
-figures as PNG and SVG and writes a self-contained HTML page with the validation table.
+figures as PNG and SVG and writes a self-contained HTML page with the validation table, through
+:class:`uhp.experiments.report_page.Page` (the pages' one builder).
 
 Figures are :class:`matplotlib.figure.Figure` objects made without :mod:`matplotlib.pyplot`,
 so nothing needs a display (they render with the Agg and SVG backends).
@@ -27,7 +28,6 @@ so nothing needs a display (they render with the Agg and SVG backends).
 
 from __future__ import annotations
 
-import html
 import math
 from collections.abc import Mapping, Sequence
 from pathlib import Path
@@ -40,6 +40,7 @@ from matplotlib.figure import Figure
 
 from ..model.params import Params
 from ..twin.scenarios import EXPERIMENTS
+from .report_page import Num, Page, new_figure, number
 from .validation import (
     EXTRA,
     PAPER,
@@ -49,7 +50,7 @@ from .validation import (
     spring_series,
 )
 
-__all__ = ["CSS", "FIGURES", "MAX_PLOT_POINTS", "figures", "write_report"]
+__all__ = ["FIGURES", "MAX_PLOT_POINTS", "figures", "write_report"]
 
 #: Figure names and what they show (the HTML captions), in report order.
 FIGURES: dict[str, str] = {
@@ -75,7 +76,6 @@ FIG_WIDTH = 11.0  # in
 PANEL_HEIGHT = 2.3  # in, per row of panels
 TITLE_HEIGHT = 0.6  # in, for the three-line title
 CONTACT_COLUMN_WIDTH = FIG_WIDTH / 1.5  # in, per experiment in the contact-force figure
-DPI = 110  # PNG resolution: about 1200 px wide
 XYZ = ("x", "y", "z")
 
 # One look for each source of a signal, in every figure.
@@ -125,10 +125,6 @@ def _envelope(t: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return t[idx], y[idx]
 
 
-def _fmt(value: float, unit: str) -> str:
-    return "–" if not np.isfinite(value) else f"{value:.3g} {unit}"
-
-
 def _metric_text(result: ExperimentResult, quantity: str, reference: str) -> str:
     """``"vs <reference>: mean …, max … (paper: …)\\nvs truth: mean …, max …"``."""
     m = result.metrics
@@ -137,12 +133,12 @@ def _metric_text(result: ExperimentResult, quantity: str, reference: str) -> str
     for against, label in (("reference", f"vs {reference}"), ("truth", "vs truth")):
         mean = m[f"{quantity}.mean"][against] * scale
         mx = m[f"{quantity}.max"][against] * scale
-        parts.append(f"{label}: mean {_fmt(mean, unit)}, max {_fmt(mx, unit)}")
+        parts.append(f"{label}: mean {number(mean, unit)}, max {number(mx, unit)}")
     paper = []
     for stat in ("mean", "max"):
         key = f"{result.name}.{quantity}.{stat}"
         if key in PAPER:
-            paper.append(f"{stat} < {_fmt(PAPER[key][1] * scale, unit)}")
+            paper.append(f"{stat} < {number(PAPER[key][1] * scale, unit)}")
     if paper:
         parts[0] += f" (paper: {', '.join(paper)})"
     return "\n".join(parts)
@@ -192,9 +188,7 @@ def _stacked(
 ) -> Figure:
     """Signal panels over one error panel, sharing the time axis."""
     n = len(panels) + 1
-    fig = Figure(
-        figsize=(FIG_WIDTH, PANEL_HEIGHT * n + TITLE_HEIGHT), layout="constrained", dpi=DPI
-    )
+    fig = new_figure(FIG_WIDTH, PANEL_HEIGHT * n + TITLE_HEIGHT)
     axes = fig.subplots(n, 1, sharex=True)
     for ax, (ylabel, traces) in zip(axes[:-1], panels, strict=True):
         _draw(ax, t, traces, ylabel)
@@ -287,11 +281,7 @@ def _drive_figure(p: Params, result: ExperimentResult, truth: Params | None) -> 
 
 def _contact_figure(p: Params, results: Mapping[str, ExperimentResult]) -> Figure:
     names = [n for n in ("pantograph", "whole") if n in results]
-    fig = Figure(
-        figsize=(CONTACT_COLUMN_WIDTH * max(1, len(names)), 3 * PANEL_HEIGHT + TITLE_HEIGHT),
-        layout="constrained",
-        dpi=DPI,
-    )
+    fig = new_figure(CONTACT_COLUMN_WIDTH * max(1, len(names)), 3 * PANEL_HEIGHT + TITLE_HEIGHT)
     axes = fig.subplots(3, len(names), sharex="col", squeeze=False)
     for col, name in enumerate(names):
         r = results[name]
@@ -369,24 +359,8 @@ def figures(
 # ---------------------------------------------------------------------------------------------
 # HTML
 
-#: The stylesheet of the HTML pages (the validation report, the study page).
-CSS = """
-body { font-family: sans-serif; max-width: 72em; margin: 1em auto; padding: 0 1em;
-       color: #222; line-height: 1.4; }
-table { border-collapse: collapse; margin: 0.5em 0 1em; }
-th, td { border: 1px solid #bbb; padding: 0.25em 0.6em; text-align: left; }
-th { background: #eee; }
-td.num { text-align: right; font-variant-numeric: tabular-nums; }
-tr.fail td { background: #fde0dc; font-weight: bold; }
-figure { margin: 1.5em 0; }
-figure img { max-width: 100%; border: 1px solid #ddd; }
-figcaption { font-size: 0.9em; color: #444; }
-.note { font-size: 0.9em; color: #444; }
-"""
-
-
-def _e(x: object) -> str:
-    return html.escape(str(x), quote=True)
+TABLE_HEAD = ["experiment", "quantity", "paper", "uhp vs reference sensor", "uhp vs truth",
+              "beats paper"]  # fmt: skip
 
 
 def _verdict(value: object) -> bool | None:
@@ -394,34 +368,8 @@ def _verdict(value: object) -> bool | None:
     return None if value is None or pd.isna(value) else bool(value)
 
 
-def _table_html(table: pd.DataFrame) -> str:
-    head = (
-        "<tr><th>experiment</th><th>quantity</th><th>paper</th>"
-        "<th>uhp vs reference sensor</th><th>uhp vs truth</th><th>beats paper</th></tr>"
-    )
-    rows = [head]
-    for r in table.itertuples():
-        ok = _verdict(r.beats_paper)
-        verdict = "–" if ok is None else ("yes" if ok else "no")
-        cls = ' class="fail"' if ok is False else ""
-        rows.append(
-            f"<tr{cls}><td>{_e(r.experiment)}</td><td>{_e(r.quantity)}</td>"
-            f'<td class="num">{_e(_fmt(r.paper, r.unit))}</td>'
-            f'<td class="num">{_e(_fmt(r.uhp_reference, r.unit))}</td>'
-            f'<td class="num">{_e(_fmt(r.uhp_truth, r.unit))}</td><td>{verdict}</td></tr>'
-        )
-    return "<table>\n" + "\n".join(rows) + "\n</table>"
-
-
-def _meta_html(meta: Mapping[str, object]) -> str:
-    rows = [f"<tr><th>{_e(k)}</th><td>{_e(v)}</td></tr>" for k, v in meta.items()]
-    return "<table>\n" + "\n".join(rows) + "\n</table>"
-
-
-def _report_html(
-    table: pd.DataFrame, figure_files: Mapping[str, tuple[str, str]], meta: Mapping[str, object]
-) -> str:
-    names = [n for n in EXPERIMENTS if n in set(table["experiment"])] if len(table) else []
+def _summary(table: pd.DataFrame) -> str:
+    """How many of the paper's results and of the further targets are beaten."""
     extra = {what for what, _, _ in EXTRA.values()}
     verdicts = [(_verdict(r.beats_paper), r.quantity in extra) for r in table.itertuples()]
     paper = [ok for ok, is_extra in verdicts if ok is not None and not is_extra]
@@ -430,44 +378,17 @@ def _report_html(
     if targets:
         summary += f", {sum(targets)} of {len(targets)} further targets met"
     n_fail = len(paper) + len(targets) - sum(paper) - sum(targets)
-    summary += f"; {n_fail} not (highlighted)." if n_fail else "."
-    figs = []
-    for name, (png, svg) in figure_files.items():
-        figs.append(
-            f'<figure id="{_e(name)}"><a href="{_e(svg)}"><img src="{_e(png)}" '
-            f'alt="{_e(name)}"></a><figcaption><b>{_e(name)}</b>: {_e(FIGURES[name])} '
-            f'(<a href="{_e(svg)}">SVG</a>)</figcaption></figure>'
-        )
-    return f"""<!DOCTYPE html>
-<html lang="en">
-<head>
-<meta charset="utf-8">
-<title>uhp validation report</title>
-<style>{CSS}</style>
-</head>
-<body>
-<h1>uhp validation: the paper's four experiments on the digital twin</h1>
-<p>Experiments: {_e(", ".join(names))}. The truth robot differs from the parameter set by the
-spec's seeded tolerances; its signals pass through the simulated sensors and are estimated with
-the parameter set. Every quantity is measured twice: against the simulated reference sensor
-(inclinometer, force sensor, potentiometers: the paper's protocol, comparable with the paper's
-numbers) and against the truth, which only the twin knows. The paper's figures are from its
-Section 5 (Figs 15-19).</p>
-<h2>Run</h2>
-{_meta_html(meta)}
-<h2>Validation table</h2>
-<p>{_e(summary)} Positions in mm, forces in N; "beats paper" compares uhp against the reference
-sensor with the paper's figure.</p>
-{_table_html(table)}
-<p class="note">Rows marked "–" have no target in the paper. Highlighted rows do not beat the
-paper.</p>
-<h2>Figures</h2>
-<p class="note">Time in s, positions in mm, forces in N. The plotted lines are thinned to at
-most {MAX_PLOT_POINTS} points; every error and metric is computed on the full log.</p>
-{chr(10).join(figs)}
-</body>
-</html>
-"""
+    return summary + (f"; {n_fail} not (highlighted)." if n_fail else ".")
+
+
+def _validation_table(page: Page, table: pd.DataFrame) -> None:
+    rows, classes = [], []
+    for r in table.itertuples():
+        ok = _verdict(r.beats_paper)
+        rows.append([r.experiment, r.quantity, Num(r.paper, r.unit), Num(r.uhp_reference, r.unit),
+                     Num(r.uhp_truth, r.unit), ok])  # fmt: skip
+        classes.append("fail" if ok is False else None)
+    page.table(TABLE_HEAD, rows, row_classes=classes)
 
 
 def write_report(
@@ -501,22 +422,38 @@ def write_report(
     dict of str to Path
         ``"html"``: the report; ``"<figure>.png"``, ``"<figure>.svg"``: each figure file.
         The HTML links the PNGs relatively (``figures/<figure>.png``) and uses no scripts or
-        external resources.
+        external resources (:class:`uhp.experiments.report_page.Page`).
     """
-    out_dir = Path(out_dir)
-    fig_dir = out_dir / "figures"
-    fig_dir.mkdir(parents=True, exist_ok=True)
-    paths: dict[str, Path] = {}
-    links: dict[str, tuple[str, str]] = {}
+    names = [n for n in EXPERIMENTS if n in set(table["experiment"])] if len(table) else []
+    page = Page(out_dir, "uhp validation report")
+    page.heading("uhp validation: the paper's four experiments on the digital twin", 1)
+    page.paragraph(
+        f"Experiments: {', '.join(names)}. The truth robot differs from the parameter set by "
+        "the spec's seeded tolerances; its signals pass through the simulated sensors and are "
+        "estimated with the parameter set. Every quantity is measured twice: against the "
+        "simulated reference sensor (inclinometer, force sensor, potentiometers: the paper's "
+        "protocol, comparable with the paper's numbers) and against the truth, which only the "
+        "twin knows. The paper's figures are from its Section 5 (Figs 15-19)."
+    )
+    page.heading("Run")
+    page.fields(meta)
+    page.heading("Validation table")
+    page.paragraph(
+        f'{_summary(table)} Positions in mm, forces in N; "beats paper" compares uhp against '
+        "the reference sensor with the paper's figure."
+    )
+    _validation_table(page, table)
+    page.paragraph(
+        'Rows marked "–" have no target in the paper. Highlighted rows do not beat the paper.',
+        note=True,
+    )
+    page.heading("Figures")
+    page.paragraph(
+        f"Time in s, positions in mm, forces in N. The plotted lines are thinned to at most "
+        f"{MAX_PLOT_POINTS} points; every error and metric is computed on the full log.",
+        note=True,
+    )
     for name, fig in figures(results, p, truth=truth).items():
-        for fmt in ("png", "svg"):
-            path = fig_dir / f"{name}.{fmt}"
-            # no date in the files: the same results write the same bytes
-            metadata = {"Date": None} if fmt == "svg" else {"Software": None}
-            fig.savefig(path, format=fmt, metadata=metadata)
-            paths[f"{name}.{fmt}"] = path
-        links[name] = (f"figures/{name}.png", f"figures/{name}.svg")
-    report = out_dir / "report.html"
-    report.write_text(_report_html(table, links, meta), encoding="utf-8")
-    paths["html"] = report
-    return paths
+        page.figure(name, fig, FIGURES[name])
+    page.write("report.html")
+    return page.paths
