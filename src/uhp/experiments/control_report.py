@@ -32,8 +32,7 @@ FIGURES: dict[str, str] = {
     "true path against the target, per feedback, in the horizontal plane.",
     "forces": "Guidance: the true horizontal handle force against the law's set point, per "
     "feedback.",
-    "felt_force": "Transparency: the horizontal force the leading user feels (true), per "
-    "feedback.",
+    "felt_force": "Transparency: the horizontal force the leading user feels (true), per feedback.",
     "stiffness_sweep": "Coupled stability: peak-to-peak handle motion in the last 5 s after a "
     "force pulse on the rigid contact, against the virtual stiffness K_v; dotted: the "
     "linearised loop's limit, dash-dot: the predicted limit, dashed: the stability threshold.",
