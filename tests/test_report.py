@@ -138,8 +138,10 @@ def test_envelope_keeps_the_extremes_and_bounds_the_points():
 
 
 def test_importing_and_drawing_needs_no_display():
+    """The three reports draw without pyplot (no display, no global figure state)."""
     code = (
-        "import sys; import uhp.experiments.validation_report; "
+        "import sys; import uhp.experiments.validation_report, uhp.experiments.control_report, "
+        "uhp.experiments.study_report; "
         "from matplotlib.figure import Figure; "
         "f = Figure(); f.subplots().plot([0, 1]); import io; f.savefig(io.BytesIO()); "
         "assert 'matplotlib.pyplot' not in sys.modules"
