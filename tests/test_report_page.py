@@ -404,3 +404,29 @@ def test_control_report_in_a_browser(browser, control_page):
 
 def test_study_report_in_a_browser(browser, study_page):
     check_rendered(browser, study_page, set(study_report.FIGURES), 4)
+
+
+def test_study_figures_leave_out_what_has_no_data(tmp_path):
+    """A metric no seed has a value of gets no histogram; one constant over the seeds (its
+    fits' R² undefined) no sensitivity panel (only metrics against the truth get one); the
+    report is written all the same."""
+    seeds = np.arange(SEEDS)
+    table = pd.DataFrame({
+        "seed": seeds,
+        "kinematics.P_Cn.mean.reference": 1e-3 * (1 + seeds % 3),
+        "kinematics.P_Cn.mean.truth": np.full(SEEDS, 5e-4),  # constant: R² is NaN
+        "kinematics.P_Cn.max.reference": np.full(SEEDS, np.nan),  # never computed
+        "kinematics.P_Cn.max.truth": np.full(SEEDS, np.nan),
+        "dev_l3": 1e-4 * (seeds - 2),  # both signs: the fit has a magnitude term
+    })  # fmt: skip
+    summary = study.summarise(table)
+    sens = study.sensitivity(table, {"dev_l3": 1e-3})
+    r2 = dict(zip(sens["metric"], sens["r2"].to_numpy(dtype=float), strict=True))
+    assert np.isfinite(r2["kinematics.P_Cn.mean.reference"])
+    assert np.isnan(r2["kinematics.P_Cn.mean.truth"])
+    figs = study_report.figures(table, summary, sens)
+    assert list(figs) == ["histograms"]
+    assert [ax.get_title() for ax in figs["histograms"].axes] == ["kinematics: P_Cn.mean"]
+    oat = pd.DataFrame(columns=study.OAT_COLUMNS)
+    paths = study_report.write_study_report(tmp_path, table, summary, sens, oat, {}, {})
+    assert set(paths) == {"summary_md", "html", "histograms.png", "histograms.svg"}

@@ -116,7 +116,8 @@ def figures(table: pd.DataFrame, summary: pd.DataFrame, sens: pd.DataFrame) -> d
         out["histograms"] = _histograms(panels, len(table))
     with_target = summary[np.isfinite(summary["target"]) & (summary["against"] == "truth")]
     metrics = [f"{r.experiment}.{r.metric}.truth" for r in with_target.itertuples()]
-    metrics = [m for m in metrics if (sens["metric"] == m).any()]
+    r2 = sens["r2"].to_numpy(dtype=float)  # (an empty table's column is of objects)
+    metrics = [m for m in metrics if np.isfinite(r2[sens["metric"] == m]).any()]
     if metrics:
         out["sensitivity"] = _sensitivity_figure(sens, metrics)
     return out
