@@ -357,6 +357,54 @@ def test_reduced_loop_without_limits_is_the_linear_map():
     assert late < 0.5 * early
 
 
+def _reference_pulse_response(p, K_v, feedback, n_sub=10):
+    """The reduced-order loop stepped in Python with the safety layer's own methods
+    (SafetyLayer.cap_force and limit_torque), the controller's anti-windup and the drum's
+    friction in ``n_sub`` sub-periods: the reference for the compiled loop."""
+    from uhp.control.describing import CRITERION
+    from uhp.control.linear import ARM, N_STATE, SLOTS, loop_matrices, plant_matrices
+
+    L = loop_matrices(p, K_v, feedback)
+    (Phi, Gam, Gam_F), _ = plant_matrices(p, ARM, 1e-3 / n_sub)
+    F_c, c_f = p.motors[0].F_c, p.motors[0].c_f
+    safety, c = SafetyLayer(), CRITERION
+    t = c.start + 1e-3 * np.arange(round((c.end - c.start) / 1e-3))
+    s, x, taus = np.zeros(L.A.shape[1]), [], []
+    for tk in t:
+        s[-1] = c.size if c.at <= tk < c.at + c.length else 0.0  # F_ext, the last input
+        x.append(s[0])
+        i_new, F = L.i_row @ s, L.f_cmd @ s
+        windup = abs(i_new) > safety.limits.force_max
+        if windup:
+            F -= i_new - s[SLOTS["i"]]
+        F_cap, _ = safety.cap_force(np.array([F, 0.0, 0.0]))
+        tau = L.tau_s @ s + L.tau_F * F_cap[0] + F_c * math.tanh(c_f * (L.qd_des @ s))
+        tau = safety.limit_torque(np.array([tau, 0.0]))[0]
+        taus.append(tau)
+        z, zp = L.A @ s + L.b_tau * tau, s[:4].copy()
+        for _ in range(n_sub):  # the plant with the friction's torque
+            zp = Phi @ zp + Gam * (tau - F_c * math.tanh(c_f * zp[3])) + Gam_F * s[-1]
+        z[:4] = zp
+        if windup:
+            z[SLOTS["i"]] = s[SLOTS["i"]]
+        s[:N_STATE] = z
+    return np.array(x), np.array(taus)
+
+
+def test_reduced_loop_has_the_safety_layers_limits():
+    """The compiled reduced-order loop (uhp.control.describing) is the Python loop with the
+    safety layer's own force cap and torque limits, step for step, where the pulse drives it
+    through the peak, the rating and the cap (K_v = 2000 N/m on truth)."""
+    from uhp.control.describing import reduced_pulse_response
+
+    r = reduced_pulse_response(NOMINAL, 2000.0, "truth")
+    x, tau = _reference_pulse_response(NOMINAL, 2000.0, "truth")
+    np.testing.assert_allclose(r.x, x, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(r.tau, tau, rtol=0, atol=1e-9)
+    assert r.capped.any() and np.max(np.abs(r.tau)) == 4.0
+    assert np.any(np.isclose(np.abs(r.tau[r.t > 4.0]), SafetyLimits().tau_rms, atol=1e-12))
+
+
 def test_estimate_noise_is_the_propagated_potentiometer_noise():
     """The online estimator's handle position error at rest (measured) is the potentiometers'
     noise and quantisation through the lever: c (sigma² + step²/12)^½ along x (each drum's

@@ -31,16 +31,18 @@ import math
 from dataclasses import dataclass
 from typing import NamedTuple
 
+import numba
 import numpy as np
 from scipy.linalg import solve_discrete_lyapunov
 
+from .. import _jit_cache  # noqa: F401 (keys Numba's cache on this module's imports)
 from ..estimators.online import COLUMNS, OnlineEstimator
 from ..model import drive
 from ..model import pantograph as pg
 from ..model.params import Params
 from .controller import DEFAULT_SEA
 from .linear import ARM, INPUTS, N_STATE, SLOTS, LoopMatrices, loop_matrices, plant_matrices
-from .safety import SafetyLayer, SafetyLimits
+from .safety import SafetyLimits
 
 __all__ = [
     "CRITERION",
@@ -59,6 +61,7 @@ __all__ = [
 
 _IN = {name: N_STATE + i for i, name in enumerate(INPUTS)}
 _X, _I = SLOTS["x"], SLOTS["i"]
+_F_EXT = _IN["F_ext"]
 
 
 @dataclass(frozen=True)
@@ -141,7 +144,7 @@ class ReducedResponse(NamedTuple):
 class _Friction(NamedTuple):
     """The drum's Coulomb friction ``F_c tanh(c_f q')`` (Eq 19), stepped in ``n`` sub-periods
     of the plant (``Phi, Gam, Gam_F``), and the controller's feedforward of it on the set
-    point's rate (if ``feedforward``)."""
+    point's rate (if ``feedforward``); ``n = 0``: neither."""
 
     F_c: float
     c_f: float
@@ -152,29 +155,65 @@ class _Friction(NamedTuple):
     Gam_F: np.ndarray
 
 
-def _step(L: LoopMatrices, s: np.ndarray, safety: SafetyLayer, fr: _Friction | None):
-    """One period with the safety layer's limits (and the friction): the next states, the
-    torque, capped."""
-    i_new = float(L.i_row @ s)
-    F = float(L.f_cmd @ s)
-    windup = abs(i_new) > safety.limits.force_max  # the integral stops (as the controller's)
-    if windup:
-        F -= i_new - s[_I]
-    F_cap, capped = safety.cap_force(np.array([F, 0.0, 0.0]))
-    tau = float(L.tau_s @ s) + L.tau_F * F_cap[0]
-    if fr is not None and fr.feedforward:
-        tau += fr.F_c * math.tanh(fr.c_f * float(L.qd_des @ s))
-    tau = safety.limit_torque(np.array([tau, 0.0]))[0]
-    z = L.A @ s + L.b_tau * tau
-    if fr is not None:  # the plant again, in sub-periods with the friction's torque
-        zp = s[:4].copy()
-        for _ in range(fr.n):
-            zp = fr.Phi @ zp + fr.Gam * (tau - fr.F_c * math.tanh(fr.c_f * zp[3]))
-            zp += fr.Gam_F * s[_IN["F_ext"]]
-        z[:4] = zp
-    if windup:
-        z[_I] = s[_I]
-    return z, tau, capped
+@numba.njit(cache=True)
+def _limit_torque(tau, prev, sq, sq_sum, k, lim):
+    """:meth:`uhp.control.safety.SafetyLayer.limit_torque` on one drum, step for step (the
+    test checks them equal): the torque ``tau`` [N·m] after the rate limit from ``prev``, the
+    peak and, while the RMS over the ring ``sq`` of squares (``sq_sum`` their sum, ``k`` the
+    period) is above it, the continuous rating; ``lim`` = (force cap, peak, rating, step).
+    Returns the torque and the new sum (``sq`` updated in place)."""
+    v = tau if math.isfinite(tau) else prev
+    v = min(max(v, prev - lim[3]), prev + lim[3])
+    rms = math.sqrt(max(sq_sum, 0.0) / sq.size)
+    cap = lim[2] if rms > lim[2] else lim[1]
+    v = min(max(v, -cap), cap)
+    i = k % sq.size
+    sq_sum += v * v - sq[i]
+    sq[i] = v * v
+    return v, sq_sum
+
+
+@numba.njit(cache=True)
+def _run_loop(A, b_tau, f_cmd, tau_s, tau_F, i_row, qd_des, inputs, lim, window, fr):
+    """The reduced-order loop over the rows of ``inputs`` (the inputs of :data:`INPUTS` per
+    period) from rest: the force loop's integral frozen when it would pass the cap (as the
+    controller's anti-windup), the commanded force capped
+    (:meth:`~uhp.control.safety.SafetyLayer.cap_force`, one axis), the drum torque limited
+    (:func:`_limit_torque`), the plant in ``fr.n`` sub-periods with the drum's friction if
+    ``fr.n`` (and its feedforward).  Returns the handle's position [m], the torque [N·m] and
+    the capped flags per period."""
+    n_s = A.shape[0]
+    n = inputs.shape[0]
+    x, tau_out, capped = np.empty(n), np.empty(n), np.zeros(n, np.bool_)
+    s = np.zeros(A.shape[1])
+    sq, sq_sum, prev = np.zeros(window), 0.0, 0.0
+    F_c, c_f, feedforward, n_sub, Phi, Gam, Gam_F = fr
+    for k in range(n):
+        s[n_s:] = inputs[k]
+        x[k] = s[_X]
+        i_new = i_row @ s
+        F = f_cmd @ s
+        windup = abs(i_new) > lim[0]
+        if windup:
+            F -= i_new - s[_I]
+        if abs(F) > lim[0]:
+            F, capped[k] = math.copysign(lim[0], F), True
+        tau = tau_s @ s + tau_F * F
+        if n_sub > 0 and feedforward:
+            tau += F_c * math.tanh(c_f * (qd_des @ s))
+        tau, sq_sum = _limit_torque(tau, prev, sq, sq_sum, k, lim)
+        prev = tau
+        tau_out[k] = tau
+        z = A @ s + b_tau * tau
+        if n_sub > 0:  # the plant again, in sub-periods with the friction's torque
+            zp = s[:4].copy()
+            for _ in range(n_sub):
+                zp = Phi @ zp + Gam * (tau - F_c * math.tanh(c_f * zp[3])) + Gam_F * s[_F_EXT]
+            z[:4] = zp
+        if windup:
+            z[_I] = s[_I]
+        s[:n_s] = z
+    return x, tau_out, capped
 
 
 def reduced_pulse_response(
@@ -197,24 +236,19 @@ def reduced_pulse_response(
     ``1/c_f``, 0.02 rad/s: the pulse's tail); the sweep's criterion on it."""
     c = criterion
     L = loop_matrices(p, K_v, feedback, dt=dt, **kw)
-    safety = SafetyLayer(limits, dt=dt)
-    fr = None
-    if friction:
-        n_sub = 10  # sub-periods: the friction's slope F_c c_f over I_m is ~1 ms
-        (Phi, Gam, Gam_F), _ = plant_matrices(p, kw.get("arm", ARM), dt / n_sub)
-        sea = kw.get("sea", DEFAULT_SEA)
-        fr = _Friction(
-            p.motors[0].F_c, p.motors[0].c_f, sea.coulomb_feedforward, n_sub, Phi, Gam, Gam_F
-        )
+    lim = limits or SafetyLimits()
+    n_sub = 10 if friction else 0  # sub-periods: the friction's slope F_c c_f / I_m is ~1 ms
+    (Phi, Gam, Gam_F), _ = plant_matrices(p, kw.get("arm", ARM), dt / max(n_sub, 1))
+    sea = kw.get("sea", DEFAULT_SEA)
+    fr = _Friction(p.motors[0].F_c, p.motors[0].c_f, sea.coulomb_feedforward, n_sub,
+                   *(np.ascontiguousarray(a) for a in (Phi, Gam, Gam_F)))  # fmt: skip
     t = c.start + dt * np.arange(round((c.end - c.start) / dt))
     inputs = (noise or LoopNoise()).draw(np.random.default_rng(seed), t.shape)
     inputs[:, _IN["F_ext"] - N_STATE] = np.where((t >= c.at) & (t < c.at + c.length), c.size, 0)
-    x, tau, capped = np.empty(t.size), np.empty(t.size), np.zeros(t.size, bool)
-    s = np.zeros(N_STATE + len(INPUTS))
-    for k in range(t.size):
-        s[N_STATE:] = inputs[k]
-        x[k] = s[_X]
-        s[:N_STATE], tau[k], capped[k] = _step(L, s, safety, fr)
+    window = max(round(lim.rms_window / dt), 1)  # as the safety layer's
+    lims = np.array([lim.force_max, lim.tau_peak, lim.tau_rms, lim.tau_rate * dt])
+    x, tau, capped = _run_loop(L.A, L.b_tau, L.f_cmd, L.tau_s, L.tau_F, L.i_row, L.qd_des,
+                               inputs, lims, window, tuple(fr))  # fmt: skip
     last = t >= c.end - c.window
     p2p = float(np.ptp(x[last])) if np.all(np.isfinite(x[last])) else math.inf
     return ReducedResponse(t, x, tau, capped, p2p, p2p < c.p2p and not np.any(capped[last]))
