@@ -2,12 +2,15 @@
 
 Runs :func:`uhp.experiments.exercises.run_all` (every exercise, every feedback) with the controllers
 on ``--params`` (default the nominal set) on the truth robots of each seed, prints each seed's
-Markdown table, then the headline: ``virtual`` against ``sensor`` per seed for the goals of
-CONTROL.md §5.  About a minute per seed.
+Markdown table, then every seed's table (``virtual / sensor / truth``), with
+``coupled_stability`` the sweep against the prediction per feedback and seed
+(:func:`stability_summary`), and the headline: ``virtual`` against ``sensor`` per seed for the
+goals of CONTROL.md §5.  About a minute per seed.
 
     python scripts/control_seeds.py                      # seeds 0 1 2 3
     python scripts/control_seeds.py 0 --params identified.toml
     python scripts/control_seeds.py --identified --exercise guidance,transparency
+    python scripts/control_seeds.py --exercise coupled_stability,safety
 
 ``--identified`` identifies each seed's robot first by the paper's protocol on its twin logs
 (:func:`uhp.experiments.protocol.identify_on_twin`, what ``uhp control`` does by default), and runs
@@ -53,6 +56,41 @@ def combined(tables: dict) -> str:
     return "\n".join(lines)
 
 
+STABILITY = (
+    ("sweep (`max_stable_stiffness`)", "max_stable_stiffness"),
+    ("predicted (`predicted_stable_stiffness`)", "predicted_stable_stiffness"),
+    ("small-signal limit (`linear_stable_stiffness`)", "linear_stable_stiffness"),
+    ("noise alone reaches 0.5 mm (`noise_stable_stiffness`)", "noise_stable_stiffness"),
+)
+
+
+def stability_summary(tables: dict) -> str:
+    """docs/control.md's coupled-stability table: per feedback, each metric of
+    :data:`STABILITY` on every seed (one figure if the seeds agree), and the sweep over the
+    prediction per seed; empty without the exercise."""
+    seeds = " / ".join(map(str, tables))
+    cols = [f"{head}, seeds {seeds}" for head, _ in STABILITY[:2]] + ["sweep / predicted"]
+    lines = ["| feedback | " + " | ".join(cols + [h for h, _ in STABILITY[2:]]) + " |",
+             "|---|" + "---|" * (len(STABILITY) + 1)]  # fmt: skip
+    for fb in ("virtual", "sensor", "truth"):
+        got = {m: [] for _, m in STABILITY}
+        for t in tables.values():
+            rows = t[(t.exercise == "coupled_stability") & (t.feedback == fb)]
+            for m in got:
+                got[m].extend(rows[rows.metric == m].value.tolist())
+        if len(got["max_stable_stiffness"]) != len(tables):
+            continue
+        cells = []
+        for _, m in STABILITY:
+            v = [f"{x:.0f}" for x in got[m]]
+            cells.append(v[0] if len(set(v)) == 1 else " / ".join(v))
+        swept, predicted = got["max_stable_stiffness"], got["predicted_stable_stiffness"]
+        ratios = [a / b for a, b in zip(swept, predicted, strict=True)]
+        cells.insert(2, " / ".join(f"{r:.2f}" for r in ratios))
+        lines.append(f"| `{fb}` | " + " | ".join(cells) + " |")
+    return "\n".join(lines) if len(lines) > 2 else ""
+
+
 def _identified(seed: int):
     """The parameter set the paper's protocol identifies on truth seed ``seed`` (what ``uhp
     validate`` and ``uhp control`` use by default)."""
@@ -80,6 +118,10 @@ def main(argv: list[str] | None = None) -> int:
         print(f"### truth seed {seed}\n\n{ex.table_markdown(tables[seed])}\n", flush=True)
     print("### every seed: virtual / sensor / truth\n")
     print(combined(tables) + "\n")
+    summary = stability_summary(tables)
+    if summary:
+        print("### coupled stability: the sweep against the prediction\n")
+        print(summary + "\n")
     print("### virtual against sensor (goal: within the stated difference)\n")
     print("| exercise | metric | goal | " + " | ".join(f"seed {s}" for s in tables) + " |")
     print("|---|---|---|" + "---|" * len(tables))
