@@ -75,3 +75,30 @@ def assert_error_line(err: str, *needles: str) -> None:
     assert lines[0].startswith("uhp: error: "), err
     for needle in needles:
         assert needle in lines[0], (needle, err)
+
+
+#: The truth seeds and the bracket of the coupled-stability prediction (docs/control.md §3): on
+#: each seed the twin passes the sweep's criterion at ``STABILITY_BRACKET[0]`` times the
+#: prediction of :func:`uhp.control.describing.predicted_limit` and fails it at
+#: ``STABILITY_BRACKET[1]`` times it, on the nominal set (tests/test_control.py) and on each
+#: seed's identified set (tests/test_protocol.py).
+STABILITY_SEEDS = (0, 1, 2, 3)
+STABILITY_BRACKET = (0.9, 1.1)
+
+
+def assert_stability_bracket(p: Params, feedback: str, seeds, robots=None) -> None:
+    """The twin against the prediction made on ``p`` for ``feedback``, on the truth robots of
+    ``seeds`` (``robots``: one per seed, default :func:`uhp.twin.truth.truth_params` of each):
+    stable at the bracket's low end, unstable at its high end (:data:`STABILITY_BRACKET`)."""
+    from uhp.control.describing import predicted_limit
+    from uhp.experiments import exercises as ex
+    from uhp.twin.truth import truth_params
+
+    K_pred, censored, _, _ = predicted_limit(p, feedback, ex.loop_noise(p, feedback),
+                                             K_range=ex.K_RANGE)  # fmt: skip
+    assert not censored
+    for i, seed in enumerate(seeds):
+        robot = truth_params(NOMINAL, seed) if robots is None else robots[i]
+        for factor, want in zip(STABILITY_BRACKET, (True, False), strict=True):
+            stable, p2p, *_ = ex.pulse_response(p, robot, feedback, factor * K_pred, seed=seed)
+            assert stable == want, (feedback, seed, factor, K_pred, p2p)

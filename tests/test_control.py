@@ -14,7 +14,15 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 import uhp
-from conftest import NOMINAL, assert_error_line, on_sphere, run_cli, workspace_xy
+from conftest import (
+    NOMINAL,
+    STABILITY_SEEDS,
+    assert_error_line,
+    assert_stability_bracket,
+    on_sphere,
+    run_cli,
+    workspace_xy,
+)
 from uhp.control import (
     ForceLoop,
     Impedance,
@@ -244,41 +252,60 @@ def test_torque_limits():
     assert np.all(np.isfinite(s.limit_torque(np.array([np.nan, np.inf]))))
 
 
-def _fault(kind, feedback="virtual", **kw):
-    fault = ex.Fault(kind, **kw)
-    res, log = ex.run_fault(NOMINAL, ROBOT, feedback, fault)
-    return dict((m, v) for m, v, _ in ex.fault_metrics(res, log, fault)), log
+#: The feedbacks the fault tests run on (truth seed 0, the nominal set; docs/control.md §2).
+FAULT_FEEDBACKS = ("virtual", "sensor")
+#: The injections: (kind, Fault keywords, detection time [s]) of the runs the tests share.
+_FAULTS = {
+    "nan-pot-1": ("nan-pot", {}, None),
+    "nan-pot-30ms": ("nan-pot", {"duration": 0.030}, 0.0),
+    "stuck-pot": ("stuck-pot", {"duration": 0.5}, 0.050),
+    "encoder-jump": ("encoder-jump", {}, 0.0),
+    "push-60N": ("push-60N", {}, None),
+}
+
+
+@pytest.fixture(scope="module")
+def fault_runs():
+    """Each injection of :data:`_FAULTS` on each feedback of :data:`FAULT_FEEDBACKS`, run once:
+    ``{(name, feedback): (metrics, log)}``."""
+    out = {}
+    for fb in FAULT_FEEDBACKS:
+        for name, (kind, kw, _) in _FAULTS.items():
+            fault = ex.Fault(kind, **kw)
+            res, log = ex.run_fault(NOMINAL, ROBOT, fb, fault)
+            out[name, fb] = dict((m, v) for m, v, _ in ex.fault_metrics(res, log, fault)), log
+    return out
 
 
 def _no_harm(m):
     assert m["slack_cable"] == 0.0 and m["non_finite_torque"] == 0.0
 
 
-def test_single_nan_is_held_over():
-    m, _log = _fault("nan-pot")
+@pytest.mark.parametrize("feedback", FAULT_FEEDBACKS)
+def test_single_nan_is_held_over(fault_runs, feedback):
+    m, _log = fault_runs["nan-pot-1", feedback]
     assert math.isnan(m["time_to_passive"])
     assert m["max_commanded_force"] < 20.0
     _no_harm(m)
 
 
-@pytest.mark.parametrize(
-    ("kind", "kw", "detect"),
-    [("nan-pot", {"duration": 0.030}, 0.0), ("stuck-pot", {"duration": 0.5}, 0.050),
-     ("encoder-jump", {}, 0.0)],
-)  # fmt: skip
-def test_faults_end_passive_in_time(kind, kw, detect):
+@pytest.mark.parametrize("feedback", FAULT_FEEDBACKS)
+@pytest.mark.parametrize("name", ["nan-pot-30ms", "stuck-pot", "encoder-jump"])
+def test_faults_end_passive_in_time(fault_runs, name, feedback):
     """A fault that outlasts the 20 ms hold ends in passive mode after the detection time and
-    the hold, and the torque reaches zero within the spec's 100 ms after that."""
-    m, _log = _fault(kind, **kw)
-    hold = SafetyLimits().hold
-    assert m["time_to_passive"] <= detect + hold + 2e-3  # two periods of sampling
-    assert m["time_to_zero_torque"] - m["time_to_passive"] <= 0.100 + 1e-9
+    the hold (within two periods of sampling), and the torque reaches zero at most the 80 ms
+    ramp (and two periods) after that, inside the spec's 100 ms."""
+    m, _log = fault_runs[name, feedback]
+    lim, detect = SafetyLimits(), _FAULTS[name][2]
+    assert abs(m["time_to_passive"] - (detect + lim.hold)) <= 2e-3
+    assert m["time_to_zero_torque"] - m["time_to_passive"] <= lim.ramp_out + 2e-3
     _no_harm(m)
 
 
-def test_push_is_capped_without_a_trip():
+@pytest.mark.parametrize("feedback", FAULT_FEEDBACKS)
+def test_push_is_capped_without_a_trip(fault_runs, feedback):
     """The 60 N push: the commanded force reaches the 20 N cap and no further; no trip."""
-    m, log = _fault("push-60N")
+    m, log = fault_runs["push-60N", feedback]
     assert 19.9 <= m["max_commanded_force"] <= 20.0 + 1e-9
     assert math.isnan(m["time_to_passive"])
     assert not np.any(log["ctrl_safety_mode"].to_numpy()[log["t"].to_numpy() >= 0] == Mode.PASSIVE)
@@ -294,9 +321,9 @@ def test_stiffness_sweep_finds_the_instability():
     from uhp.control.linear import closed_loop_map, linear_stability_limit, spectral_radius
 
     assert ex.pulse_response(NOMINAL, ROBOT, "truth", 300.0)[0]
-    assert not ex.pulse_response(NOMINAL, ROBOT, "truth", 3000.0)[0]
+    assert not ex.pulse_response(NOMINAL, ROBOT, "truth", 3300.0)[0]
     assert spectral_radius(closed_loop_map(NOMINAL, 300.0, "truth")) < 1.0
-    assert spectral_radius(closed_loop_map(NOMINAL, 3000.0, "truth")) > 1.0
+    assert spectral_radius(closed_loop_map(NOMINAL, 3300.0, "truth")) > 1.0
     K_lin, censored = linear_stability_limit(NOMINAL, "virtual")
     assert not censored and K_lin < linear_stability_limit(NOMINAL, "truth")[0]
 
@@ -312,7 +339,8 @@ def test_linearised_limit_is_the_twins_small_signal_limit(feedback, monkeypatch)
 
     from uhp.control.linear import linear_stability_limit
 
-    K_lin, _ = linear_stability_limit(NOMINAL, feedback)
+    K_lin, censored = linear_stability_limit(NOMINAL, feedback, K_range=(50.0, 10000.0))
+    assert not censored
     big = SafetyLimits(force_max=1e4, tau_peak=1e4, tau_rms=1e4, tau_rate=1e9)
     monkeypatch.setattr(ex, "InteractionController",
                         functools.partial(InteractionController, limits=big))  # fmt: skip
@@ -405,6 +433,54 @@ def test_reduced_loop_has_the_safety_layers_limits():
     assert np.any(np.isclose(np.abs(r.tau[r.t > 4.0]), SafetyLimits().tau_rms, atol=1e-12))
 
 
+@pytest.mark.slow
+@pytest.mark.parametrize(("feedback", "K_v"), [("virtual", 900.0), ("sensor", 1300.0)])
+def test_reduced_loop_is_the_twins_pulse_response(feedback, K_v):
+    """On the nominal robot with noiseless sensors the reduced-order loop (the linearised loop
+    with the limits and the drum's friction) has the twin's pulse response: the criterion's
+    peak-to-peak within 1 % (0.1 % measured; without the centring stiffness K_c and with the
+    observer on the tracking filter's acceleration it was 15 % above)."""
+    from uhp.control.describing import reduced_pulse_response
+    from uhp.twin.sensors import SensorConfig
+
+    robot = truth_params(NOMINAL, None)
+    _, p2p, *_ = ex.pulse_response(NOMINAL, robot, feedback, K_v, sensors=SensorConfig.noiseless())
+    assert reduced_pulse_response(NOMINAL, K_v, feedback).p2p == pytest.approx(p2p, rel=0.01)
+
+
+def test_centring_stiffness_is_the_models():
+    """The handle's stiffness with the drums held is the springs' series stiffness plus the
+    pretension's geometric stiffness less gravity's: with T0 = 0 and no gravity it is the
+    series stiffness alone, 2 k r_p1 / c times 1 / (c r_p1) (= K_F g_k, 781 N/m); with
+    them, the energy's second derivative along alpha over (c l3)² (94 N/m more)."""
+    import dataclasses
+
+    from uhp.control.linear import ARM, centring_stiffness, plant_matrices
+
+    k = plant_matrices(NOMINAL, ARM, 1e-3)[1]
+    bare = dataclasses.replace(
+        NOMINAL,
+        drive=dataclasses.replace(NOMINAL.drive, T0=0.0),
+        pantograph=dataclasses.replace(NOMINAL.pantograph, g=0.0),
+    )
+    assert centring_stiffness(bare) == pytest.approx(k["K_F"] * k["g_k"], rel=1e-6)
+    q0 = np.zeros(2)
+
+    def energy(a):
+        P = pg.P_Tr_from_angles(NOMINAL, np.array(a), np.array(0.0))
+        n = drive.spring_elongations(NOMINAL, P, q0)
+        return float(
+            drive.spring_energy(NOMINAL, n) + dy.gravity_energy(NOMINAL, np.array([a, 0.0]))
+        )
+
+    h = 1e-4
+    K_energy = (
+        (energy(h) - 2 * energy(0.0) + energy(-h)) / h**2 / (NOMINAL.c * NOMINAL.pantograph.l3) ** 2
+    )
+    assert centring_stiffness(NOMINAL) == pytest.approx(K_energy, rel=1e-4)
+    assert k["K_c"] == pytest.approx(centring_stiffness(NOMINAL) - k["K_F"] * k["g_k"], rel=1e-12)
+
+
 def test_estimate_noise_is_the_propagated_potentiometer_noise():
     """The online estimator's handle position error at rest (measured) is the potentiometers'
     noise and quantisation through the lever: c (sigma² + step²/12)^½ along x (each drum's
@@ -420,27 +496,12 @@ def test_estimate_noise_is_the_propagated_potentiometer_noise():
 @pytest.mark.slow
 @pytest.mark.parametrize("feedback", ["virtual", "sensor", "truth"])
 def test_sweep_agrees_with_the_prediction(feedback):
-    """The sweep's figure on truth seeds 0-3 is within 20 % of the prediction made without
-    the twin (uhp.control.describing: the linearised loop with the torque and force limits and
-    the drum's friction on the sweep's criterion, or the noise's crossing if lower).  On
-    sensor and truth the criterion jumps (a limit cycle), so two runs bracket the figure: the
-    twin passes at 0.8 of the prediction and fails at 1.2.  On virtual the peak-to-peak rises
-    slowly with K_v and the noise moves it across 0.5 mm back and forth near the figure (seed
-    1 fails at 848 N/m and passes at 881 with 0.493 mm): there the sweep itself runs, as
-    ``uhp control`` does, and its figure is compared."""
-    from uhp.control.describing import predicted_limit
-
-    K_pred, censored, _, _ = predicted_limit(NOMINAL, feedback, ex.loop_noise(NOMINAL, feedback))
-    assert not censored
-    for seed in range(4):
-        robot = truth_params(NOMINAL, seed)
-        if feedback == "virtual":
-            K = ex.stability_sweep(NOMINAL, robot, feedback, seed=seed)[0]
-            assert abs(K / K_pred - 1.0) <= 0.2, (seed, K, K_pred)
-            continue
-        for factor, want in ((0.8, True), (1.2, False)):
-            stable, p2p, *_ = ex.pulse_response(NOMINAL, robot, feedback, factor * K_pred)
-            assert stable == want, (seed, factor, K_pred, p2p)
+    """With the controllers on the nominal set, on truth seeds 0-3, the twin passes the
+    sweep's criterion at 0.9 of the prediction made without the twin and fails it at 1.1
+    (conftest.STABILITY_BRACKET; uhp.control.describing: the linearised loop with the torque
+    and force limits and the drum's friction on the sweep's criterion, or the noise's crossing
+    if lower).  The identified sets: tests/test_protocol.py."""
+    assert_stability_bracket(NOMINAL, feedback, STABILITY_SEEDS)
 
 
 @pytest.mark.slow
@@ -465,15 +526,26 @@ def test_virtual_sweep_figure_is_a_settling_time():
 @pytest.mark.slow
 def test_noise_response_is_the_twins():
     """Without the pulse, near the virtual sweep's figure (900 N/m), the twin's handle moves by
-    what the linear loop driven by the estimate's noise predicts (uhp.control.describing):
-    within 30 % per seed (one 5 s window's peak-to-peak scatters by 12.5 %, 1 sigma, in the
-    linear loop), and by under a fifth of the criterion's 0.5 mm; its drum torques chatter by
-    the predicted RMS within 20 % (5 s of 1 kHz samples: a sampling error of a few %; the
-    linear loop leaves out the friction and the torque's rate limit)."""
-    from uhp.control.describing import noise_peak_to_peak, noise_torque_std
+    what the reduced-order loop driven by the estimate's noise predicts (uhp.control.describing,
+    the mean over 8 draws; with the drum's friction, whose feedforward on the noisy rate set
+    point no longer cancels it: the linear loop, noise_peak_to_peak, says 26 % less): within
+    30 % per seed (one 5 s window's peak-to-peak scatters by 12.5 %, 1 sigma), and by under a
+    fifth of the criterion's 0.5 mm; its drum torques chatter by the linear loop's RMS within
+    20 % (5 s of 1 kHz samples: a sampling error of a few %; the linear loop leaves out the
+    friction and the torque's rate limit)."""
+    from uhp.control.describing import (
+        PulseCriterion,
+        noise_peak_to_peak,
+        noise_torque_std,
+        reduced_pulse_response,
+    )
 
     noise = ex.loop_noise(NOMINAL, "virtual")
-    want = noise_peak_to_peak(NOMINAL, 900.0, "virtual", noise)
+    no_pulse = PulseCriterion(size=0.0)
+    draws = [reduced_pulse_response(NOMINAL, 900.0, "virtual", noise=noise, criterion=no_pulse,
+                                    seed=s) for s in range(8)]  # fmt: skip
+    want = np.mean([r.p2p for r in draws])
+    assert noise_peak_to_peak(NOMINAL, 900.0, "virtual", noise) < 0.8 * want
     tau_sd = noise_torque_std(NOMINAL, 900.0, "virtual", noise)
     for seed in (0, 1):
         log = ex.pulse_response(NOMINAL, truth_params(NOMINAL, seed), "virtual", 900.0,

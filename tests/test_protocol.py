@@ -7,7 +7,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from conftest import NOMINAL
+from conftest import NOMINAL, STABILITY_SEEDS, assert_stability_bracket
 from uhp.experiments.protocol import (
     PROCEDURES,
     identify_on_twin,
@@ -105,3 +105,15 @@ def test_held_out_predictions_are_not_worse_than_nominal(protocol):
     for seed, (_, ident, _) in protocol.items():
         for kind, v in ident.validation.items():
             assert v["identified"] <= v["before"], (seed, kind, v)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("feedback", ["virtual", "sensor"])
+def test_coupled_stability_prediction_on_the_identified_set(protocol, feedback):
+    """docs/control.md §3: with the controllers on each seed's identified set (what ``uhp
+    control`` runs by default), the twin passes the coupled-stability criterion at 0.9 of
+    the prediction made on that set and fails it at 1.1, on truth seeds 0-3
+    (conftest.STABILITY_BRACKET)."""
+    for seed in STABILITY_SEEDS:
+        robot, ident, _ = protocol[seed]
+        assert_stability_bracket(ident.params, feedback, [seed], [robot])

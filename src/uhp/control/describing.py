@@ -9,12 +9,15 @@ small-signal stability that :func:`uhp.control.linear.linear_stability_limit` co
 candidate cause is predicted here from :func:`uhp.control.linear.loop_matrices` alone:
 
 * **the limits and the window**: :func:`reduced_pulse_response` runs the linearised loop (its
-  one-period matrices, no twin) through the pulse with the safety layer's own force cap,
-  anti-windup and torque limits (:class:`uhp.control.safety.SafetyLayer`: peak and
-  continuous rating) and judges it by the sweep's criterion; :func:`saturated_stability_limit`
-  bisects ``K_v`` on it.  On ``sensor`` and ``truth`` the pulse starts a self-sustained
-  oscillation at the torque's rating; on ``virtual`` the loop's slow decay is still above the
-  criterion one second after the pulse (a settling time: no limit is reached);
+  one-period matrices, no twin; compiled) through the pulse with the safety layer's force
+  cap, anti-windup and torque limits (:class:`uhp.control.safety.SafetyLayer`'s, peak and
+  continuous rating, ported step for step and tested equal) and the drum's Coulomb friction,
+  and judges it by the sweep's criterion; :func:`saturated_stability_limit` bisects ``K_v``
+  on it.  On ``sensor`` and ``truth`` the pulse starts a self-sustained oscillation at the
+  torque's rating; on ``virtual`` the loop's slow decay is still above the criterion one
+  second after the pulse (a settling time: no limit is reached).  The noise can drive it too
+  (``noise``), but the prediction leaves it out: near the figure the draw moves the figure by
+  -7 to +14 % on the sets measured (docs/control.md §3), which one figure cannot follow;
 * **the noise**: the estimate's error (the potentiometers' noise and quantisation through the
   online estimator's solve, :func:`estimate_noise`, measured on the estimator itself) drives
   the handle through the loop; :func:`noise_peak_to_peak` is the expected peak-to-peak motion
