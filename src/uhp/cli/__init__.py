@@ -23,7 +23,10 @@ Verbs::
                                          interaction control on the twin (docs/control.md)
 
 Bad input ends with one line ``uhp: error: ...`` on stderr and a non-zero exit status (1; 2 for
-a malformed command line), never a traceback.
+a malformed command line), never a traceback.  Every output is written beside its target
+under a hidden temporary name and renamed onto it when whole; SIGINT (Ctrl-C) and SIGTERM end a
+verb with one line ``interrupted: OUT not written`` and exit status 130 and 143, its temporary
+removed and a file already at OUT left as it was (:mod:`uhp.cli.outputs`).
 
 Layout: this module builds the parser (:func:`build_parser`) and runs it (:func:`main`); each
 verb's parser (``add_parser``), handler (``cmd_<verb>``) and printing live in its own module,
@@ -31,7 +34,7 @@ verb's parser (``add_parser``), handler (``cmd_<verb>``) and printing live in it
 ``export-c``), :mod:`~uhp.cli.validate`, :mod:`~uhp.cli.simulate`, :mod:`~uhp.cli.identify`,
 :mod:`~uhp.cli.study` and :mod:`~uhp.cli.control`; what they share (the help formatter,
 :class:`~uhp.cli.common.BadInput`, the parameter-file loader, the argument types, the progress
-bar) is in :mod:`uhp.cli.common`.
+bar) is in :mod:`uhp.cli.common`, the outputs and the signals in :mod:`uhp.cli.outputs`.
 """
 
 from __future__ import annotations
@@ -44,7 +47,7 @@ from collections.abc import Sequence
 from .. import __version__
 from ..logs.formats import LogFormatError
 from ..logs.logmap import MapError
-from . import control, estimate, export, identify, params, simulate, study, validate
+from . import control, estimate, export, identify, outputs, params, simulate, study, validate
 from .common import PARAMETER_UNITS, PROG, BadInput, Formatter
 
 # The estimators, the twin, SciPy's signal, Numba's kernels and Matplotlib are imported by the
@@ -84,22 +87,43 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Run the ``uhp`` command; return the exit status (0 ok, 1 bad input, 2 bad usage)."""
+    """Run the ``uhp`` command; return the exit status (0 ok, 1 bad input, 2 bad usage; 130 or
+    143 interrupted by SIGINT or SIGTERM: one line, no output left half-written,
+    :mod:`uhp.cli.outputs`)."""
     parser = build_parser()
     try:
         args = parser.parse_args(argv)
     except SystemExit as exc:  # --help, --version, usage errors: argparse has printed them
         return exc.code if isinstance(exc.code, int) else 2
     try:
-        return args.func(args)
-    except BrokenPipeError:  # e.g. `uhp params show | head`: the reader left, not an error
-        devnull = os.open(os.devnull, os.O_WRONLY)
-        os.dup2(devnull, sys.stdout.fileno())  # no second error when Python flushes at exit
-        return 0
-    except (BadInput, LogFormatError, MapError, OSError) as exc:
+        with outputs.handle_signals():
+            try:
+                return _run(args)
+            except KeyboardInterrupt:  # Interrupted, or a library's own on SIGINT
+                return outputs.interruption()
+    except KeyboardInterrupt:  # a second signal while the first was reported
+        return outputs.interruption()
+
+
+def _run(args: argparse.Namespace) -> int:
+    """The verb's handler, its bad input reported as one line (status 1)."""
+    try:
+        status = args.func(args)
+    except Exception as exc:
+        if outputs.signalled() is not None:  # how an interruption surfaced (module docstring)
+            raise outputs.Interrupted(outputs.signalled()) from exc  # type: ignore[arg-type]
+        if isinstance(exc, BrokenPipeError):  # `uhp params show | head`: the reader left
+            devnull = os.open(os.devnull, os.O_WRONLY)
+            os.dup2(devnull, sys.stdout.fileno())  # no second error when Python flushes at exit
+            return 0
+        if not isinstance(exc, (BadInput, LogFormatError, MapError, OSError)):
+            raise
         if isinstance(exc, OSError) and exc.filename is not None:
             msg = f"{exc.filename}: {exc.strerror or exc}"
         else:
             msg = str(exc)
-        print(f"{PROG}: error: {' '.join(msg.split())}", file=sys.stderr)
+        print(f"{PROG}: error: {' '.join(outputs.real_names(msg).split())}", file=sys.stderr)
         return 1
+    if outputs.signalled() is not None:  # its exception swallowed on the way
+        raise outputs.Interrupted(outputs.signalled())  # type: ignore[arg-type]
+    return status

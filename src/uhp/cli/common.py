@@ -19,6 +19,7 @@ from ..logs import formats as logformat
 from ..logs.logmap import LogMap, load_map
 from ..model.params import PARAM_UNITS, ParameterError, Params, load_params, nominal
 from ..model.params import nominal_d1_zero as _nominal_d1_zero
+from . import outputs
 
 __all__ = [
     "MAX_DURATION",
@@ -232,3 +233,4 @@ def progress(i: int, n: int, name: str) -> None:
         file=sys.stderr,
         flush=True,
     )
+    outputs.bar_open(i != n)  # an interruption ends the bar's line before its own

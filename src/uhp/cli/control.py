@@ -10,6 +10,7 @@ from pathlib import Path
 from .. import __version__
 from ..model.params import nominal
 from .common import BadInput, Formatter, csv_choice, load_parameters, progress, truth_seed
+from .outputs import output_dir
 
 __all__ = ["add_parser", "cmd_control"]
 
@@ -41,6 +42,7 @@ def cmd_control(args: argparse.Namespace) -> int:
     from ..experiments.control_report import write_control_report
     from ..twin.truth import truth_params
 
+    out = output_dir(args.out)  # written beside, its files renamed in when all are whole
     p, p_source = load_parameters(args.params)
     if args.truth_params is None:
         base, base_source = nominal(), "built-in nominal (spec §5)"
@@ -69,10 +71,12 @@ def cmd_control(args: argparse.Namespace) -> int:
             "uhp version": __version__,
             "simulation time": f"{time.perf_counter() - t0:.1f} s"}  # fmt: skip
     try:
-        paths = ex.write_control(runs, args.out, meta)
-        paths.update(write_control_report(runs, paths["table"], args.out, meta))
+        with out as tmp:
+            paths = ex.write_control(runs, tmp, meta)
+            paths.update(write_control_report(runs, paths["table"], tmp, meta))
     except OSError as exc:
         raise BadInput(f"{args.out}: cannot write: {exc.strerror or exc}") from exc
+    paths = out.final_of(paths)
     print(ex.table_markdown(paths["table"]))
     for run in runs:
         for note in run.notes:

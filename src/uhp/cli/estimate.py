@@ -20,6 +20,7 @@ from .common import (
     load_parameters,
     progress,
 )
+from .outputs import output_file
 
 __all__ = ["PROGRESS_ROWS", "add_parser", "cmd_estimate"]
 
@@ -53,6 +54,7 @@ def cmd_estimate(args: argparse.Namespace) -> int:
             "estimator: leave out --causal, --velocity and --force none"
         )
     args.force = args.force or ("momentum" if args.online else "inverse-dynamics")
+    out = output_file(args.output)  # written beside, renamed when whole
     p, p_source = load_parameters(args.params)
     unc = _uncertainty(args, p)
     logmap = load_optional_map(args.map)
@@ -64,21 +66,22 @@ def cmd_estimate(args: argparse.Namespace) -> int:
 
     gain = uhp_io.MOMENTUM_GAIN if args.observer_gain is None else args.observer_gain
 
-    def run(path: Path) -> stream.EstimateRun:
+    def run(path: Path, dest: Path) -> stream.EstimateRun:
         return stream.estimate_file(
-            p, path, args.output, logmap=logmap, force=force, causal=args.causal,
+            p, path, dest, logmap=logmap, force=force, causal=args.causal,
             gain=gain, velocity=args.velocity, gap_tolerance=args.gap_tolerance,
             online=args.online, uncertainty=unc, progress=progress_rows,
         )  # fmt: skip
 
     try:
-        if args.example:
-            with uhp_io.example_log() as path:
-                res = run(path)
-            source = f"shipped synthetic example ({uhp_io.EXAMPLE_LOG})"
-        else:
-            res = run(args.log)
-            source = str(args.log)
+        with out as dest:
+            if args.example:
+                with uhp_io.example_log() as path:
+                    res = run(path, dest)
+                source = f"shipped synthetic example ({uhp_io.EXAMPLE_LOG})"
+            else:
+                res = run(args.log, dest)
+                source = str(args.log)
     except OSError as exc:  # the readers report input errors as LogFormatError
         raise BadInput(f"{args.output}: cannot write: {exc.strerror or exc}") from exc
     _print_estimate(args, res, source, p_source, logmap)

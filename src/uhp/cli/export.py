@@ -7,6 +7,7 @@ import argparse
 from pathlib import Path
 
 from .common import BadInput, Formatter, finite_positive, load_parameters
+from .outputs import output_dir, output_file
 
 __all__ = ["add_parser", "cmd_export_c", "cmd_export_mjcf"]
 
@@ -31,22 +32,24 @@ def cmd_export_c(args: argparse.Namespace) -> int:
         return 0
     if args.outdir is None:
         raise BadInput("export-c: give OUTDIR (or --params-struct FILE to print a set)")
+    out = output_dir(args.outdir)  # written beside, its files renamed in when all are whole
     p, source = load_parameters(args.params)
     provenance = str(args.params.resolve()) if args.params else source
     files = c_sources_for(p, cfg, provenance)
+    lib = None
     try:
-        args.outdir.mkdir(parents=True, exist_ok=True)
-        (args.outdir / "uhp_estimator.h").write_text(files.header, encoding="utf-8")
-        (args.outdir / "uhp_estimator.c").write_text(files.source, encoding="utf-8")
+        with out as tmp:
+            (tmp / "uhp_estimator.h").write_text(files.header, encoding="utf-8")
+            (tmp / "uhp_estimator.c").write_text(files.source, encoding="utf-8")
+            if args.check:
+                lib = out.final_of(build(files, tmp / "build"))
     except OSError as exc:
         raise BadInput(f"{args.outdir}: cannot write: {exc.strerror or exc}") from exc
+    except CLibraryError as exc:
+        raise BadInput(str(exc)) from exc
     print(f"wrote {args.outdir / 'uhp_estimator.h'} and {args.outdir / 'uhp_estimator.c'}")
     print(f"parameters: {source}; settings: dt {cfg.dt:g} s, force {args.force}")
-    if args.check:
-        try:
-            lib = build(files, args.outdir / "build")
-        except CLibraryError as exc:
-            raise BadInput(str(exc)) from exc
+    if lib is not None:
         print(f"compiled with {' '.join(CFLAGS)}: {lib}")
     return 0
 
@@ -57,12 +60,14 @@ def cmd_export_mjcf(args: argparse.Namespace) -> int:
     out: Path = args.output
     if out.suffix.lower() != ".xml":  # also keeps a slip from overwriting a .toml parameter file
         raise BadInput(f"{out}: the output must be an .xml file (MJCF)")
+    staged = output_file(out)  # written beside, renamed when whole
     p, p_source = load_parameters(args.params)
     from ..export import mjcf
 
     xml = mjcf.pantograph_mjcf(p, tendons=not args.no_tendons)
     try:
-        out.write_text(xml, encoding="utf-8")
+        with staged as path:
+            path.write_text(xml, encoding="utf-8")
     except OSError as exc:
         raise BadInput(f"{out}: cannot write: {exc.strerror or exc}") from exc
     print(f"parameters: {p_source}")

@@ -10,6 +10,7 @@ import numpy as np
 
 from ..logs.logmap import LogMap
 from .common import BadInput, Formatter, load_optional_map, load_parameters
+from .outputs import output_file
 
 __all__ = ["add_parser", "cmd_identify"]
 
@@ -60,6 +61,7 @@ def cmd_identify(args: argparse.Namespace) -> int:
 
     if args.output.suffix.lower() != ".toml":
         raise BadInput(f"{args.output}: the parameter file must end in .toml")
+    out = output_file(args.output)  # written beside, renamed when whole
     p, p_source = load_parameters(args.params)
     logmap = load_optional_map(args.map)
     from ..logs import files as uhp_io
@@ -151,7 +153,8 @@ def cmd_identify(args: argparse.Namespace) -> int:
             f"  {kind}: {v['identified']:.4g} {unit} with the identified set, "
             f"{v['before']:.4g} before, on {v['log']}"
         )
-    args.output.write_text(dump_params(res.params, annex(res)), encoding="utf-8")
+    with out as path:
+        path.write_text(dump_params(res.params, annex(res)), encoding="utf-8")
     print(f"\nwrote {args.output} (a complete, valid parameter set)")
     return 0
 

@@ -8,6 +8,7 @@ from pathlib import Path
 
 from ..logs.formats import log_format
 from .common import MAX_DURATION, WRITABLE, BadInput, Formatter, load_parameters, truth_seed
+from .outputs import output_file
 
 __all__ = ["add_parser", "cmd_simulate"]
 
@@ -47,6 +48,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         )
     if args.noise_seed is not None and not 0 <= args.noise_seed < 2**63:
         raise BadInput(f"--noise-seed must be a non-negative integer, got {args.noise_seed}")
+    out = output_file(args.out)  # written beside, renamed when whole
     p, p_source = load_parameters(args.params)
     robot = truth_params(p, args.truth_seed)
     seed = 0 if args.truth_seed is None else args.truth_seed
@@ -69,7 +71,8 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     except ValueError as exc:  # e.g. a duration too short for an excitation's sweep
         raise BadInput(f"{args.scenario}: --duration {args.duration:g} s: {exc}") from exc
     try:
-        uhp_io.write_log(log, args.out)
+        with out as path:
+            uhp_io.write_log(log, path)
     except OSError as exc:
         raise BadInput(f"{args.out}: cannot write: {exc.strerror or exc}") from exc
     print(f"scenario: {args.scenario}, {args.duration:g} s at 1 kHz ({len(log)} rows)")

@@ -4,6 +4,8 @@ task per seed (docs/study.md)."""
 from __future__ import annotations
 
 import argparse
+import dataclasses
+import signal
 import sys
 from pathlib import Path
 
@@ -18,6 +20,7 @@ from .common import (
     progress,
     seed_range,
 )
+from .outputs import Interrupted, output_dir, signalled
 
 __all__ = ["add_parser", "cmd_study"]
 
@@ -27,13 +30,13 @@ Runs, for every truth seed of A:B (half-open: 0:200 is 200 seeds), exactly what
 `uhp validate --truth-seed S` runs with the same options, one Dask task per seed: on a local
 cluster of one single-threaded worker per core (--workers N), or on an existing Dask cluster
 (--scheduler tcp://HOST:PORT; its workers need uhp installed).  Each seed's result is written
-to DIR/seeds/ as it completes; rerunning with the same DIR skips the seeds done (Ctrl-C leaves
-a valid partial result); a failed task is retried once, then reported with its error.  Writes,
-in DIR: per_seed.parquet (one row per seed: every metric against the reference sensor and the
-truth, every drawn deviation dev_<name>, wall_s, worker), summary.csv and summary.md (median,
-95th percentile, worst and pass rate per metric), sensitivity.csv (which deviation drives each
-metric), one_at_a_time.csv (the top ones checked by runs with only that deviation), failures.csv,
-figures/*.png and *.svg, study.html.
+to DIR/seeds/ as it completes; rerunning with the same DIR skips the seeds done (Ctrl-C keeps
+them and writes no aggregates); a failed task is retried once, then reported with its error.
+Writes, in DIR: per_seed.parquet (one row per seed: every metric against the reference sensor
+and the truth, every drawn deviation dev_<name>, wall_s, worker), summary.csv and summary.md
+(median, 95th percentile, worst and pass rate per metric), sensitivity.csv (which deviation
+drives each metric), one_at_a_time.csv (the top ones checked by runs with only that
+deviation), failures.csv, figures/*.png and *.svg, study.html.
 
 tolerance file (TOML; fields of uhp.twin.truth.Tolerances, SI units, relative bands as
 fractions; the fields left out keep spec §6's values):
@@ -70,33 +73,36 @@ def _study_options(args: argparse.Namespace) -> tuple[object, str, str]:
 
 def cmd_study(args: argparse.Namespace) -> int:
     """``uhp study``: run the study, print the paper's metrics' pass rates; return the exit
-    status (0; 1 if seeds failed, 130 if interrupted; bad input raises
-    :class:`~uhp.cli.common.BadInput`)."""
+    status (0; 1 if seeds failed; bad input raises :class:`~uhp.cli.common.BadInput`, an
+    interruption :class:`~uhp.cli.outputs.Interrupted`)."""
     if args.scheduler is not None and args.workers is not None:
         raise BadInput("--workers is for the local cluster: with --scheduler, start the workers")
     if args.check_top < 0:
         raise BadInput(f"--check-top must be >= 0, got {args.check_top}")
-    try:
-        return _run_study(args)
-    except KeyboardInterrupt:  # before the tasks ran or while the cluster stopped
-        print(f"{PROG}: interrupted; rerun with --out {args.out} to resume", file=sys.stderr)
-        return 130
+    return _run_study(args)
 
 
 def _run_study(args: argparse.Namespace) -> int:
     from ..experiments import study
 
+    # The aggregates are written beside and renamed in when all are whole; the seeds' results
+    # go to DIR/seeds/ one whole file each, as they come, and stay when interrupted.
+    kept = f"the seeds done are kept in {args.out / study.SEEDS_DIR}/: rerun to resume"
+    out = output_dir(args.out, note=kept)
     options, p_source, tol_source = _study_options(args)
     meta = {"parameters": p_source, "tolerance source": tol_source,
             "command": " ".join(["uhp", *sys.argv[1:]]), "uhp version": __version__}  # fmt: skip
     try:
-        with study.open_client(args.scheduler, args.workers) as client:
+        with study.open_client(args.scheduler, args.workers) as client, out as tmp:
             res = study.study(
                 client, args.seeds, args.out, options, check_top=args.check_top,
-                progress=lambda i, n, _: progress(i, n, "seeds"), meta=meta,
+                progress=lambda i, n, _: progress(i, n, "seeds"), meta=meta, into=tmp,
             )  # fmt: skip
+            if res.run.interrupted:  # the study stopped its tasks: none of its aggregates
+                raise Interrupted(signalled() or signal.SIGINT)
     except ValueError as exc:  # a directory of another study
         raise BadInput(str(exc)) from exc
+    res = dataclasses.replace(res, paths=out.final_of(res.paths))
     run = res.run
     paper = res.summary[res.summary["in_paper"] & (res.summary["against"] == "reference")]
     print(f"seeds done: {len(run.table)} of {len(run.seeds)} ({run.skipped} from an earlier "
@@ -108,10 +114,6 @@ def _run_study(args: argparse.Namespace) -> int:
         print(f"  seed {seed} failed: {error}")
     print(f"wrote: {res.paths['per_seed.parquet']}, {res.paths['summary_md']}, "
           f"{res.paths['html']} and the rest in {args.out}/")  # fmt: skip
-    if run.interrupted:
-        print(f"\n{PROG}: interrupted: partial result in {args.out}/ (rerun to resume)",
-              file=sys.stderr)  # fmt: skip
-        return 130
     if run.failures:
         print(f"{PROG}: error: {len(run.failures)} seeds failed (errors in {args.out}/failures.csv"
               "; rerun to retry them)", file=sys.stderr)  # fmt: skip

@@ -10,6 +10,7 @@ from pathlib import Path
 from .. import __version__
 from ..model.params import nominal
 from .common import BadInput, Formatter, duration, load_parameters, progress, truth_seed
+from .outputs import output_dir
 
 __all__ = ["add_parser", "cmd_validate"]
 
@@ -51,6 +52,7 @@ def cmd_validate(args: argparse.Namespace) -> int:
     from ..identify import IdentificationError, annex
     from ..model.params import dump_params
 
+    out = output_dir(args.out)  # written beside, its files renamed in when all are whole
     p, p_source = load_parameters(args.params)
     if args.truth_params is None or str(args.truth_params) == "nominal":
         base, base_source = nominal(), "the built-in nominal set (spec §5)"
@@ -89,14 +91,16 @@ def cmd_validate(args: argparse.Namespace) -> int:
     p_main = p if res.identification is None else res.identification.params
     nominal_results = None if res.identified is None else res.nominal
     try:
-        table, paths = validation.write_validation(res.main, args.out, nominal_results)
-        paths.update(write_report(res.main, table, p_main, args.out, meta=meta))
-        if res.identification is not None:
-            paths["identified"] = args.out / "identified.toml"
-            text = dump_params(p_main, annex(res.identification))
-            paths["identified"].write_text(text, encoding="utf-8")
+        with out as tmp:
+            table, paths = validation.write_validation(res.main, tmp, nominal_results)
+            paths.update(write_report(res.main, table, p_main, tmp, meta=meta))
+            if res.identification is not None:
+                paths["identified"] = tmp / "identified.toml"
+                text = dump_params(p_main, annex(res.identification))
+                paths["identified"].write_text(text, encoding="utf-8")
     except OSError as exc:
         raise BadInput(f"{args.out}: cannot write: {exc.strerror or exc}") from exc
+    paths = out.final_of(paths)
     _print_validation(table, args, paths)
     print(f"time: {time.perf_counter() - t0:.1f} s")
     return 0

@@ -265,8 +265,12 @@ def _seed_path(out: Path, seed: int, failed: bool = False) -> Path:
 def _write_json(path: Path, data: Mapping[str, Any]) -> None:
     """Write atomically: an interrupted write leaves no file, never a partial one."""
     tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    tmp.write_text(json.dumps(data, allow_nan=True), encoding="utf-8")
-    os.replace(tmp, path)
+    try:
+        tmp.write_text(json.dumps(data, allow_nan=True), encoding="utf-8")
+        os.replace(tmp, path)
+    except BaseException:  # also Ctrl-C: no temporary left either
+        tmp.unlink(missing_ok=True)
+        raise
 
 
 def _prepare(out: Path, options: StudyOptions) -> None:
@@ -763,11 +767,15 @@ class StudyResult:
 
 def _write_frame(frame: pd.DataFrame, path: Path) -> None:
     tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    if path.suffix == ".parquet":
-        frame.to_parquet(tmp, index=False)
-    else:
-        frame.to_csv(tmp, index=False)
-    os.replace(tmp, path)
+    try:
+        if path.suffix == ".parquet":
+            frame.to_parquet(tmp, index=False)
+        else:
+            frame.to_csv(tmp, index=False)
+        os.replace(tmp, path)
+    except BaseException:  # also Ctrl-C: no temporary left either
+        tmp.unlink(missing_ok=True)
+        raise
 
 
 def _meta(run: StudyRun, options: StudyOptions, extra: Mapping[str, object]) -> dict:
@@ -805,6 +813,7 @@ def study(
     job: Callable[..., dict] = run_seed,
     progress: Callable[[int, int, str], object] | None = None,
     meta: Mapping[str, object] | None = None,
+    into: str | Path | None = None,
 ) -> StudyResult:
     """Run a study and write everything: :func:`run_study`, then the aggregates.
 
@@ -813,7 +822,9 @@ def study(
     check of the ``check_top`` robot deviations of each metric with a target, with the
     tremor and sensors of the first seed; 0 or an interrupted run: none), ``failures.csv``,
     and :func:`uhp.experiments.study_report.write_study_report`'s ``summary.md``, figures and
-    ``study.html``; ``meta`` is added to the run's description there.
+    ``study.html``; ``meta`` is added to the run's description there.  ``into``: the
+    directory the aggregates are written to instead (``seeds/`` stays under ``out``; ``uhp
+    study`` writes them beside and renames them in when all are whole).
     """
     from .study_report import write_study_report
 
@@ -830,7 +841,8 @@ def study(
             )  # fmt: skip
         except KeyboardInterrupt:
             run = dataclasses.replace(run, interrupted=True)
-    paths = {name: out / name for name in ("per_seed.parquet", "summary.csv", "sensitivity.csv",
+    into = out if into is None else Path(into)
+    paths = {name: into / name for name in ("per_seed.parquet", "summary.csv", "sensitivity.csv",
              "one_at_a_time.csv", "failures.csv")}  # fmt: skip
     _write_frame(run.table, paths["per_seed.parquet"])
     _write_frame(summary, paths["summary.csv"])
@@ -839,5 +851,5 @@ def study(
     failures = pd.DataFrame(sorted(run.failures.items()), columns=["seed", "error"])
     _write_frame(failures, paths["failures.csv"])
     described = _meta(run, options, meta or {})
-    paths.update(write_study_report(out, run.table, summary, sens, oat, run.failures, described))
+    paths.update(write_study_report(into, run.table, summary, sens, oat, run.failures, described))
     return StudyResult(run, summary, sens, oat, paths)
