@@ -180,11 +180,13 @@ def _old(cwd: Path, out: str, directory: bool) -> None:
 
 @pytest.fixture(scope="module")
 def inputs(tmp_path_factory) -> Path:
-    """A locked-Pantograph log (identify) and a 600 000-row Parquet log (estimate)."""
+    """Two locked-Pantograph logs (identify) and a 600 000-row Parquet log (estimate)."""
     d = tmp_path_factory.mktemp("inputs")
-    code, out, err = _run(d, ["simulate", "excite-motor", "--duration", "12", "--out",
-                              "motor.parquet"])  # fmt: skip
-    assert code == 0, out + err
+    for n in (1, 2):  # as tests/test_cli_identify.py: the second validates the first's fit
+        argv = ["simulate", "excite-motor", "--duration", "12", "--out", f"motor{n}.parquet",
+                "--noise-seed", str(n)]  # fmt: skip
+        code, out, err = _run(d, argv)
+        assert code == 0, out + err
     with example_log() as path:  # 10 s at 100 Hz of a 0.2 Hz circle: periodic
         one = pd.read_csv(path).drop(columns="note")
     one = one[one["t"] < 10.0 - 1e-9]
@@ -207,8 +209,8 @@ FAST = {
     "estimate": (["estimate", "--example", "-o", "est.csv"], "est.csv", False, (), 1),
     "simulate": (["simulate", "kinematics", "--duration", "1", "--out", "sim.csv"], "sim.csv",
                  False, (), 1),
-    "identify": (["identify", "motor.parquet", "--what", "motor", "-o", "id.toml"], "id.toml",
-                 False, ("motor.parquet",), 1),
+    "identify": (["identify", "motor1.parquet", "motor2.parquet", "--what", "motor", "-o",
+                  "id.toml"], "id.toml", False, ("motor1.parquet", "motor2.parquet"), 1),
     "export-mjcf": (["export-mjcf", "uhp.xml"], "uhp.xml", False, (), 1),
     "export-c": (["export-c", "csrc"], "csrc", True, (), 2),
 }  # fmt: skip

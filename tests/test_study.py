@@ -346,9 +346,10 @@ def test_external_scheduler_gives_the_same_seeds_bit_for_bit(external_cluster, t
 
 
 @pytest.mark.slow
-def test_ctrl_c_leaves_a_valid_partial_result_and_the_rerun_completes(tmp_path):
+def test_ctrl_c_keeps_the_seeds_done_and_the_rerun_completes(tmp_path):
     """SIGINT to the command's whole process group, as a terminal's Ctrl-C: exit 130, no
-    traceback, the seeds done so far in per_seed.parquet; the rerun does only the rest."""
+    traceback, the seeds done so far kept in seeds/, no aggregates (nothing partial under their
+    names, tests/test_interrupt.py); the rerun does only the rest."""
     env = {**os.environ, "PYTHONPATH": os.pathsep.join([SRC, os.environ.get("PYTHONPATH", "")])}
     out = tmp_path / "run"
     argv = ["study", "--seeds", "0:30", "--duration", "5", "--workers", "2", "--out", str(out)]
@@ -368,11 +369,9 @@ def test_ctrl_c_leaves_a_valid_partial_result_and_the_rerun_completes(tmp_path):
         if proc.poll() is None:
             os.killpg(proc.pid, signal.SIGKILL)
     assert proc.returncode == 130 and "Traceback" not in err and "interrupted" in err
-    done = pd.read_parquet(out / "per_seed.parquet")
+    assert not (out / "per_seed.parquet").exists() and not (out / "summary.md").exists()
+    done = sorted(int(f.stem.split("_")[1]) for f in (out / "seeds").glob("seed_*.json"))
     assert 3 <= len(done) < 30
-    assert sorted(done["seed"]) == sorted(
-        int(f.stem.split("_")[1]) for f in (out / "seeds").glob("seed_*.json")
-    )
     assert main([*argv, "--check-top", "0"]) == 0
     table = pd.read_parquet(out / "per_seed.parquet")
     assert list(table["seed"]) == list(range(30))

@@ -1,6 +1,6 @@
 """What the verbs of the ``uhp`` command share: the help formatter, the bad-input exception
 that :func:`uhp.cli.main` reports as one line, the parameter-file and map loaders, the argument
-types and the progress bar.
+types, the progress bar, and the outputs written beside and renamed (:mod:`uhp.cli.outputs`).
 
 Light on purpose (NumPy and the parameter set only): every verb's module imports it when
 ``uhp --help`` builds the parser.
@@ -20,6 +20,7 @@ from ..logs.logmap import LogMap, load_map
 from ..model.params import PARAM_UNITS, ParameterError, Params, load_params, nominal
 from ..model.params import nominal_d1_zero as _nominal_d1_zero
 from . import outputs
+from .outputs import Interrupted, output_dir, output_file, signalled
 
 __all__ = [
     "MAX_DURATION",
@@ -28,16 +29,20 @@ __all__ = [
     "WRITABLE",
     "BadInput",
     "Formatter",
+    "Interrupted",
     "csv_choice",
     "duration",
     "finite_positive",
     "fraction",
     "load_optional_map",
     "load_parameters",
+    "output_dir",
+    "output_file",
     "positive_float",
     "positive_int",
     "progress",
     "seed_range",
+    "signalled",
     "truth_seed",
 ]
 

@@ -9,8 +9,15 @@ from pathlib import Path
 
 from .. import __version__
 from ..model.params import nominal
-from .common import BadInput, Formatter, csv_choice, load_parameters, progress, truth_seed
-from .outputs import output_dir
+from .common import (
+    BadInput,
+    Formatter,
+    csv_choice,
+    load_parameters,
+    output_dir,
+    progress,
+    truth_seed,
+)
 
 __all__ = ["add_parser", "cmd_control"]
 

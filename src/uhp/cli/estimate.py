@@ -18,9 +18,9 @@ from .common import (
     fraction,
     load_optional_map,
     load_parameters,
+    output_file,
     progress,
 )
-from .outputs import output_file
 
 __all__ = ["PROGRESS_ROWS", "add_parser", "cmd_estimate"]
 

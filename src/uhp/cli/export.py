@@ -6,8 +6,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from .common import BadInput, Formatter, finite_positive, load_parameters
-from .outputs import output_dir, output_file
+from .common import BadInput, Formatter, finite_positive, load_parameters, output_dir, output_file
 
 __all__ = ["add_parser", "cmd_export_c", "cmd_export_mjcf"]
 

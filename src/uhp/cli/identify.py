@@ -9,8 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from ..logs.logmap import LogMap
-from .common import BadInput, Formatter, load_optional_map, load_parameters
-from .outputs import output_file
+from .common import BadInput, Formatter, load_optional_map, load_parameters, output_file
 
 __all__ = ["add_parser", "cmd_identify"]
 

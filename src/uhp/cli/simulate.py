@@ -7,8 +7,15 @@ import argparse
 from pathlib import Path
 
 from ..logs.formats import log_format
-from .common import MAX_DURATION, WRITABLE, BadInput, Formatter, load_parameters, truth_seed
-from .outputs import output_file
+from .common import (
+    MAX_DURATION,
+    WRITABLE,
+    BadInput,
+    Formatter,
+    load_parameters,
+    output_file,
+    truth_seed,
+)
 
 __all__ = ["add_parser", "cmd_simulate"]
 

@@ -14,13 +14,15 @@ from .common import (
     PROG,
     BadInput,
     Formatter,
+    Interrupted,
     load_parameters,
+    output_dir,
     positive_float,
     positive_int,
     progress,
     seed_range,
+    signalled,
 )
-from .outputs import Interrupted, output_dir, signalled
 
 __all__ = ["add_parser", "cmd_study"]
 
