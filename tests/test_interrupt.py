@@ -6,9 +6,10 @@ OUT and nothing else.
 Each verb runs as ``python -m uhp`` in a subprocess, and the signal lands in one of two ways:
 
 * mid-write, for every verb: a ``sitecustomize`` put on the subprocess's path (:data:`PAUSE`)
-  holds the verb just after it opened the K-th file it writes into its temporary (an output
-  file, or a file in an output directory) until the signal comes.  Without it a fast verb
-  (``export-mjcf`` writes in microseconds) would be done before any signal;
+  holds the verb just after it opened the K-th file it writes in its directory (its temporary,
+  or a file in a temporary directory; where a verb writes its target in place, the target)
+  until the signal comes.  Without it a fast verb (``export-mjcf`` writes in microseconds)
+  would be done before any signal;
 * as it comes, where a run lasts: ``estimate`` of a 600 000-row Parquet once its temporary is
   being written in chunks (the signal lands in Numba kernels, pandas or pyarrow), ``validate``
   while its experiments run, ``control`` and ``study`` while their tasks run.
@@ -42,22 +43,24 @@ SRC = str(Path(uhp.__file__).resolve().parents[1])
 #: machine; a run that gets there takes seconds).
 TIMEOUT = 600.0
 
-#: ``sitecustomize`` of the subprocesses that pause: with ``UHP_TEST_PAUSE=MARKER:K`` the K-th
-#: file opened for writing under a temporary name (``.partial-`` in its path) is opened (so
-#: created, or truncated), then MARKER is created and the process sleeps: the signal lands there.
+#: ``sitecustomize`` of the subprocesses that pause: with ``UHP_TEST_PAUSE=MARKER|K|REGEX`` the
+#: K-th file opened for writing whose absolute path matches REGEX is opened (so created, or
+#: truncated), then MARKER is created and the process sleeps: the signal lands there.
 PAUSE = """
-import builtins, io, os, pathlib, time
+import builtins, io, os, pathlib, re, time
 
 _spec = os.environ.get("UHP_TEST_PAUSE")
 if _spec:
-    _marker, _, _k = _spec.rpartition(":")
+    _marker, _k, _match = _spec.split("|")
     _left = [int(_k)]
     _open = builtins.open
 
     def _paused_open(file, mode="r", *args, **kwargs):
         f = _open(file, mode, *args, **kwargs)
-        if isinstance(file, (str, os.PathLike)) and ".partial-" in os.fspath(file) and any(
-            c in mode for c in "wax+"
+        if (
+            isinstance(file, (str, os.PathLike))
+            and any(c in mode for c in "wax+")
+            and re.search(_match, os.path.abspath(file))
         ):
             _left[0] -= 1
             if _left[0] == 0:
@@ -130,14 +133,18 @@ def _interrupt(
     return _output(cwd, proc)
 
 
-def _paused(cwd: Path, argv: list[str], sig: int, k: int = 1) -> tuple[int, str, str]:
-    """:func:`_interrupt` in the middle of writing the ``k``-th file (:data:`PAUSE`)."""
+def _paused(
+    cwd: Path, argv: list[str], sig: int, k: int = 1, match: str = "", **env: str
+) -> tuple[int, str, str]:
+    """:func:`_interrupt` in the middle of writing the ``k``-th file that the verb writes in
+    ``cwd`` (:data:`PAUSE`; ``match``: of those whose path in ``cwd`` matches it)."""
     shim = cwd.parent / "shim"
     shim.mkdir(exist_ok=True)
     (shim / "sitecustomize.py").write_text(PAUSE)
     marker = cwd.parent / f"{cwd.name}.paused"
     marker.unlink(missing_ok=True)
-    env = _env(UHP_TEST_PAUSE=f"{marker}:{k}")
+    where = re.escape(f"{cwd.resolve()}{os.sep}") + match
+    env = _env(UHP_TEST_PAUSE=f"{marker}|{k}|{where}", **env)
     env["PYTHONPATH"] = os.pathsep.join([str(shim), env["PYTHONPATH"]])
     return _interrupt(cwd, argv, sig, marker.exists, env)
 
@@ -302,14 +309,16 @@ def test_study_interrupted_keeps_whole_seeds_and_writes_no_aggregates(inputs, tm
     argv = [*STUDY, "--seeds", "0:6", "--out", "st"]
     note = "the seeds done are kept in st/seeds/: rerun to resume"
     done = lambda: any((cwd / "st" / "seeds").glob("seed_*.json"))  # noqa: E731
-    assert_interrupted(_interrupt(cwd, argv, signal.SIGINT, done, _env()), signal.SIGINT, "st",
-                       note)  # fmt: skip
+    # (Dask's warning that another cluster on this machine has its dashboard's port is not ours)
+    env = _env(PYTHONWARNINGS="ignore::UserWarning:distributed.node")
+    assert_interrupted(_interrupt(cwd, argv, signal.SIGINT, done, env), signal.SIGINT, "st", note)
     left = snapshot(cwd)
     assert set(left) == {"st", "st/study.json", "st/seeds", *_seed_files(cwd)}, left
     seeds = [json.loads((cwd / p).read_text()) for p in _seed_files(cwd)]
     assert 1 <= len(seeds) < 6 and all("seed" in s for s in seeds)
     argv = [*STUDY, "--out", "st"]  # seeds 0:2, of which some are done; paused mid-aggregates
-    result = _paused(cwd, argv, signal.SIGTERM, 1)
+    aggregates = r"(st|\.st\.partial-\d+)/(?!seeds/|\.?study\.json)"  # not the seeds' files
+    result = _paused(cwd, argv, signal.SIGTERM, 1, aggregates, PYTHONWARNINGS=env["PYTHONWARNINGS"])
     assert_interrupted(result, signal.SIGTERM, "st", note)
     assert {p for p in snapshot(cwd) if not p.startswith("st/seeds/")} == {
         "st",
