@@ -51,7 +51,7 @@ import builtins, io, os, pathlib, re, time
 
 _spec = os.environ.get("UHP_TEST_PAUSE")
 if _spec:
-    _marker, _k, _match = _spec.split("|")
+    _marker, _k, _match = _spec.split("|", 2)
     _left = [int(_k)]
     _open = builtins.open
 
@@ -270,7 +270,8 @@ def test_estimate_interrupted_mid_run_in_compiled_code(inputs, tmp_path):
     pandas, pyarrow: a SystemError or a writer's error must not stand for the interruption)."""
     cwd = _workdir(tmp_path, inputs, "big.parquet")
     argv = ["estimate", "big.parquet", "-o", "est.parquet"]
-    writing = lambda: any(cwd.glob(".est.partial-*.parquet"))  # noqa: E731
+    # (its temporary is being written; or, where the output is written in place, the output)
+    writing = lambda: any(cwd.glob(".est.partial-*")) or (cwd / "est.parquet").exists()  # noqa: E731
     before = snapshot(cwd)
     for sig, delay in ((signal.SIGINT, 0.3), (signal.SIGTERM, 1.0)):
         result = _interrupt(cwd, argv, sig, writing, _env(), delay=delay)
