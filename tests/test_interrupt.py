@@ -330,3 +330,58 @@ def test_study_interrupted_keeps_whole_seeds_and_writes_no_aggregates(inputs, tm
     assert code == 0, stdout + stderr
     assert list(pd.read_parquet(cwd / "st" / "per_seed.parquet")["seed"]) == [0, 1]
     assert not [p for p in snapshot(cwd) if ".partial-" in p or p.endswith(".tmp")]
+
+
+# ---------------------------------------------------------------------------------------------
+# how an interruption may surface (in this process: a verb stood in by monkeypatch)
+
+
+def _verb_interrupted_then(tmp_path, monkeypatch, capsys, then: Callable[[], None]):
+    """``uhp estimate -o OUT`` whose handler writes half of OUT, takes a SIGINT whose exception
+    a library swallows, then does ``then()``; return main's status and stderr."""
+    import uhp.cli.estimate as verb
+    from uhp.cli import main
+    from uhp.cli.common import output_file
+
+    def cmd(args):
+        out = output_file(args.output)
+        with out as path:
+            path.write_text("half of it")
+            try:
+                os.kill(os.getpid(), signal.SIGINT)
+                time.sleep(5)  # the handler raises in here
+            except KeyboardInterrupt:
+                pass  # swallowed, as a library's cleanup might
+            then()
+        return 0
+
+    monkeypatch.setattr(verb, "cmd_estimate", cmd)
+    (tmp_path / "old.csv").write_text("an earlier run's\n")
+    code = main(["estimate", "--example", "-o", str(tmp_path / "old.csv")])
+    return code, capsys.readouterr().err
+
+
+def test_an_interruption_that_surfaces_as_another_error_is_the_interruption(
+    tmp_path, monkeypatch, capsys
+):
+    """A SystemError (Numba's dispatcher: "returned a result with an exception set") or a
+    writer's OSError after the signal: the one line and 130, not a traceback or an error."""
+    for error in (SystemError("CPUDispatcher(<f>) returned a result with an exception set"),
+                  OSError("Only 0 out of 75 columns are initialized")):  # fmt: skip
+
+        def fail(error=error):
+            raise error
+
+        code, err = _verb_interrupted_then(tmp_path, monkeypatch, capsys, fail)
+        assert (code, err) == (130, f"interrupted: {tmp_path / 'old.csv'} not written\n")
+        assert sorted(p.name for p in tmp_path.iterdir()) == ["old.csv"]
+        assert (tmp_path / "old.csv").read_text() == "an earlier run's\n"
+
+
+def test_nothing_is_renamed_after_a_signal_whose_exception_was_swallowed(
+    tmp_path, monkeypatch, capsys
+):
+    code, err = _verb_interrupted_then(tmp_path, monkeypatch, capsys, lambda: None)
+    assert (code, err) == (130, f"interrupted: {tmp_path / 'old.csv'} not written\n")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["old.csv"]
+    assert (tmp_path / "old.csv").read_text() == "an earlier run's\n"
