@@ -224,8 +224,11 @@ class Output:
     ----------
     final : Path
         The target, as the user named it.
+    target : Path
+        What is renamed onto: ``final``, or where it points (a symbolic link; a directory's
+        real path).
     path : Path
-        The temporary beside it.
+        The temporary beside ``target``.
     directory : bool
         A directory of outputs rather than one file.
     note : str
