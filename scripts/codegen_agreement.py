@@ -32,7 +32,7 @@ def agreement(c: np.ndarray, ref) -> tuple[float, float]:
 
 def solve_reference(X: np.ndarray, m) -> list[list[float]]:
     return [
-        [float(v) for v in K._solve_one(*map(float, r[:4]), m, float(r[4]), int(r[5]))] for r in X
+        [float(v) for v in K.solve_one(*map(float, r[:4]), m, float(r[4]), int(r[5]))] for r in X
     ]
 
 
@@ -43,11 +43,11 @@ def main(n: int = 2000) -> None:
     print("|---|---|---|---|---|---|")
     for w, (p, m) in enumerate(zip(T.PARAMS, T.MODELS, strict=True)):
         X = T.solve_samples(p, n, 40 + w)
-        rows = [("_solve_one", "numba", kernels.call(K._solve_one, X, 5, w), solve_reference(X, m))]
+        rows = [("solve_one", "numba", kernels.call(K.solve_one, X, 5, w), solve_reference(X, m))]
         for entry, plain, samples, n_out in (
-            (K._drive_row, K.drive_row, T.drive_samples(p, n, 50 + w), 12),
-            (K._pantograph_row, K.pantograph_row, T.pantograph_samples(p, n, 60 + w), 11),
-            (K._dynamics_row, K.dynamics_row, T.dynamics_samples(p, n, 80 + w), 9),
+            (K.exact.drive_row, K.drive_row, T.drive_samples(p, n, 50 + w), 12),
+            (K.exact.pantograph_row, K.pantograph_row, T.pantograph_samples(p, n, 60 + w), 11),
+            (K.exact.dynamics_row, K.dynamics_row, T.dynamics_samples(p, n, 80 + w), 9),
         ):
             c = kernels.call(entry, samples, n_out, w)
             rows.append((plain.__name__, "numba", c, T.rows(entry, samples, m)))

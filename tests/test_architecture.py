@@ -21,11 +21,8 @@ import pytest
 import uhp
 
 PACKAGE_DIR = Path(uhp.__file__).parent
-#: The compiled kernels: the model modules share them, private names included, by design.
+#: The compiled kernels (the formulas once, and their compiled variants under public names).
 KERNELS = "uhp.model.kernels"
-#: The kernels of the online step (the same kind: shared with uhp.estimators.online and
-#: uhp.export.clib, whose C translation reads the compiled copies by design).
-ONLINE_KERNELS = "uhp.estimators.online_kernels"
 #: Private names another module may still use, as (importer, module, name).  Temporary only.
 ALLOWED_PRIVATE: set[tuple[str, str, str]] = set()  # none today
 #: The package's layers: each package, and the packages it may import (itself included).
@@ -129,12 +126,12 @@ def analyse(modules: dict[str, Module], package: str) -> None:
                         bound[a.asname or a.name] = sub
                         continue
                     mod.imports.setdefault(base, node.lineno)
-                    if _is_private(a.name) and base not in (KERNELS, ONLINE_KERNELS, mod.name):
+                    if _is_private(a.name) and base != mod.name:
                         mod.private.append(f"{node.lineno}: from {base} import {a.name}")
         for node in ast.walk(mod.tree):
             if isinstance(node, ast.Attribute) and _is_private(node.attr):
                 target = _module_of(node.value, bound, modules)
-                if target is not None and target not in (KERNELS, ONLINE_KERNELS, mod.name):
+                if target is not None and target != mod.name:
                     mod.private.append(f"{node.lineno}: {target}.{node.attr}")
 
 

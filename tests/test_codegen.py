@@ -48,15 +48,15 @@ MODELS = tuple(model(p) for p in PARAMS)
 PARAM_TYPES = {"m": "const uhp_model *", "max_iter": "long"}
 STRUCTS = {"uhp_model": MODELS[0]}
 ENTRIES = (
-    K._solve_one,
-    K._drive_row,
-    K._pantograph_row,
-    K._spring_torques,
-    K._eom_terms,
-    K._dynamics_row,
-    K._contact_row,
-    K._tangent_force,
-    K._fourbar_derivatives_sc,
+    K.solve_one,
+    K.exact.drive_row,
+    K.exact.pantograph_row,
+    K.exact.spring_torques,
+    K.exact.eom_terms,
+    K.exact.dynamics_row,
+    K.exact.contact_row,
+    K.inline.tangent_force,
+    K.exact.fourbar_derivatives_sc,
 )
 
 
@@ -220,7 +220,7 @@ def solve_samples(p, n: int, seed: int) -> np.ndarray:
 def angle_samples(p, n: int, seed: int) -> np.ndarray:
     """``(alpha, phi1, phi2, phi3)`` of poses over the workspace (pantograph_row)."""
     P, _ = random_workspace(p, n, seed=seed)
-    out = rows(K._pantograph_row, P, model(p))
+    out = rows(K.exact.pantograph_row, P, model(p))
     return out[:, :4]
 
 
@@ -232,11 +232,11 @@ def angle_samples(p, n: int, seed: int) -> np.ndarray:
 def test_forward_solve_agrees_and_flags_identically(kernels, which):
     p, m = PARAMS[which], MODELS[which]
     X = solve_samples(p, 400, seed=40 + which)
-    c = kernels.call(K._solve_one, X, 5, which)
+    c = kernels.call(K.solve_one, X, 5, which)
     ref = np.array(
-        [[float(v) for v in K._solve_one(*map(float, r[:4]), m, float(r[4]), int(r[5]))] for r in X]
+        [[float(v) for v in K.solve_one(*map(float, r[:4]), m, float(r[4]), int(r[5]))] for r in X]
     )
-    assert_agree(c, ref, "_solve_one", exact=(3, 4))
+    assert_agree(c, ref, "solve_one", exact=(3, 4))
     assert list(c[:4, 3]) == [1, 4, 8, 8]  # non-finite, outside, not converged (twice)
     assert (c[4:, 3] == 0).all() and set(c[4:, 4]) >= {2.0, 3.0}
 
@@ -245,8 +245,8 @@ def test_forward_solve_agrees_and_flags_identically(kernels, which):
 def test_drive_row_agrees_with_numba_and_numpy(kernels, which):
     m = MODELS[which]
     X = drive_samples(PARAMS[which], 300, seed=50 + which)
-    c = kernels.call(K._drive_row, X, 12, which)
-    assert_agree(c, rows(K._drive_row, X, m), "_drive_row", exact=(11,))
+    c = kernels.call(K.exact.drive_row, X, 12, which)
+    assert_agree(c, rows(K.exact.drive_row, X, m), "_drive_row", exact=(11,))
     assert_agree(c, rows(K.drive_row, X, m), "drive_row", exact=(11,))
     assert (c[-3:-1, 11] > 0).all() and (c[:-3, 11] == 0).mean() > 0.5
 
@@ -255,8 +255,8 @@ def test_drive_row_agrees_with_numba_and_numpy(kernels, which):
 def test_pantograph_row_agrees_with_numba_and_numpy(kernels, which):
     m = MODELS[which]
     X = pantograph_samples(PARAMS[which], 300, seed=60 + which)
-    c = kernels.call(K._pantograph_row, X, 11, which)
-    assert_agree(c, rows(K._pantograph_row, X, m), "_pantograph_row", exact=(10,))
+    c = kernels.call(K.exact.pantograph_row, X, 11, which)
+    assert_agree(c, rows(K.exact.pantograph_row, X, m), "_pantograph_row", exact=(10,))
     assert_agree(c, rows(K.pantograph_row, X, m), "pantograph_row", exact=(10,))
     assert list(c[-3:, 10]) == [4.0, 4.0, 4.0] and (c[:-3, 10] == 0).all()
 
@@ -264,8 +264,8 @@ def test_pantograph_row_agrees_with_numba_and_numpy(kernels, which):
 def test_spring_torques_agree(kernels):
     rng = np.random.default_rng(70)
     T = rng.uniform(-50.0, 400.0, (200, 4))
-    c = kernels.call(K._spring_torques, T, 2)
-    assert_agree(c, rows(K._spring_torques, T, MODELS[0]), "_spring_torques")
+    c = kernels.call(K.exact.spring_torques, T, 2)
+    assert_agree(c, rows(K.exact.spring_torques, T, MODELS[0]), "_spring_torques")
     assert_agree(c, rows(K.spring_torques, T, MODELS[0]), "spring_torques")
 
 
@@ -283,8 +283,8 @@ def test_eom_terms_and_dynamics_row_agree(kernels, which):
     m = MODELS[which]
     rng = np.random.default_rng(80 + which)
     D = dynamics_samples(PARAMS[which], 300, seed=80 + which)
-    c = kernels.call(K._dynamics_row, D, 9, which)
-    assert_agree(c, rows(K._dynamics_row, D, m), "_dynamics_row", exact=(8,))
+    c = kernels.call(K.exact.dynamics_row, D, 9, which)
+    assert_agree(c, rows(K.exact.dynamics_row, D, m), "_dynamics_row", exact=(8,))
     assert_agree(c, rows(K.dynamics_row, D, m), "dynamics_row", exact=(8,))
     assert c[-2, 8] == (1.0 if which == 0 else 0.0) and (c[:-2, 8] == 0.0).all()
     a, f = D[:, 0], D[:, 1]
@@ -294,8 +294,8 @@ def test_eom_terms_and_dynamics_row_agree(kernels, which):
     def with_mh(func):
         return lambda sa, ca, s1, c1, ad, fd, mh, m: func(sa, ca, s1, c1, ad, fd, m, mh)
 
-    ce = kernels.call(K._eom_terms, E, 7, which)
-    assert_agree(ce, rows(with_mh(K._eom_terms), E, m), "_eom_terms")
+    ce = kernels.call(K.exact.eom_terms, E, 7, which)
+    assert_agree(ce, rows(with_mh(K.exact.eom_terms), E, m), "_eom_terms")
     assert_agree(ce, rows(with_mh(K.eom_terms), E, m), "eom_terms")
 
 
@@ -305,13 +305,13 @@ def test_contact_row_and_tangent_force_agree(kernels, which):
     rng = np.random.default_rng(90 + which)
     ang = angle_samples(PARAMS[which], 300, seed=90 + which)
     X = np.column_stack([ang[:, :2], rng.uniform(-60.0, 60.0, (300, 5))])
-    c = kernels.call(K._contact_row, X, 3, which)
-    assert_agree(c, rows(K._contact_row, X, m), "_contact_row")
+    c = kernels.call(K.exact.contact_row, X, 3, which)
+    assert_agree(c, rows(K.exact.contact_row, X, m), "_contact_row")
     assert_agree(c, rows(K.contact_row, X, m), "contact_row")
     a, f = ang[:, 0], ang[:, 1]
     T = np.column_stack([np.sin(a), np.cos(a), np.sin(f), np.cos(f), X[:, 2:4], np.full(300, m.l3)])
-    ct = kernels.call(K._tangent_force, T, 3, which)
-    assert_agree(ct, [K._tangent_force(*r) for r in T], "_tangent_force")
+    ct = kernels.call(K.inline.tangent_force, T, 3, which)
+    assert_agree(ct, [K.inline.tangent_force(*r) for r in T], "_tangent_force")
     assert_agree(ct, [K.tangent_force(*map(float, r)) for r in T], "tangent_force")
 
 
@@ -323,8 +323,8 @@ def test_fourbar_derivatives_agree(kernels):
         [s1, c1, np.sin(ang[:, 2]), np.cos(ang[:, 2]), np.sin(ang[:, 3]), np.cos(ang[:, 3])]
     )
     X = np.column_stack([X, np.tile([m.L_G, m.l8, m.l9], (300, 1))])
-    c = kernels.call(K._fourbar_derivatives_sc, X, 4)
-    assert_agree(c, [K._fourbar_derivatives_sc(*r) for r in X], "_fourbar_derivatives_sc")
+    c = kernels.call(K.exact.fourbar_derivatives_sc, X, 4)
+    assert_agree(c, [K.exact.fourbar_derivatives_sc(*r) for r in X], "_fourbar_derivatives_sc")
     assert_agree(c, [K.fourbar_derivatives_sc(*map(float, r)) for r in X], "python")
 
 
@@ -443,27 +443,27 @@ def test_the_types_follow_the_rules():
 
 def test_clones_with_other_bindings_get_their_own_names_and_equal_clones_share_one(tmp_path):
     program = c_program(
-        [K._dynamics_row, K._dynamics_row_v, K._cable_at, K._cable_at_v],
+        [K.exact.dynamics_row, K.simd.dynamics_row, K.exact.cable_at, K.simd.cable_at],
         param_types={**PARAM_TYPES, "j": "long"},
         structs=STRUCTS,
     )
-    names = [program.c_name(f) for f in (K._dynamics_row, K._dynamics_row_v)]
+    names = [program.c_name(f) for f in (K.exact.dynamics_row, K.simd.dynamics_row)]
     assert names == ["uhp_dynamics_row", "uhp_dynamics_row_2"]
-    assert c_name(K._dynamics_row) == names[0]
+    assert c_name(K.exact.dynamics_row) == names[0]
     assert "uhp_sin_series(" in program.source  # (the SIMD clone's sine is the series)
     # the SIMD cable differs only by its atan2, which is C's atan2 in both: one function
-    assert program.c_name(K._cable_at) == program.c_name(K._cable_at_v) == "uhp_cable_at"
+    assert program.c_name(K.exact.cable_at) == program.c_name(K.simd.cable_at) == "uhp_cable_at"
     assert program.source.count("static void uhp_cable(") == 1
     # NumPy's function (atan2 = np.arctan2) and its compiled clone are one C function too
-    both = c_program([K.drive_row, K._drive_row], param_types=PARAM_TYPES)
-    assert both.c_name(K.drive_row) == both.c_name(K._drive_row) == "uhp_drive_row"
+    both = c_program([K.drive_row, K.exact.drive_row], param_types=PARAM_TYPES)
+    assert both.c_name(K.drive_row) == both.c_name(K.exact.drive_row) == "uhp_drive_row"
     assert both.source.count("static void uhp_drive_row(") == 1
-    source, program = c_file([K._dynamics_row, K._dynamics_row_v])
+    source, program = c_file([K.exact.dynamics_row, K.simd.dynamics_row])
     kernels = Kernels(compile_c(source, tmp_path), program)
     D = dynamics_samples(NOMINAL, 200, seed=120)
-    exact = kernels.call(K._dynamics_row, D, 9)
-    series = kernels.call(K._dynamics_row_v, D, 9)
-    inside = np.all(np.abs(D[:, :2]) <= K._TRIG_X_MAX, axis=1)  # the series' range
+    exact = kernels.call(K.exact.dynamics_row, D, 9)
+    series = kernels.call(K.simd.dynamics_row, D, 9)
+    inside = np.all(np.abs(D[:, :2]) <= K.TRIG_X_MAX, axis=1)  # the series' range
     assert inside.sum() > 100
     assert_agree(series[inside], exact[inside], "series sin/cos", exact=(8,))
     assert np.isnan(series[~inside & np.isfinite(D[:, 0]), 0]).all()
@@ -472,15 +472,18 @@ def test_clones_with_other_bindings_get_their_own_names_and_equal_clones_share_o
 def test_the_output_is_deterministic():
     """The same text in-process, twice, and in fresh interpreters with other hash seeds."""
     code = (
-        "from uhp import _kernels as K; from uhp.export.codegen import c_functions; "
-        "import sys; sys.stdout.write(c_functions([K._solve_one, K._drive_row, K._pantograph_row, "
-        "K._dynamics_row], param_types={'m': 'const uhp_model *', 'max_iter': 'long'}))"
+        "from uhp.model import kernels as K; from uhp.export.codegen import c_functions; "
+        "import sys; sys.stdout.write(c_functions([K.solve_one, K.exact.drive_row, "
+        "K.exact.pantograph_row, K.exact.dynamics_row], "
+        "param_types={'m': 'const uhp_model *', 'max_iter': 'long'}))"
     )
     first = c_functions(
-        [K._solve_one, K._drive_row, K._pantograph_row, K._dynamics_row], param_types=PARAM_TYPES
+        [K.solve_one, K.exact.drive_row, K.exact.pantograph_row, K.exact.dynamics_row],
+        param_types=PARAM_TYPES,
     )
     assert first == c_functions(
-        [K._solve_one, K._drive_row, K._pantograph_row, K._dynamics_row], param_types=PARAM_TYPES
+        [K.solve_one, K.exact.drive_row, K.exact.pantograph_row, K.exact.dynamics_row],
+        param_types=PARAM_TYPES,
     )
     for seed in ("1", "2"):
         env = {**os.environ, "PYTHONHASHSEED": seed}

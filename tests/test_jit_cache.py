@@ -20,6 +20,7 @@ from numba.core.registry import CPUDispatcher
 
 import uhp
 from uhp._jit_cache import imported_files, sources_digest
+from uhp.model.kernels import Variants
 
 KERNEL = """\
 import numba
@@ -90,14 +91,24 @@ def test_every_cached_uhp_kernel_is_keyed_on_its_imports():
     for info in pkgutil.walk_packages(uhp.__path__, "uhp."):
         if info.name.rpartition(".")[2] != "__main__":  # uhp.__main__, uhp.cli.__main__ run the CLI
             importlib.import_module(info.name)
-    cached = {
-        (name, attr): type(value._cache._impl.locator).__module__
+    # The compiled variants of the formulas live in their tables' namespaces (kernels.exact, ...).
+    spaces = {
+        value.__name__: value
         for name, module in list(sys.modules.items())
         if name == "uhp" or name.startswith("uhp.")
+        for value in vars(module).values()
+        if isinstance(value, Variants)
+    }
+    namespaces = {**{n: m for n, m in sys.modules.items() if n.split(".")[0] == "uhp"}, **spaces}
+    cached = {
+        (name, attr): type(value._cache._impl.locator).__module__
+        for name, module in namespaces.items()
         for attr, value in vars(module).items()
         if isinstance(value, CPUDispatcher) and type(value._cache).__name__ != "NullCache"
     }
-    assert len(cached) > 50
+    assert len(cached) > 100
+    assert ("uhp.model.kernels.simd", "drive_row") in cached
+    assert ("uhp.estimators.online_kernels.exact", "online_step") in cached
     assert {k: v for k, v in cached.items() if v != "uhp._jit_cache"} == {}
 
 

@@ -94,9 +94,9 @@ def _guard_interval(j, n0, m):
 @numba.njit(cache=True)
 def _setpoints(m, x, y, z, alpha, phi1, ad, fd, Fx, Fy, Fz, out):
     sa, ca, s1, c1 = np.sin(alpha), np.cos(alpha), np.sin(phi1), np.cos(phi1)
-    jax, jaz, jfx, jfy, jfz = K._J_Tr_columns(sa, ca, s1, c1, m.l3)
-    _, _, _, _, S, dS, _ = K._mass_terms(s1, c1, m)
-    G_a, G_f = K._gravity_terms(sa, ca, S, dS, m.g)
+    jax, jaz, jfx, jfy, jfz = K.exact.J_Tr_columns(sa, ca, s1, c1, m.l3)
+    _, _, _, _, S, dS, _ = K.exact.mass_terms(s1, c1, m)
+    G_a, G_f = K.inline.gravity_terms(sa, ca, S, dS, m.g)
     c = m.c
     Q_a = G_a - c * (jax * Fx + jaz * Fz)  # Q = G - c J_Trᵀ F_h
     Q_f = G_f - c * (jfx * Fx + jfy * Fy + jfz * Fz)
@@ -108,10 +108,10 @@ def _setpoints(m, x, y, z, alpha, phi1, ad, fd, Fx, Fy, Fz, out):
     lo, hi = np.full(2, -np.inf), np.full(2, np.inf)
     num, den = np.zeros(2), np.zeros(2)
     for j in range(4):
-        L, wrap, _, _, gs, gz, gu = K._cable_at(j, x, y, z, m)
-        g_x, g_y, g_z = K._to_world(j, gs, gz, gu)
-        n0[j] = K._elongation(j, L, wrap, 0.0, 0.0, m)
-        T0j = K._tension(j, n0[j], m)
+        L, wrap, _, _, gs, gz, gu = K.exact.cable_at(j, x, y, z, m)
+        g_x, g_y, g_z = K.exact.to_world(j, gs, gz, gu)
+        n0[j] = K.exact.elongation(j, L, wrap, 0.0, 0.0, m)
+        T0j = K.exact.tension(j, n0[j], m)
         ga, gf = jax * g_x + jaz * g_z, jfx * g_x + jfy * g_y + jfz * g_z  # J_Trᵀ ∂n/∂P
         b_a -= T0j * ga
         b_f -= T0j * gf
@@ -139,8 +139,8 @@ def _setpoints(m, x, y, z, alpha, phi1, ad, fd, Fx, Fy, Fz, out):
         out[2 + d] = num[d] / den[d]
     T = np.empty(4)
     for j in range(4):
-        T[j] = K._tension(j, n0[j] + m.cable_s_m[j] * m.r_p1 * out[CABLE_AXIS[j]], m)
-    out[4], out[5] = K._spring_torques(T[0], T[1], T[2], T[3], m)
+        T[j] = K.exact.tension(j, n0[j] + m.cable_s_m[j] * m.r_p1 * out[CABLE_AXIS[j]], m)
+    out[4], out[5] = K.exact.spring_torques(T[0], T[1], T[2], T[3], m)
     out[6] = clipped
     out[7], out[8] = G_a, G_f
 
@@ -166,5 +166,5 @@ def drum_setpoints(P, x, y, z, alpha, phi1, alpha_dot, phi1_dot, Fx, Fy, Fz, out
         ``q_des`` [rad], ``q̇_des`` [rad/s], ``tau_S(q_des)`` [N·m], guard clip [-], ``G``
         [N·m] (see :data:`N_SETPOINT`).
     """
-    _setpoints(OK._model_from_vector(P), x, y, z, alpha, phi1, alpha_dot, phi1_dot, Fx, Fy, Fz,
+    _setpoints(OK.model_from_vector(P), x, y, z, alpha, phi1, alpha_dot, phi1_dot, Fx, Fy, Fz,
                out)  # fmt: skip

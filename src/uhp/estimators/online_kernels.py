@@ -49,7 +49,7 @@ TIME_REPEAT = int(Flag.TIME_REPEAT)
 TIME_BACKWARDS = int(Flag.TIME_BACKWARDS)
 TIME_JITTER = int(Flag.TIME_JITTER)
 NON_FINITE_TIME = int(Flag.NON_FINITE_TIME)
-INVALIDATING = K._INVALIDATING
+INVALIDATING = K.INVALIDATING
 
 #: What the filters do with a usable row (:func:`run_action`).
 SKIP, CONTINUE, START = 0, 1, 2
@@ -325,7 +325,7 @@ def write_outputs(out, x, y, z, n_C, n_D, TA, TB, TC, TD, Fx, Fy, Fz, tau1, tau2
 
 
 # ---------------------------------------------------------------------------------------------
-# Compiled copies, and the NamedTuples as flat float64 vectors (Numba unboxes a NamedTuple of
+# Compiled variants, and the NamedTuples as flat float64 vectors (Numba unboxes a NamedTuple of
 # fifty fields in microseconds per call, a vector in nanoseconds)
 
 
@@ -355,29 +355,21 @@ def _from_vector(cls: type, widths: tuple[int, ...]):
     return numba.njit(cache=False, error_model="numpy")(scope["from_vector"])
 
 
-_CHAIN = {"chain_fast": K._chain_fast}
-_FORCE = {
-    "momentum_terms": K._momentum_terms,
-    "contact_row": K._contact_row,
-    "contact_force_sample": K._contact_force_sample,
-    "contact_velocity": K._contact_velocity,
+#: The compiled variants of the step's formulas (:func:`uhp.model.kernels.compile_variants`);
+#: the kernels' formulas they call are :mod:`uhp.model.kernels`' variants.
+VARIANTS = {
+    biquad: (K.INLINE,),
+    track: (K.EXACT,),
+    time_flags: (K.EXACT,),
+    run_action: (K.EXACT,),
+    observe: (K.EXACT,),
+    reset_state: (K.EXACT,),
+    motion_step: (K.EXACT,),
+    write_outputs: (K.INLINE,),
+    online_step: (K.EXACT,),
 }
-_biquad = K._compiled(biquad, inline=True)
-_track = K._compiled(track, biquad=_biquad)
-_time_flags = K._compiled(time_flags)
-_run_action = K._compiled(run_action)
-_observe = K._compiled(observe, **_FORCE)
-_reset_state = K._compiled(reset_state)
-_motion_step = K._compiled(motion_step, run_action=_run_action, track=_track)
-_online_step = K._compiled(
-    online_step,
-    **_CHAIN,
-    **_FORCE,
-    time_flags=_time_flags,
-    motion_step=_motion_step,
-    observe=_observe,
-    write_outputs=K._compiled(write_outputs, inline=True),
-)
+# (no SIMD variants: the step runs one sample at a time)
+exact, inline, _ = K.compile_variants(VARIANTS, __name__, using=(K.exact, K.inline, K.simd))
 
 
 def _example_model() -> Model:
@@ -389,30 +381,33 @@ def _example_model() -> Model:
 
 MODEL_WIDTHS = field_widths(_example_model())
 CONFIG_WIDTHS = tuple(len(get_args(h)) or 1 for h in get_type_hints(OnlineConfig).values())
-_model_from_vector = _from_vector(Model, MODEL_WIDTHS)
-_config_from_vector = _from_vector(OnlineConfig, CONFIG_WIDTHS)
+#: Compiled: the :class:`~uhp.model.Model` of a vector of :func:`to_vector` (the compiled
+#: callers' way to take the model: :mod:`uhp.control.sea`, :func:`step_vectors`).
+model_from_vector = _from_vector(Model, MODEL_WIDTHS)
+#: Compiled: the :class:`OnlineConfig` of a vector of :func:`to_vector`.
+config_from_vector = _from_vector(OnlineConfig, CONFIG_WIDTHS)
 
 
 @numba.njit(cache=True, error_model="numpy")
 def step_vectors(s, P, C, t, q1, q2, nA, nB, out):
     """:func:`online_step` with the model and the settings as vectors (:func:`to_vector`)."""
-    return _online_step(s, _model_from_vector(P), _config_from_vector(C), t, q1, q2, nA, nB, out)
+    return exact.online_step(s, model_from_vector(P), config_from_vector(C), t, q1, q2, nA, nB, out)
 
 
 @numba.njit(cache=True, error_model="numpy")
 def step_block(s, P, C, t, q1, q2, nA, nB, OUT):
     """:func:`step_vectors` over a block of samples: row ``k`` of ``OUT`` (N, N_OUT)."""
-    m = _model_from_vector(P)
-    cfg = _config_from_vector(C)
+    m = model_from_vector(P)
+    cfg = config_from_vector(C)
     for k in range(t.shape[0]):
-        _online_step(s, m, cfg, t[k], q1[k], q2[k], nA[k], nB[k], OUT[k])
+        exact.online_step(s, m, cfg, t[k], q1[k], q2[k], nA[k], nB[k], OUT[k])
     return OUT
 
 
 @numba.njit(cache=True, error_model="numpy")
 def reset_vector(s):
     """:func:`reset_state`, compiled."""
-    _reset_state(s)
+    exact.reset_state(s)
 
 
 @numba.njit(cache=True, error_model="numpy")
@@ -421,7 +416,7 @@ def time_flags_array(t, dt, tol):
     out = np.zeros(t.shape[0], dtype=np.int64)
     t_prev = np.nan
     for k in range(t.shape[0]):
-        out[k] = _time_flags(t[k], t_prev, dt, tol)
+        out[k] = exact.time_flags(t[k], t_prev, dt, tol)
         if np.isfinite(t[k]):
             t_prev = t[k]
     return out
@@ -442,7 +437,7 @@ def schedule(t, usable, dt, tol):
     for k in range(t.shape[0]):
         if not usable[k] or not np.isfinite(t[k]):
             continue
-        act = _run_action(t[k], t_used, n_run, dt, tol)
+        act = exact.run_action(t[k], t_used, n_run, dt, tol)
         if act == SKIP:
             continue
         if act == START:

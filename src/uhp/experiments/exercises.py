@@ -36,6 +36,7 @@ from ..model.sensors import SPEC_SENSORS, SensorConfig
 from ..twin.physics import TRUTH_COLUMNS
 from ..twin.scenarios import PREROLL
 from ..twin.sensors import LOG_COLUMNS, loop_sensors
+from ..twin.simulator import Fault as TorqueFault
 from ..twin.simulator import SimResult, simulate
 from ..twin.truth import TruthRobot
 from ..twin.users import (
@@ -457,13 +458,14 @@ def fault_metrics(res: SimResult, log: pd.DataFrame, fault: Fault) -> list[tuple
     passive = np.flatnonzero(after & (mode == int(Mode.PASSIVE)))
     ttp = float(res.t[passive[0]] - fault.t) if passive.size else math.nan
     zero = np.flatnonzero(after & (np.max(np.abs(res.tau_m), 1) == 0.0))
+    not_finite = (res.faults[after] & TorqueFault.NON_FINITE_TORQUE) != 0
     ttz = float(res.t[zero[0]] - fault.t) if zero.size else math.nan
     return [
         ("max_commanded_force", fmax, "N"),
         ("time_to_passive", ttp, "s"),
         ("time_to_zero_torque", ttz, "s"),
         ("slack_cable", float(np.count_nonzero(res.true("slack")[after])), "periods"),
-        ("non_finite_torque", float(np.count_nonzero(res.faults[after] & 1)), "periods"),
+        ("non_finite_torque", float(np.count_nonzero(not_finite)), "periods"),
     ]
 
 

@@ -5,7 +5,8 @@ broadcasts and Numba compiles.  This module reads the same functions (their :mod
 :func:`inspect.getsource`) and writes them as dependency-free C99 (``<math.h>`` only), so that
 the C library and the Python kernels cannot drift: :func:`c_functions` translates some entry
 functions and, recursively and once each, every kernel they call, resolving each called name in
-the calling function's own globals (a Numba clone made by ``_compiled(f, name=g)`` calls ``g``).
+the calling function's own globals (a compiled variant of :func:`uhp.model.kernels.compile_variants`
+calls the variants its globals are rebound to; ``simd.drive_row`` is followed like ``np.sqrt``).
 
 The subset (the rest raises :class:`CodegenError` naming the function, the line and the
 construct) and the type rules are described in ``docs/codegen.md``.  Three scalar kinds are
@@ -416,13 +417,13 @@ def _in_source_order(node: ast.AST) -> list[ast.AST]:
 def default_overrides() -> dict[object, str]:
     """Callables translated to a C function rather than from their source.
 
-    The kernels' compiled approximations of ``atan2`` (:func:`uhp.model.kernels._atan2_fast`, exact
-    to rounding, and the branch-free series :func:`uhp.model.kernels._atan2_series`) are C's
+    The kernels' compiled approximations of ``atan2`` (:func:`uhp.model.kernels.atan2_fast`, exact
+    to rounding, and the branch-free series :func:`uhp.model.kernels.atan2_series`) are C's
     ``atan2``, which is exact to rounding everywhere.
     """
-    from ..model.kernels import _atan2_fast, _atan2_series
+    from ..model.kernels import atan2_fast, atan2_series
 
-    return {_atan2_fast: "atan2", _atan2_series: "atan2"}
+    return {atan2_fast: "atan2", atan2_series: "atan2"}
 
 
 class _Program:
@@ -472,7 +473,7 @@ class _Program:
         override = self.override(value)
         lib = _library_name(value)
         if override is not None or lib in LIBM:
-            return ("c", override or LIBM[lib][0])  # (np.arctan2 and _atan2_fast: both atan2)
+            return ("c", override or LIBM[lib][0])  # (np.arctan2 and atan2_fast: both atan2)
         py = getattr(value, "py_func", value)
         if lib is None and isinstance(py, types.FunctionType):
             return ("kernel", self.discover(py).key)

@@ -6,36 +6,56 @@ compiled with :func:`numba.njit` it serves the per-sample loops below, which Num
 fast enough (an iterative solve with per-sample convergence).  No formula is duplicated.
 
 The formulas call :func:`atan2` (and each other) by name.  For NumPy, ``atan2`` is
-:func:`numpy.arctan2`.  The compiled copies (:func:`_compiled`) come in two variants:
+:func:`numpy.arctan2`.  Their compiled variants are built from one table, :data:`VARIANTS`
+(:func:`compile_variants`), and reached by kind and formula name, ``exact.cable_at``,
+``inline.cable_at``, ``simd.cable_at``:
 
-* exact scalar (``_cable``, ...): ``atan2`` is :func:`_atan2_fast`, exact to rounding, four
-  times cheaper than the library for the small angles that dominate here (wraps, tilts);
-* SIMD (``_cable_v``, ...): ``atan2`` is :func:`_atan2_series`, branch-free so that LLVM
-  vectorises the loops over samples; it returns NaN outside its range, and every row whose
-  fast result is not finite and unflagged is recomputed by the exact scalar path.
+* :data:`exact`: ``atan2`` is :func:`atan2_fast`, exact to rounding, four times cheaper than
+  the library for the small angles that dominate here (wraps, tilts); a compiled function that
+  its callers call (compiled once, which keeps the estimators' compile short);
+* :data:`inline`: the same arithmetic inlined where it is called: for the twin's right-hand side
+  (:mod:`uhp.twin.physics`), which calls a dozen formulas per evaluation and would otherwise
+  copy the model (passed by value) into each call;
+* :data:`simd`: ``atan2``, ``sin`` and ``cos`` are the branch-free series
+  (:func:`atan2_series`, :func:`sin_series`, :func:`cos_series`), inlined, so that LLVM
+  vectorises the loops over samples; they return NaN outside their range, and every row whose
+  fast result is not finite and unflagged is recomputed by the exact path.
+
+A variant calls the variants of its own kind of the formulas it calls (an exact formula one
+that only has an inline variant inlines it), unless :data:`VARIANTS` names another kind.
 
 Every constant comes from the model ``m`` (:class:`uhp.model.Model`, a NamedTuple that Numba
 passes by value and reads by field name): the cable table, the Pantograph's lengths and the
-body constants are data there, never literals here.
+body constants are data there, never literals here.  The flag bits are
+:class:`uhp.model.flags.Flag`'s, as plain ints (:data:`NON_FINITE_INPUT`, ...).
 """
 
 from __future__ import annotations
 
 import math
 import types
+from collections.abc import Callable, Mapping, Sequence
+from typing import Any, NamedTuple
 
 import numba
 import numpy as np
 
 from .. import _jit_cache  # noqa: F401 (keys Numba's cache on this module's imports
+from . import flags
 from .constants import CABLE_AXIS
+from .flags import Flag
 
 MAX_ITER = 30
-SOLVE_TOL = 1e-14  # m: predicted position error after the last Newton step, see _solve_one
-# Flag bits (mirrors uhp.model.flags.Flag; plain ints because Numba kernels cannot see enums).
-_NON_FINITE_INPUT = 1
-_OUTSIDE_WORKSPACE = 4
-_NOT_CONVERGED = 8
+SOLVE_TOL = 1e-14  # m: predicted position error after the last Newton step, see solve_one
+# The flag bits of uhp.model.flags.Flag as module-level ints: a compiled kernel reads an int
+# global as a constant, but types an IntFlag member as an enum, which has no bitwise operators
+# and does not mix with ints; and the C translator (uhp.export.codegen) inlines ints only.
+NON_FINITE_INPUT = int(Flag.NON_FINITE_INPUT)
+SPRING_OVER_RANGE = int(Flag.SPRING_OVER_RANGE)
+OUTSIDE_WORKSPACE = int(Flag.OUTSIDE_WORKSPACE)
+NOT_CONVERGED = int(Flag.NOT_CONVERGED)
+SLACK_CABLE = int(Flag.SLACK_CABLE)
+INVALIDATING = int(flags.INVALIDATING)
 
 
 atan2 = np.arctan2
@@ -45,7 +65,7 @@ atan2 = np.arctan2
 # degrees) the first omitted term is t^33 / 33 < 2e-19, far below half an ulp of atan(t): the
 # series is exact to rounding there.
 _ATAN_COEF = tuple((-1.0) ** k / (2 * k + 1) for k in range(16))
-_ATAN_T_MAX = 0.3
+ATAN_T_MAX = 0.3
 
 
 @numba.njit(cache=True, inline="always", error_model="numpy")
@@ -69,39 +89,190 @@ def _atan_series(t):
 
 
 @numba.njit(cache=True, error_model="numpy")
-def _atan2_fast(y, x):
+def atan2_fast(y, x):
     """``atan2(y, x)``: :func:`_atan_series` for ``x > 0, |y| <= 0.3 x``, else the library's."""
-    if x > 0.0 and abs(y) <= _ATAN_T_MAX * x:
+    if x > 0.0 and abs(y) <= ATAN_T_MAX * x:
         return _atan_series(y / x)
     return np.arctan2(y, x)
 
 
 @numba.njit(cache=True, inline="always", error_model="numpy")
-def _atan2_series(y, x):
+def atan2_series(y, x):
     """Branch-free ``atan2`` for ``x > 0, |y| <= 0.3 x``; NaN elsewhere (caller falls back)."""
-    ok = x > 0.0 and abs(y) <= _ATAN_T_MAX * x
+    ok = x > 0.0 and abs(y) <= ATAN_T_MAX * x
     a = _atan_series(y / x)
     return a if ok else np.nan
 
 
-def _compiled(func, simd: bool = False, inline: bool = False, **bindings):
-    """A Numba-compiled copy of ``func`` with some of its global names rebound.
+sin = np.sin
+cos = np.cos
 
-    ``simd=True`` inlines it and uses the NumPy error model (no zero-division branches), so
-    that loops calling it can be vectorised.  ``inline=True`` is the exact scalar copy inlined
-    where it is called: for the twin's right-hand side, which calls a dozen formulas per
-    evaluation and would otherwise copy the model (passed by value) into each call.
+# Taylor series of sin and cos for |x| <= 1/2 (29 degrees, beyond any angle of the workspace):
+# the first omitted terms, x^17/17! and x^18/18!, are below 1e-20.
+_SIN_COEF = tuple((-1.0) ** k / math.factorial(2 * k + 1) for k in range(8))
+_COS_COEF = tuple((-1.0) ** k / math.factorial(2 * k) for k in range(9))
+TRIG_X_MAX = 0.5
+
+
+@numba.njit(cache=True, inline="always", error_model="numpy")
+def sin_series(x):
+    """Branch-free ``sin`` for ``|x| <= 1/2``; NaN elsewhere (the caller falls back)."""
+    x2 = x * x
+    c = _SIN_COEF
+    acc = c[7]
+    acc = acc * x2 + c[6]
+    acc = acc * x2 + c[5]
+    acc = acc * x2 + c[4]
+    acc = acc * x2 + c[3]
+    acc = acc * x2 + c[2]
+    acc = acc * x2 + c[1]
+    acc = acc * x2 + c[0]
+    return x * acc if abs(x) <= TRIG_X_MAX else np.nan
+
+
+@numba.njit(cache=True, inline="always", error_model="numpy")
+def cos_series(x):
+    """Branch-free ``cos`` for ``|x| <= 1/2``; NaN elsewhere (the caller falls back)."""
+    x2 = x * x
+    c = _COS_COEF
+    acc = c[8]
+    acc = acc * x2 + c[7]
+    acc = acc * x2 + c[6]
+    acc = acc * x2 + c[5]
+    acc = acc * x2 + c[4]
+    acc = acc * x2 + c[3]
+    acc = acc * x2 + c[2]
+    acc = acc * x2 + c[1]
+    acc = acc * x2 + c[0]
+    return acc if abs(x) <= TRIG_X_MAX else np.nan
+
+
+# ---------------------------------------------------------------------------------------------
+# The compiled variants (module docstring): their kinds, and how a table of formulas becomes them
+
+EXACT, INLINE, SIMD = "exact", "inline", "simd"
+#: The kinds of compiled variant, in the order of :class:`Compiled`'s fields.
+KINDS = (EXACT, INLINE, SIMD)
+# The callee a variant of each kind calls: the first of these kinds that the callee has.
+_CALLEE_KINDS = {EXACT: (EXACT, INLINE), INLINE: (INLINE, EXACT), SIMD: (SIMD,)}
+# What each kind binds the formulas' library names to.
+_LIBRARY = {
+    EXACT: {"atan2": atan2_fast},
+    INLINE: {"atan2": atan2_fast},
+    SIMD: {"atan2": atan2_series, "sin": sin_series, "cos": cos_series},
+}
+# The NumPy error model everywhere (no zero-division branches, which would stop vectorisation);
+# the inline and SIMD kinds are inlined where they are called.
+_JIT = {
+    EXACT: numba.njit(cache=True, error_model="numpy"),
+    INLINE: numba.njit(cache=True, inline="always", error_model="numpy"),
+    SIMD: numba.njit(cache=True, inline="always", error_model="numpy"),
+}
+
+
+class Variants(types.ModuleType):
+    """The compiled variants of one kind (:data:`KINDS`), by formula name: ``simd.drive_row``.
+
+    A module object, so that a compiled caller resolves ``simd.drive_row`` when it is compiled
+    (Numba reads a module's attributes as constants, and inlines an ``inline="always"`` callee
+    reached through one) and the C translator (:mod:`uhp.export.codegen`) follows it as it
+    follows ``np.sqrt``.  :func:`compile_variants` fills it; nothing else writes to it.
     """
-    g = dict(func.__globals__)
-    g["atan2"] = _atan2_series if simd else _atan2_fast
-    g.update(bindings)  # e.g. the series sin/cos, or the compiled callees
-    clone = types.FunctionType(func.__code__, g, func.__name__, func.__defaults__)
-    clone.__qualname__ = func.__qualname__ + ("_simd" if simd else "_inline" if inline else "")
-    if simd:
-        return numba.njit(cache=True, inline="always", error_model="numpy")(clone)
-    if inline:
-        return numba.njit(cache=True, inline="always", error_model="numpy")(clone)
-    return numba.njit(cache=True, error_model="numpy")(clone)
+
+    def __init__(self, name: str, kind: str):
+        super().__init__(name, f"The {kind} compiled variants of {name.rpartition('.')[0]}.")
+        self.kind = kind
+
+    def of(self, formula: Callable) -> Any:
+        """The variant of ``formula`` (a plain function) here, or None."""
+        found = vars(self).get(formula.__name__)
+        py = getattr(found, "py_func", None)
+        return found if py is not None and py.__code__ is formula.__code__ else None
+
+    def dispatchers(self) -> dict[str, Any]:
+        """Every variant here, by formula name."""
+        return {k: v for k, v in vars(self).items() if hasattr(v, "py_func")}
+
+
+class Compiled(NamedTuple):
+    """The variants of a table by kind (:func:`compile_variants`)."""
+
+    exact: Variants
+    inline: Variants
+    simd: Variants
+
+
+def compile_variants(
+    table: Mapping[Callable, Any], module: str, using: Sequence[Variants] = ()
+) -> Compiled:
+    """Numba-compiled variants of formulas, built from one table (module docstring).
+
+    Each variant is a copy of the formula (its code, once) whose global names are rebound in a
+    copy of its globals: ``atan2`` (and for SIMD ``sin``, ``cos``) to the kind's, and each
+    formula it calls to that formula's variant of the same kind (:data:`_CALLEE_KINDS`).  Its
+    ``__qualname__`` is the formula's with ``_inline`` or ``_simd`` appended (Numba's cache is
+    keyed on it).
+
+    Parameters
+    ----------
+    table : mapping
+        For each formula (a plain function), the kinds to build: a tuple of :data:`KINDS`, or a
+        mapping from kind to ``{global name: kind}`` naming the callees that take another kind
+        than the caller's (the online chain's fast rows).
+    module : str
+        The module whose formulas these are: the namespaces are ``module.exact``, ...
+    using : sequence of Variants
+        Other tables' variants, for formulas of other modules that these formulas call.
+
+    Returns
+    -------
+    Compiled
+
+    Raises
+    ------
+    ValueError
+        A formula calls a function that has no compiled variant of a kind it can call.
+    """
+    out = Compiled(*(Variants(f"{module}.{kind}", kind) for kind in KINDS))
+
+    def kinds_of(f: Callable) -> tuple[str, ...]:
+        if f in table:
+            return tuple(table[f])
+        return tuple(ns.kind for ns in using if ns.of(f) is not None)
+
+    def build(f: Callable, kind: str) -> Any:
+        space = getattr(out, kind)
+        done = space.of(f)
+        if done is not None:
+            return done
+        spec = table[f]
+        calls = spec.get(kind, {}) if isinstance(spec, Mapping) else {}
+        g = {**f.__globals__, **_LIBRARY[kind]}
+        for name in f.__code__.co_names:
+            callee = g.get(name)
+            if not isinstance(callee, types.FunctionType):
+                continue  # (a library function, a compiled kernel, a constant, an attribute)
+            has = kinds_of(callee)
+            want = calls.get(name) or next((k for k in _CALLEE_KINDS[kind] if k in has), None)
+            if want not in has:
+                raise ValueError(
+                    f"the {kind} variant of {f.__qualname__} calls {callee.__qualname__}, "
+                    f"which has no {want or ' or '.join(_CALLEE_KINDS[kind])} variant"
+                )
+            if callee in table:
+                g[name] = build(callee, want)
+            else:
+                g[name] = next(ns.of(callee) for ns in using if ns.kind == want and ns.of(callee))
+        clone = types.FunctionType(f.__code__, g, f.__name__, f.__defaults__)
+        clone.__qualname__ = f.__qualname__ + ("" if kind == EXACT else f"_{kind}")
+        compiled = _JIT[kind](clone)
+        setattr(space, f.__name__, compiled)
+        return compiled
+
+    for f, spec in table.items():
+        for kind in spec:
+            build(f, kind)
+    return out
 
 
 def cable(s, z, u, s_c, r, sigma):
@@ -171,18 +342,6 @@ def to_world(j, vs, vz, vu):
     return vu, vs, vz
 
 
-_cable = _compiled(cable)
-_cable_v = _compiled(cable, simd=True)
-_cable_at = _compiled(cable_at, cable=_cable)
-_cable_at_v = _compiled(cable_at, simd=True, cable=_cable_v)
-_elongation = _compiled(elongation)
-_elongation_v = _compiled(elongation, simd=True)
-_tension = _compiled(tension)
-_tension_v = _compiled(tension, simd=True)
-_to_world = _compiled(to_world)
-_to_world_v = _compiled(to_world, simd=True)
-
-
 def newton_step(x, y, q1, q2, nA, nB, m):
     """One Newton step of the forward drive solve (Eqs 5-9), from the iterate ``(x, y)``.
 
@@ -214,16 +373,8 @@ def initial_guess(q1, q2, nA, nB, m):
     return x0 - 0.5 * y0 * y0 / m.l1, y0 + 0.5 * x0 * x0 / m.l1
 
 
-_NEWTON = {"cable_at": _cable_at, "elongation": _elongation}
-_NEWTON_V = {"cable_at": _cable_at_v, "elongation": _elongation_v}
-_newton_step = _compiled(newton_step, **_NEWTON)
-_newton_step_v = _compiled(newton_step, simd=True, **_NEWTON_V)
-_initial_guess = _compiled(initial_guess, inline=True)
-_initial_guess_v = _compiled(initial_guess, simd=True)
-
-
 @numba.njit(cache=True, error_model="numpy")
-def _solve_one(q1, q2, nA, nB, m, tol, max_iter):
+def solve_one(q1, q2, nA, nB, m, tol, max_iter):
     """Newton solve of ``n_A = n_SA``, ``n_B = n_SB`` on the sphere (Eqs 5-9) for one sample.
 
     Returns ``(x, y, z, flag, iterations)``.  Newton converges quadratically: after a full
@@ -233,10 +384,10 @@ def _solve_one(q1, q2, nA, nB, m, tol, max_iter):
     nominal workspace that is two iterations for most samples and three for the rest.
     """
     if not (np.isfinite(q1) and np.isfinite(q2) and np.isfinite(nA) and np.isfinite(nB)):
-        return np.nan, np.nan, np.nan, _NON_FINITE_INPUT, 0
+        return np.nan, np.nan, np.nan, NON_FINITE_INPUT, 0
     l3 = m.l3
     l3sq = l3 * l3
-    x, y = _initial_guess(q1, q2, nA, nB, m)
+    x, y = inline.initial_guess(q1, q2, nA, nB, m)
     rr0 = x * x + y * y
     if rr0 >= 0.25 * l3sq:  # keep the guess well inside the sphere
         sc = 0.5 * l3 / np.sqrt(rr0)
@@ -246,7 +397,7 @@ def _solve_one(q1, q2, nA, nB, m, tol, max_iter):
     s_prev = np.inf
     while it < max_iter:
         it += 1
-        dx, dy = _newton_step(x, y, q1, q2, nA, nB, m)
+        dx, dy = exact.newton_step(x, y, q1, q2, nA, nB, m)
         if not (np.isfinite(dx) and np.isfinite(dy)):
             break
         lam = 1.0
@@ -264,7 +415,7 @@ def _solve_one(q1, q2, nA, nB, m, tol, max_iter):
         else:
             s_prev = np.inf
     # Pressed against the sphere's rim: the data ask for a pose off the sphere.
-    flag = _OUTSIDE_WORKSPACE if x * x + y * y > 0.99 * l3sq else _NOT_CONVERGED
+    flag = OUTSIDE_WORKSPACE if x * x + y * y > 0.99 * l3sq else NOT_CONVERGED
     return np.nan, np.nan, np.nan, flag, it
 
 
@@ -274,7 +425,7 @@ _FAST_STEPS = 3  # Newton steps of the SIMD pass (two reach 1e-11 m, the third r
 def solve_fast_sample(q1, q2, nA, nB, m, tol):
     """The fast forward solve of one sample: three undamped Newton steps (SIMD variant).
 
-    Returns ``(x, y, z, ok)``; ``ok`` where the convergence test of :func:`_solve_one`
+    Returns ``(x, y, z, ok)``; ``ok`` where the convergence test of :func:`solve_one`
     accepts the third step; the others (non-finite, off the sphere, slow) go to the scalar
     solve.
     """
@@ -296,21 +447,16 @@ def solve_fast_sample(q1, q2, nA, nB, m, tol):
     return x, y, z, conv & np.isfinite(z)
 
 
-_solve_fast_sample_v = _compiled(
-    solve_fast_sample, simd=True, initial_guess=_initial_guess_v, newton_step=_newton_step_v
-)
-
-
 @numba.njit(cache=True, error_model="numpy")
 def _solve_fast(q1, q2, nA, nB, m, tol, X, Y, Z, ok):
     """SIMD pass of the forward solve (:func:`solve_fast_sample` for every sample)."""
     for i in range(q1.shape[0]):
-        X[i], Y[i], Z[i], ok[i] = _solve_fast_sample_v(q1[i], q2[i], nA[i], nB[i], m, tol)
+        X[i], Y[i], Z[i], ok[i] = simd.solve_fast_sample(q1[i], q2[i], nA[i], nB[i], m, tol)
 
 
 @numba.njit(cache=True, error_model="numpy")
 def solve_drive(q1, q2, nA, nB, m, tol, max_iter):
-    """Forward solve over arrays: the SIMD pass, then :func:`_solve_one` where it declines."""
+    """Forward solve over arrays: the SIMD pass, then :func:`solve_one` where it declines."""
     N = q1.shape[0]
     X = np.empty(N)
     Y = np.empty(N)
@@ -324,7 +470,7 @@ def solve_drive(q1, q2, nA, nB, m, tol, max_iter):
     its = np.full(N, _FAST_STEPS, dtype=np.int64)
     for k in range(N):
         if not ok[k]:
-            X[k], Y[k], Z[k], flags[k], its[k] = _solve_one(
+            X[k], Y[k], Z[k], flags[k], its[k] = solve_one(
                 q1[k], q2[k], nA[k], nB[k], m, tol, max_iter
             )
         P[k, 0] = X[k]
@@ -409,11 +555,6 @@ def fourbar_rates(phi1, phi2, phi3, L_G, l8, l9):
     return fourbar_solve_sc(sn2, cs2, sn3, cs3, L_G * c1, -L_G * s1, l8, l9)
 
 
-_fourbar_sc = _compiled(fourbar_sc)
-_fourbar_sc_v = _compiled(fourbar_sc, simd=True)
-_SPRING_OVER_RANGE = 2
-_SLACK_CABLE = 16
-_INVALIDATING = _NON_FINITE_INPUT | _SPRING_OVER_RANGE | _OUTSIDE_WORKSPACE | _NOT_CONVERGED
 N_OUT = 26  # rows of kinematic_chain's output block: 11 drive, 12 Pantograph, 3 of P_Tr
 #: Where each estimate sits in :func:`kinematic_chain`'s output block: ``(first, last + 1)`` rows
 #: (the drive's and the Pantograph's rows in the order :func:`drive_row` and
@@ -448,13 +589,6 @@ def P_Tr_at(sa, ca, s1, c1, l3):
     return -l3 * c1 * sa, -l3 * s1, l3 - l3 * c1 * ca
 
 
-_spring_torques = _compiled(spring_torques)
-_spring_torques_v = _compiled(spring_torques, simd=True)
-_contact_point = _compiled(contact_point)
-_contact_point_v = _compiled(contact_point, simd=True)
-_P_Tr_at = _compiled(P_Tr_at)
-
-
 def drive_row(x, y, z, q1, q2, m):
     """Drive estimates at a solved ``P_Tr = (x, y, z)`` for drum angles ``(q1, q2)``.
 
@@ -484,7 +618,7 @@ def drive_row(x, y, z, q1, q2, m):
     n_max = m.n_max
     over = (abs(nA) > n_max) | (abs(nB) > n_max) | (abs(nC) > n_max) | (abs(nD) > n_max)
     slack = (TA <= 0.0) | (TB <= 0.0) | (TC <= 0.0) | (TD <= 0.0)
-    bits = float(_SPRING_OVER_RANGE * over | _SLACK_CABLE * slack)
+    bits = float(SPRING_OVER_RANGE * over | SLACK_CABLE * slack)
     return nA, nB, nC, nD, TA, TB, TC, TD, Fx, Fy, Fz, bits
 
 
@@ -504,18 +638,8 @@ def pantograph_row(x, y, z, m):
     outside = (x * x + y * y > (r_max * (1.0 + 1e-12)) ** 2) | ~(h2 > 0.0)
     return (
         alpha, phi1, phi2, phi3, -wH * x / rho, yH, l3 + wH * (l3 - z) / rho,
-        Cx, Cy, Cz, float(_OUTSIDE_WORKSPACE * outside),
+        Cx, Cy, Cz, float(OUTSIDE_WORKSPACE * outside),
     )  # fmt: skip
-
-
-_DRIVE = {**_NEWTON, "tension": _tension, "to_world": _to_world}
-_DRIVE_V = {**_NEWTON_V, "tension": _tension_v, "to_world": _to_world_v}
-_drive_row = _compiled(drive_row, **_DRIVE)
-_drive_row_v = _compiled(drive_row, simd=True, **_DRIVE_V)
-_pantograph_row = _compiled(pantograph_row, fourbar_sc=_fourbar_sc, contact_point=_contact_point)
-_pantograph_row_v = _compiled(
-    pantograph_row, simd=True, fourbar_sc=_fourbar_sc_v, contact_point=_contact_point_v
-)
 
 
 # The SIMD passes take each output row as its own argument: LLVM vectorises a loop only while
@@ -526,7 +650,7 @@ _pantograph_row_v = _compiled(
 @numba.njit(cache=True, error_model="numpy")
 def _drive_pass(q1, q2, X, Y, Z, o0, o1, o2, o3, o4, o5, o6, o7, o8, o9, o10, bits, m):
     for i in range(q1.shape[0]):
-        r = _drive_row_v(X[i], Y[i], Z[i], q1[i], q2[i], m)
+        r = simd.drive_row(X[i], Y[i], Z[i], q1[i], q2[i], m)
         o0[i], o1[i], o2[i], o3[i], o4[i], o5[i] = r[0], r[1], r[2], r[3], r[4], r[5]
         o6[i], o7[i], o8[i], o9[i], o10[i], bits[i] = r[6], r[7], r[8], r[9], r[10], r[11]
 
@@ -534,7 +658,7 @@ def _drive_pass(q1, q2, X, Y, Z, o0, o1, o2, o3, o4, o5, o6, o7, o8, o9, o10, bi
 @numba.njit(cache=True, error_model="numpy")
 def _pantograph_pass(X, Y, Z, o0, o1, o2, o3, o4, o5, o6, o7, o8, o9, bits, m):
     for i in range(X.shape[0]):
-        r = _pantograph_row_v(X[i], Y[i], Z[i], m)
+        r = simd.pantograph_row(X[i], Y[i], Z[i], m)
         o0[i], o1[i], o2[i], o3[i], o4[i], o5[i] = r[0], r[1], r[2], r[3], r[4], r[5]
         o6[i], o7[i], o8[i], o9[i], bits[i] = r[6], r[7], r[8], r[9], r[10]
 
@@ -542,14 +666,14 @@ def _pantograph_pass(X, Y, Z, o0, o1, o2, o3, o4, o5, o6, o7, o8, o9, bits, m):
 @numba.njit(cache=True, error_model="numpy")
 def _torque_pass(TA, TB, TC, TD, tau1, tau2, m):
     for i in range(TA.shape[0]):
-        tau1[i], tau2[i] = _spring_torques_v(TA[i], TB[i], TC[i], TD[i], m)
+        tau1[i], tau2[i] = simd.spring_torques(TA[i], TB[i], TC[i], TD[i], m)
 
 
 @numba.njit(cache=True, error_model="numpy")
 def kinematic_chain(q1, q2, nA, nB, m, tol, max_iter):
     """Fused sensor-to-estimate chain of :func:`uhp.estimators.estimate.estimate_kinematics`.
 
-    The forward solve (:func:`_solve_fast`, then :func:`_solve_one` where it declines),
+    The forward solve (:func:`_solve_fast`, then :func:`solve_one` where it declines),
     :func:`drive_row` and :func:`pantograph_row` for every sample, in SIMD passes over the
     samples.  Rows that a fast pass declines (bad input, any flag, an angle beyond the series)
     are recomputed by the exact scalar path; rows with an invalidating flag are NaN.
@@ -600,7 +724,7 @@ def kinematic_chain(q1, q2, nA, nB, m, tol, max_iter):
         check = o[0, i] + o[1, i] + o[2, i] + o[3, i] + o[11, i] + o[12, i] + o[13, i] + o[14, i]
         if ok[i] and bits_d[i] == 0.0 and bits_p[i] == 0.0 and np.isfinite(check + o[15, i]):
             continue
-        r = _chain_sample(q1[i], q2[i], nA[i], nB[i], m, tol, max_iter)
+        r = exact.chain_sample(q1[i], q2[i], nA[i], nB[i], m, tol, max_iter)
         for j in range(N_OUT):
             o[j, i] = r[j]
         flags[i] = int(r[N_OUT])
@@ -610,16 +734,16 @@ def kinematic_chain(q1, q2, nA, nB, m, tol, max_iter):
 def chain_sample(q1, q2, nA, nB, m, tol, max_iter):
     """The whole kinematic chain for one sample, exact scalar path (spec §8).
 
-    The forward solve (:func:`_solve_one`), :func:`drive_row`, :func:`pantograph_row` and
+    The forward solve (:func:`solve_one`), :func:`drive_row`, :func:`pantograph_row` and
     :func:`spring_torques`, in the order of :data:`CHAIN_ROWS`, then the flag bits as a float
     (a homogeneous tuple); an invalidating flag makes every estimate NaN.  The fallback of
     :func:`kinematic_chain` and the online step (:mod:`uhp.estimators.online_kernels`) in one place.
     """
-    x, y, z, f, _ = _solve_one(q1, q2, nA, nB, m, tol, max_iter)
+    x, y, z, f, _ = solve_one(q1, q2, nA, nB, m, tol, max_iter)
     nan = np.nan
     if f != 0:
-        if f != _NON_FINITE_INPUT and (abs(nA) > m.n_max or abs(nB) > m.n_max):
-            f = f | _SPRING_OVER_RANGE
+        if f != NON_FINITE_INPUT and (abs(nA) > m.n_max or abs(nB) > m.n_max):
+            f = f | SPRING_OVER_RANGE
         return (
             nan, nan, nan, nan, nan, nan, nan, nan, nan, nan, nan, nan, nan, nan, nan, nan,
             nan, nan, nan, nan, nan, nan, nan, nan, nan, nan, float(f),
@@ -628,7 +752,7 @@ def chain_sample(q1, q2, nA, nB, m, tol, max_iter):
     al, f1, f2, f3, Hx, Hy, Hz, Cx, Cy, Cz, bp = pantograph_row(x, y, z, m)
     tau1, tau2 = spring_torques(TA, TB, TC, TD, m)
     f = int(bd) | int(bp)
-    if f & _INVALIDATING:
+    if f & INVALIDATING:
         return (
             nan, nan, nan, nan, nan, nan, nan, nan, nan, nan, nan, nan, nan, nan, nan, nan,
             nan, nan, nan, nan, nan, nan, nan, nan, nan, nan, float(f),
@@ -637,15 +761,6 @@ def chain_sample(q1, q2, nA, nB, m, tol, max_iter):
         n_A, n_B, n_C, n_D, TA, TB, TC, TD, Fx, Fy, Fz, al, f1, f2, f3, Hx, Hy, Hz,
         Cx, Cy, Cz, tau1, tau2, x, y, z, float(f),
     )  # fmt: skip
-
-
-_chain_sample = _compiled(
-    chain_sample,
-    _solve_one=_solve_one,
-    drive_row=_drive_row,
-    pantograph_row=_pantograph_row,
-    spring_torques=_spring_torques,
-)
 
 
 def chain_fast(q1, q2, nA, nB, m, tol, max_iter):
@@ -667,16 +782,6 @@ def chain_fast(q1, q2, nA, nB, m, tol, max_iter):
                 Cx, Cy, Cz, tau1, tau2, x, y, z, 0.0,
             )  # fmt: skip
     return chain_sample(q1, q2, nA, nB, m, tol, max_iter)
-
-
-_chain_fast = _compiled(
-    chain_fast,
-    solve_fast_sample=_solve_fast_sample_v,
-    drive_row=_drive_row_v,
-    pantograph_row=_pantograph_row_v,
-    spring_torques=_spring_torques_v,
-    chain_sample=_chain_sample,
-)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -739,49 +844,6 @@ def mass_terms(s1, c1, m):
     S = ms * c1 + m4 * w4 + m5 * w5
     dS = -ms * s1 + m4 * dw4 + m5 * dw5
     return M_a, M_p, dM_a, dM_p, S, dS, h2
-
-
-sin = np.sin
-cos = np.cos
-
-# Taylor series of sin and cos for |x| <= 1/2 (29 degrees, beyond any angle of the workspace):
-# the first omitted terms, x^17/17! and x^18/18!, are below 1e-20.
-_SIN_COEF = tuple((-1.0) ** k / math.factorial(2 * k + 1) for k in range(8))
-_COS_COEF = tuple((-1.0) ** k / math.factorial(2 * k) for k in range(9))
-_TRIG_X_MAX = 0.5
-
-
-@numba.njit(cache=True, inline="always", error_model="numpy")
-def _sin_series(x):
-    """Branch-free ``sin`` for ``|x| <= 1/2``; NaN elsewhere (the caller falls back)."""
-    x2 = x * x
-    c = _SIN_COEF
-    acc = c[7]
-    acc = acc * x2 + c[6]
-    acc = acc * x2 + c[5]
-    acc = acc * x2 + c[4]
-    acc = acc * x2 + c[3]
-    acc = acc * x2 + c[2]
-    acc = acc * x2 + c[1]
-    acc = acc * x2 + c[0]
-    return x * acc if abs(x) <= _TRIG_X_MAX else np.nan
-
-
-@numba.njit(cache=True, inline="always", error_model="numpy")
-def _cos_series(x):
-    """Branch-free ``cos`` for ``|x| <= 1/2``; NaN elsewhere (the caller falls back)."""
-    x2 = x * x
-    c = _COS_COEF
-    acc = c[8]
-    acc = acc * x2 + c[7]
-    acc = acc * x2 + c[6]
-    acc = acc * x2 + c[5]
-    acc = acc * x2 + c[4]
-    acc = acc * x2 + c[3]
-    acc = acc * x2 + c[2]
-    acc = acc * x2 + c[1]
-    acc = acc * x2 + c[0]
-    return acc if abs(x) <= _TRIG_X_MAX else np.nan
 
 
 def J_Tr_columns(sa, ca, s1, c1, l3):
@@ -885,54 +947,10 @@ def contact_row(a, f, Fx, Fy, Fz, Q_a, Q_f, m):
     return tangent_force(sa, ca, s1, c1, qa, qf, m.l3)
 
 
-_fourbar_solve_sc = _compiled(fourbar_solve_sc, inline=True)
-_fourbar_solve_sc_v = _compiled(fourbar_solve_sc, simd=True)
-_fourbar_derivatives_sc = _compiled(fourbar_derivatives_sc, fourbar_solve_sc=_fourbar_solve_sc)
-_fourbar_derivatives_sc_v = _compiled(
-    fourbar_derivatives_sc, simd=True, fourbar_solve_sc=_fourbar_solve_sc_v
-)
-_mass_terms = _compiled(
-    mass_terms, fourbar_sc=_fourbar_sc, fourbar_derivatives_sc=_fourbar_derivatives_sc
-)
-_mass_terms_v = _compiled(
-    mass_terms,
-    simd=True,
-    fourbar_sc=_fourbar_sc_v,
-    fourbar_derivatives_sc=_fourbar_derivatives_sc_v,
-)
-_gravity_terms = _compiled(gravity_terms, inline=True)
-_gravity_terms_v = _compiled(gravity_terms, simd=True)
-_eom_terms = _compiled(eom_terms, mass_terms=_mass_terms, gravity_terms=_gravity_terms)
-_eom_terms_v = _compiled(
-    eom_terms, simd=True, mass_terms=_mass_terms_v, gravity_terms=_gravity_terms_v
-)
-_J_Tr_columns = _compiled(J_Tr_columns)
-_momentum_terms = _compiled(
-    momentum_terms, mass_terms=_mass_terms, gravity_terms=_gravity_terms, J_Tr_columns=_J_Tr_columns
-)
-_contact_velocity = _compiled(contact_velocity, J_Tr_columns=_J_Tr_columns)
-_J_Tr_columns_v = _compiled(J_Tr_columns, simd=True)
-_tangent_force = _compiled(tangent_force, inline=True)
-_tangent_force_v = _compiled(tangent_force, simd=True)
-_dynamics_row = _compiled(dynamics_row, eom_terms=_eom_terms)
-_dynamics_row_v = _compiled(
-    dynamics_row, simd=True, eom_terms=_eom_terms_v, sin=_sin_series, cos=_cos_series
-)
-_contact_row = _compiled(contact_row, J_Tr_columns=_J_Tr_columns, tangent_force=_tangent_force)
-_contact_row_v = _compiled(
-    contact_row,
-    simd=True,
-    J_Tr_columns=_J_Tr_columns_v,
-    tangent_force=_tangent_force_v,
-    sin=_sin_series,
-    cos=_cos_series,
-)
-
-
 @numba.njit(cache=True, error_model="numpy")
 def _dynamics_pass(a, f, ad, fd, add, fdd, o0, o1, o2, o3, o4, o5, o6, o7, ok, m):
     for i in range(a.shape[0]):
-        r = _dynamics_row_v(a[i], f[i], ad[i], fd[i], add[i], fdd[i], m)
+        r = simd.dynamics_row(a[i], f[i], ad[i], fd[i], add[i], fdd[i], m)
         o0[i], o1[i], o2[i], o3[i] = r[0], r[1], r[2], r[3]
         o4[i], o5[i], o6[i], o7[i] = r[4], r[5], r[6], r[7]
         ok[i] = (r[8] == 0.0) & np.isfinite(r[0] + r[1] + r[6] + r[7])
@@ -941,7 +959,7 @@ def _dynamics_pass(a, f, ad, fd, add, fdd, o0, o1, o2, o3, o4, o5, o6, o7, ok, m
 @numba.njit(cache=True, error_model="numpy")
 def _contact_pass(a, f, Fx, Fy, Fz, Q_a, Q_f, o0, o1, o2, m):
     for i in range(a.shape[0]):
-        r = _contact_row_v(a[i], f[i], Fx[i], Fy[i], Fz[i], Q_a[i], Q_f[i], m)
+        r = simd.contact_row(a[i], f[i], Fx[i], Fy[i], Fz[i], Q_a[i], Q_f[i], m)
         o0[i], o1[i], o2[i] = r[0], r[1], r[2]
 
 
@@ -969,15 +987,6 @@ def contact_force_sample(a, f, ad, fd, add, fdd, Fx, Fy, Fz, m):
     return cx, cy, cz
 
 
-_contact_force_sample = _compiled(
-    contact_force_sample,
-    fast_dynamics_row=_dynamics_row_v,
-    fast_contact_row=_contact_row_v,
-    dynamics_row=_dynamics_row,
-    contact_row=_contact_row,
-)
-
-
 @numba.njit(cache=True, error_model="numpy")
 def momentum_terms_batch(a, f, ad, fd, Fx, Fy, Fz, m):
     """:func:`momentum_terms` over arrays, compiled (the online step's arithmetic).
@@ -987,7 +996,7 @@ def momentum_terms_batch(a, f, ad, fd, Fx, Fy, Fz, m):
     out = np.empty((4, a.shape[0]))
     for i in range(a.shape[0]):
         sa, ca, s1, c1 = np.sin(a[i]), np.cos(a[i]), np.sin(f[i]), np.cos(f[i])
-        r = _momentum_terms(sa, ca, s1, c1, ad[i], fd[i], Fx[i], Fy[i], Fz[i], m)
+        r = exact.momentum_terms(sa, ca, s1, c1, ad[i], fd[i], Fx[i], Fy[i], Fz[i], m)
         out[0, i], out[1, i], out[2, i], out[3, i] = r[0], r[1], r[2], r[3]
     return out
 
@@ -1015,10 +1024,10 @@ def inverse_dynamics_batch(a, f, ad, fd, add, fdd, Fx, Fy, Fz, m):
     for i in range(N):
         if ok[i] and np.isfinite(o[8, i] + o[9, i] + o[10, i]):
             continue
-        r = _dynamics_row(a[i], f[i], ad[i], fd[i], add[i], fdd[i], m)
+        r = exact.dynamics_row(a[i], f[i], ad[i], fd[i], add[i], fdd[i], m)
         for j in range(8):
             o[j, i] = r[j]
-        c3 = _contact_row(a[i], f[i], Fx[i], Fy[i], Fz[i], r[6], r[7], m)
+        c3 = exact.contact_row(a[i], f[i], Fx[i], Fy[i], Fz[i], r[6], r[7], m)
         o[8, i], o[9, i], o[10, i] = c3[0], c3[1], c3[2]
         if r[8] != 0.0 and np.isfinite(f[i]):  # (NaN inputs give NaN, not a closure failure)
             bad[i] = True
@@ -1026,36 +1035,52 @@ def inverse_dynamics_batch(a, f, ad, fd, add, fdd, Fx, Fy, Fz, m):
     return OUT, bad
 
 
-# The exact copies inlined where they are called (``_i``), for the twin's right-hand side
-# (uhp.twin.physics), which calls a dozen formulas per evaluation and would otherwise copy the
-# model (passed by value) into each call; the estimators' scalar fallbacks call the plain
-# copies (compiled once each, which keeps the estimators' compile short).
-_cable_i = _compiled(cable, inline=True)
-_cable_at_i = _compiled(cable_at, inline=True, cable=_cable_i)
-_elongation_i = _compiled(elongation, inline=True)
-_tension_i = _compiled(tension, inline=True)
-_to_world_i = _compiled(to_world, inline=True)
-_spring_torques_i = _compiled(spring_torques, inline=True)
-_contact_point_i = _compiled(contact_point, inline=True)
-_P_Tr_at_i = _compiled(P_Tr_at, inline=True)
-_J_Tr_columns_i = _compiled(J_Tr_columns, inline=True)
-_fourbar_sc_i = _compiled(fourbar_sc, inline=True)
-_fourbar_derivatives_sc_i = _compiled(
-    fourbar_derivatives_sc, inline=True, fourbar_solve_sc=_fourbar_solve_sc
-)
-_mass_terms_i = _compiled(
-    mass_terms,
-    inline=True,
-    fourbar_sc=_fourbar_sc_i,
-    fourbar_derivatives_sc=_fourbar_derivatives_sc_i,
-)
-_eom_terms_i = _compiled(
-    eom_terms, inline=True, mass_terms=_mass_terms_i, gravity_terms=_gravity_terms
-)
-
-
 def kernel_array(x: np.ndarray) -> np.ndarray:
     """``x`` as the one array type every kernel is compiled for: float64, C-contiguous and
     writeable (a read-only view, e.g. from ``np.broadcast_to`` or a DataFrame, would compile
     each kernel a second time: seconds on a first run)."""
     return np.require(x, np.float64, ("C", "W"))
+
+
+# ---------------------------------------------------------------------------------------------
+# The compiled variants of every formula: the one table, and the three namespaces built from it
+
+ALL = KINDS
+# The online step's chain (chain_fast) runs the batch chain's SIMD rows, then the exact fallback;
+# one sample of inverse dynamics (contact_force_sample) the same way.
+_FAST_ROWS = dict.fromkeys(
+    ("solve_fast_sample", "drive_row", "pantograph_row", "spring_torques"), SIMD
+)
+#: The compiled variants of each formula of this module (:func:`compile_variants`): their kinds,
+#: or by kind the callees that take another kind than the caller's.
+VARIANTS: dict[Callable, Any] = {
+    cable: ALL,
+    cable_at: ALL,
+    elongation: ALL,
+    tension: ALL,
+    to_world: ALL,
+    newton_step: (EXACT, SIMD),
+    initial_guess: (INLINE, SIMD),
+    solve_fast_sample: (SIMD,),
+    fourbar_sc: ALL,
+    fourbar_solve_sc: (INLINE, SIMD),
+    fourbar_derivatives_sc: ALL,
+    spring_torques: ALL,
+    contact_point: ALL,
+    P_Tr_at: (EXACT, INLINE),
+    drive_row: (EXACT, SIMD),
+    pantograph_row: (EXACT, SIMD),
+    chain_sample: (EXACT,),
+    chain_fast: {EXACT: _FAST_ROWS},
+    mass_terms: ALL,
+    gravity_terms: (INLINE, SIMD),
+    eom_terms: ALL,
+    J_Tr_columns: ALL,
+    momentum_terms: (EXACT,),
+    contact_velocity: (EXACT,),
+    tangent_force: (INLINE, SIMD),
+    dynamics_row: (EXACT, SIMD),
+    contact_row: (EXACT, SIMD),
+    contact_force_sample: {EXACT: {"fast_dynamics_row": SIMD, "fast_contact_row": SIMD}},
+}
+exact, inline, simd = compile_variants(VARIANTS, __name__)

@@ -35,6 +35,7 @@ import numba
 import numpy as np
 
 from .. import _jit_cache  # noqa: F401 (keys Numba's cache on this module's imports)
+from .kernels import INLINE, compile_variants
 
 __all__ = [
     "ADC_BITS",
@@ -222,8 +223,8 @@ class SensorErrors(NamedTuple):
 
 # ---------------------------------------------------------------------------------------------
 # The sensor formulas, written once as elementwise arithmetic: the NumPy models below call them
-# on arrays, and the simulator's loop calls their compiled copies (``_c`` suffix) sample by
-# sample (:func:`sense_row`).
+# on arrays, and the simulator's loop calls their compiled variants (:data:`inline`) sample by
+# sample (:func:`uhp.twin.sensors.sense_row`).
 
 
 def encoder_reading(q: np.ndarray, step: float, quantise: bool) -> np.ndarray:
@@ -281,14 +282,14 @@ def force_reading(F, gain, std, noise):
     return gain * F + std * noise
 
 
-_JIT = numba.njit(cache=True, inline="always")
-encoder_reading_c = _JIT(encoder_reading)
-potentiometer_reading_c = _JIT(potentiometer_reading)
-torque_reading_c = _JIT(torque_reading)
-lag_step_c = _JIT(lag_step)
-bar_tilts_c = _JIT(bar_tilts)
-inclinometer_reading_c = _JIT(inclinometer_reading)
-force_reading_c = _JIT(force_reading)
+#: The compiled variants of the sensor formulas (:func:`uhp.model.kernels.compile_variants`):
+#: inlined into the simulator's loop (``inline.encoder_reading``, ...).
+VARIANTS = {
+    f: (INLINE,)
+    for f in (encoder_reading, potentiometer_reading, torque_reading, lag_step, bar_tilts,
+              inclinometer_reading, force_reading)
+}  # fmt: skip
+_, inline, _ = compile_variants(VARIANTS, __name__)
 
 
 def first_order_lag(u: np.ndarray, dt: float, tau: float) -> np.ndarray:
@@ -326,7 +327,7 @@ def _lag_filter(u, a, b0, b1):
     for j in range(u.shape[1]):
         y_prev = u_prev = u[0, j]  # steady state at the first sample: no start transient
         for k in range(u.shape[0]):
-            y_prev = lag_step_c(y_prev, u[k, j], u_prev, a, b0, b1)
+            y_prev = inline.lag_step(y_prev, u[k, j], u_prev, a, b0, b1)
             y[k, j] = y_prev
             u_prev = u[k, j]
     return y

@@ -78,10 +78,10 @@ class TwinConstants(NamedTuple):
 @numba.njit(cache=True, inline="always")
 def _cable_pull(j, P, q1, q2, m):
     """Elongation and tension (a cable cannot push) of cable ``j``, and ``∂n_j/∂P_Tr``."""
-    L, wr, _, _, gs, gz, gu = K._cable_at_i(j, P[0], P[1], P[2], m)
-    n = K._elongation_i(j, L, wr, q1, q2, m)
-    T = max(0.0, K._tension_i(j, n, m))
-    gx, gy, gzw = K._to_world_i(j, gs, gz, gu)
+    L, wr, _, _, gs, gz, gu = K.inline.cable_at(j, P[0], P[1], P[2], m)
+    n = K.inline.elongation(j, L, wr, q1, q2, m)
+    T = max(0.0, K.inline.tension(j, n, m))
+    gx, gy, gzw = K.inline.to_world(j, gs, gz, gu)
     return n, T, gx, gy, gzw
 
 
@@ -104,7 +104,7 @@ def springs(P, q1, q2, m, out):
     Fx = -(TA * ax + TB * bx + TC * cx + TD * dx)
     Fy = -(TA * ay + TB * by + TC * cy + TD * dy)
     Fz = -(TA * az + TB * bz + TC * cz + TD * dz)
-    tS1, tS2 = K._spring_torques_i(TA, TB, TC, TD, m)
+    tS1, tS2 = K.inline.spring_torques(TA, TB, TC, TD, m)
     out[8], out[9], out[10], out[11], out[12] = tS1, tS2, Fx, Fy, Fz
     return Fx, Fy, Fz, tS1, tS2
 
@@ -150,7 +150,7 @@ def rhs(x, tau1, tau2, u, m, tw, sp, out):
     """
     a, f, ad, fd, q1, q2, w1, w2 = x[0], x[1], x[2], x[3], x[4], x[5], x[6], x[7]
     sa, ca, s1, c1 = np.sin(a), np.cos(a), np.sin(f), np.cos(f)
-    P = K._P_Tr_at_i(sa, ca, s1, c1, m.l3)
+    P = K.inline.P_Tr_at(sa, ca, s1, c1, m.l3)
     if tw.unhooked:
         Fx, Fy, Fz, tS1, tS2 = unhooked_springs(m, sp)
     else:
@@ -161,8 +161,8 @@ def rhs(x, tau1, tau2, u, m, tw, sp, out):
     out[7] = drum_acceleration(tau2, tS2, w2, m, 1)
     # the handle's position and velocity (Eqs 29, 39): Ṗ_Cn = -c J_Tr q̇
     cc = m.c
-    jax, jaz, jfx, jfy, jfz = K._J_Tr_columns_i(sa, ca, s1, c1, m.l3)
-    Cx, Cy, Cz = K._contact_point_i(P[0], P[1], P[2], m)
+    jax, jaz, jfx, jfy, jfz = K.inline.J_Tr_columns(sa, ca, s1, c1, m.l3)
+    Cx, Cy, Cz = K.inline.contact_point(P[0], P[1], P[2], m)
     Vx = -cc * (jax * ad + jfx * fd)
     Vy = -cc * (jfy * fd)
     Vz = -cc * (jaz * ad + jfz * fd)
@@ -173,7 +173,7 @@ def rhs(x, tau1, tau2, u, m, tw, sp, out):
         out[0] = out[1] = out[2] = out[3] = 0.0
         return Ux, Uy, Uz
     Sx, Sy = _end_stop(Cx, Cy, Vx, Vy, tw)
-    M_a, M_p, C_a, C_f, G_a, G_f, _ = K._eom_terms_i(sa, ca, s1, c1, ad, fd, m, tw.m_arm)
+    M_a, M_p, C_a, C_f, G_a, G_f, _ = K.inline.eom_terms(sa, ca, s1, c1, ad, fd, m, tw.m_arm)
     # generalised forces: J_Trᵀ (F_Tr - c (F_Cn + F_stop)) - D q̇
     Gx, Gy, Gz = Fx - cc * (Ux + Sx), Fy - cc * (Uy + Sy), Fz - cc * Uz
     Qa = jax * Gx + jaz * Gz - tw.D_joint * ad
@@ -199,13 +199,13 @@ def truth_row(t, x, F, sp, m, tw, out):
     returned and filled them at ``x``."""
     a, f, ad, fd = x[0], x[1], x[2], x[3]
     sa, ca, s1, c1 = np.sin(a), np.cos(a), np.sin(f), np.cos(f)
-    P = K._P_Tr_at_i(sa, ca, s1, c1, m.l3)
+    P = K.inline.P_Tr_at(sa, ca, s1, c1, m.l3)
     out[0] = t
     out[1], out[2], out[3], out[4] = x[4], x[5], x[6], x[7]
     out[5], out[6], out[7], out[8] = a, f, ad, fd
     out[9], out[10], out[11] = P[0], P[1], P[2]
-    out[12], out[13], out[14] = K._contact_point_i(P[0], P[1], P[2], m)
-    jax, jaz, jfx, jfy, jfz = K._J_Tr_columns_i(sa, ca, s1, c1, m.l3)
+    out[12], out[13], out[14] = K.inline.contact_point(P[0], P[1], P[2], m)
+    jax, jaz, jfx, jfy, jfz = K.inline.J_Tr_columns(sa, ca, s1, c1, m.l3)
     out[15] = -m.c * (jax * ad + jfx * fd)
     out[16] = -m.c * (jfy * fd)
     out[17] = -m.c * (jaz * ad + jfz * fd)

@@ -26,26 +26,20 @@ import numba
 import numpy as np
 
 from .. import _jit_cache  # noqa: F401 (keys Numba's cache on this module's imports)
+from ..model import sensors as MS
 from ..model.sensors import (
     SAMPLE_PERIOD,
     SPEC_SENSORS,
     SensorConfig,
     SensorErrors,
     bar_tilts,
-    bar_tilts_c,
     encoder_reading,
-    encoder_reading_c,
     first_order_lag,
     force_reading,
-    force_reading_c,
     inclinometer_reading,
-    inclinometer_reading_c,
     lag_coefficients,
-    lag_step_c,
     potentiometer_reading,
-    potentiometer_reading_c,
     torque_reading,
-    torque_reading_c,
 )
 from .truth import TruthRobot
 
@@ -486,30 +480,38 @@ def sense_row(k, q1, q2, nA, nB, alpha, phi1, F, tau_prev, lag, S, out):
     period, ``lag`` (4,) the inclinometer state ``(y_x, y_y, u_x, u_y)`` of the previous
     sample, updated here (NaN before the first sample: the lag starts at its steady state).
     """
-    out[R_Q1] = encoder_reading_c(q1, S.enc_step, S.enc_quantise)
-    out[R_Q2] = encoder_reading_c(q2, S.enc_step, S.enc_quantise)
+    out[R_Q1] = MS.inline.encoder_reading(q1, S.enc_step, S.enc_quantise)
+    out[R_Q2] = MS.inline.encoder_reading(q2, S.enc_step, S.enc_quantise)
     R, std, lsb, half, quant = S.pot
-    out[R_NA] = potentiometer_reading_c(nA, S.bow[0], S.noise_nA[k], R, std, lsb, half, quant)
-    out[R_NB] = potentiometer_reading_c(nB, S.bow[1], S.noise_nB[k], R, std, lsb, half, quant)
+    out[R_NA] = MS.inline.potentiometer_reading(
+        nA, S.bow[0], S.noise_nA[k], R, std, lsb, half, quant
+    )
+    out[R_NB] = MS.inline.potentiometer_reading(
+        nB, S.bow[1], S.noise_nB[k], R, std, lsb, half, quant
+    )
     out[R_TAU1] = tau_prev[0]
     out[R_TAU2] = tau_prev[1]
-    ux, uy = bar_tilts_c(alpha, phi1)
+    ux, uy = MS.inline.bar_tilts(alpha, phi1)
     if np.isnan(lag[0]):
         lag[0], lag[1], lag[2], lag[3] = ux, uy, ux, uy
     a, b0, b1 = S.lag
-    lag[0] = lag_step_c(lag[0], ux, lag[2], a, b0, b1)
-    lag[1] = lag_step_c(lag[1], uy, lag[3], a, b0, b1)
+    lag[0] = MS.inline.lag_step(lag[0], ux, lag[2], a, b0, b1)
+    lag[1] = MS.inline.lag_step(lag[1], uy, lag[3], a, b0, b1)
     lag[2], lag[3] = ux, uy
-    out[R_IX] = inclinometer_reading_c(lag[0], S.incl_bias[0], S.incl_std, S.noise_incl[k, 0])
-    out[R_IY] = inclinometer_reading_c(lag[1], S.incl_bias[1], S.incl_std, S.noise_incl[k, 1])
+    out[R_IX] = MS.inline.inclinometer_reading(
+        lag[0], S.incl_bias[0], S.incl_std, S.noise_incl[k, 0]
+    )
+    out[R_IY] = MS.inline.inclinometer_reading(
+        lag[1], S.incl_bias[1], S.incl_std, S.noise_incl[k, 1]
+    )
     for j in range(3):
-        out[R_FX + j] = force_reading_c(F[j], S.force_gain[j], S.force_std, S.noise_F[k, j])
+        out[R_FX + j] = MS.inline.force_reading(F[j], S.force_gain[j], S.force_std, S.noise_F[k, j])
 
 
 @numba.njit(cache=True, inline="always")
 def measure_torque(k, tau1, tau2, S):
     """The drive's report of the torque ``(tau1, tau2)`` held over period ``k`` [N·m]."""
     return (
-        torque_reading_c(tau1, S.tau_gain[0], S.tau_scale[0], S.noise_tau[k, 0]),
-        torque_reading_c(tau2, S.tau_gain[1], S.tau_scale[1], S.noise_tau[k, 1]),
+        MS.inline.torque_reading(tau1, S.tau_gain[0], S.tau_scale[0], S.noise_tau[k, 0]),
+        MS.inline.torque_reading(tau2, S.tau_gain[1], S.tau_scale[1], S.noise_tau[k, 1]),
     )
