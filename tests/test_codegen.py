@@ -22,6 +22,7 @@ import re
 import shutil
 import subprocess
 import sys
+import types
 
 import numpy as np
 import pytest
@@ -467,6 +468,29 @@ def test_clones_with_other_bindings_get_their_own_names_and_equal_clones_share_o
     assert inside.sum() > 100
     assert_agree(series[inside], exact[inside], "series sin/cos", exact=(8,))
     assert np.isnan(series[~inside & np.isfinite(D[:, 0]), 0]).all()
+
+
+#: A namespace of kernels, a module object as ``uhp.model.kernels.exact`` is.
+TOYS = types.ModuleType("toys")
+TOYS.toy_single = toy_single
+TOYS.toy_unused = toy_unused
+
+
+def toy_by_attribute(x):
+    return TOYS.toy_single(x, 2.0) + TOYS.toy_unused(x, 1.0), toy_unused(x, 0.0)
+
+
+def test_a_kernel_reached_through_a_namespace_is_translated_where_it_is_called():
+    program = c_program([toy_by_attribute], param_types={})
+    assert [program.c_name(f) for f in (toy_single, toy_unused)] == [
+        "uhp_toy_single",
+        "uhp_toy_unused",
+    ]
+    assert program.source.count("static double uhp_toy_unused(") == 1  # (by name or not: one)
+    # every function named, the callees first in the order the caller calls them
+    order = re.findall(r"^static \w+ (\w*)\(", program.source, re.MULTILINE)
+    assert order == ["uhp_toy_single", "uhp_toy_unused", "uhp_toy_by_attribute"]
+    assert "uhp_toy_single(x, 2.0) + uhp_toy_unused(x, 1.0)" in program.source
 
 
 def test_the_output_is_deterministic():

@@ -455,10 +455,15 @@ class _Program:
         self.active.add(id(py))
         func = _parse(py)
         bindings = {}
+        decorators = {id(n) for d in func.node.decorator_list for n in ast.walk(d)}
         for node in _in_source_order(func.node):
             if isinstance(node, ast.Name) and node.id not in func.local_names:
                 if node.id not in bindings:
                     bindings[node.id] = self._binding_key(self.resolve(func, node))
+            elif isinstance(node, ast.Attribute) and id(node) not in decorators:
+                kernel = self._module_kernel(func, node)  # (``simd.drive_row``)
+                if kernel is not None:
+                    bindings.setdefault(ast.unparse(node), self._binding_key(kernel))
         self.active.discard(id(py))
         key = (py.__code__, tuple(sorted(bindings.items(), key=lambda kv: kv[0])))
         func = self.by_key.setdefault(key, func)
@@ -468,6 +473,26 @@ class _Program:
         self.by_obj[id(py)] = func
         self.keep.append(py)
         return func
+
+    def _module_kernel(self, func: _Func, node: ast.Attribute) -> object | None:
+        """The kernel a module's attribute ``node`` is (``simd.drive_row``), else None.
+
+        Discovered where it stands, as a kernel called by name is, so that the callees keep
+        their order and their C names are assigned with the others'.
+        """
+        base = node.value
+        while isinstance(base, ast.Attribute):
+            base = base.value
+        if not isinstance(base, ast.Name) or base.id in func.local_names:
+            return None
+        try:
+            value = self.resolve(func, node)
+        except CodegenError:
+            return None  # (not a module's attribute: the kinds report it where it is used)
+        py = getattr(value, "py_func", value)
+        if _library_name(value) is None and isinstance(py, types.FunctionType):
+            return value
+        return None
 
     def _binding_key(self, value: object) -> tuple:
         override = self.override(value)
