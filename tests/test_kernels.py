@@ -112,7 +112,7 @@ def test_every_variant_of_the_table_is_the_formula_compiled_with_its_kinds_calle
 def test_a_table_whose_formula_calls_a_formula_without_a_usable_variant_is_refused():
     with pytest.raises(ValueError, match="the simd variant of newton_step calls cable_at"):
         K.compile_variants({K.newton_step: (K.SIMD,), K.cable_at: (K.EXACT,)}, "t")
-    with pytest.raises(ValueError, match="calls elongation, which has no"):
+    with pytest.raises(ValueError, match="cable_at calls cable, which has no exact or inline"):
         K.compile_variants({K.newton_step: (K.EXACT,), K.cable_at: (K.EXACT,)}, "t")
 
 
@@ -165,15 +165,15 @@ def flag_literals(source: str) -> list[str]:
                 and target.id.lstrip("_") in members
                 and _literal(value)
             ):
-                found.append(f"{node.lineno}: {ast.unparse(node)}")
+                found.append((node.lineno, ast.unparse(node)))
         ops = []
         if isinstance(node, ast.BinOp) and isinstance(node.op, (ast.BitOr, ast.BitAnd, ast.BitXor)):
             ops = [node.left, node.right]
         elif isinstance(node, ast.AugAssign) and isinstance(node.op, (ast.BitOr, ast.BitAnd)):
             ops = [node.value]
         if any(isinstance(o, ast.Constant) and type(o.value) is int and o.value for o in ops):
-            found.append(f"{node.lineno}: {ast.unparse(node)}")
-    return found
+            found.append((node.lineno, ast.unparse(node)))
+    return [f"{line}: {text}" for line, text in sorted(found, key=lambda hit: hit[0])]
 
 
 def test_no_flag_bit_is_an_integer_literal():

@@ -189,10 +189,6 @@ class Variants(types.ModuleType):
         py = getattr(found, "py_func", None)
         return found if py is not None and py.__code__ is formula.__code__ else None
 
-    def dispatchers(self) -> dict[str, Any]:
-        """Every variant here, by formula name."""
-        return {k: v for k, v in vars(self).items() if hasattr(v, "py_func")}
-
 
 class Compiled(NamedTuple):
     """The variants of a table by kind (:func:`compile_variants`)."""
