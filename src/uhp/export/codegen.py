@@ -5,7 +5,8 @@ broadcasts and Numba compiles.  This module reads the same functions (their :mod
 :func:`inspect.getsource`) and writes them as dependency-free C99 (``<math.h>`` only), so that
 the C library and the Python kernels cannot drift: :func:`c_functions` translates some entry
 functions and, recursively and once each, every kernel they call, resolving each called name in
-the calling function's own globals (a Numba clone made by ``_compiled(f, name=g)`` calls ``g``).
+the calling function's own globals (a compiled variant of :func:`uhp.model.kernels.compile_variants`
+calls the variants its globals are rebound to; ``simd.drive_row`` is followed like ``np.sqrt``).
 
 The subset (the rest raises :class:`CodegenError` naming the function, the line and the
 construct) and the type rules are described in ``docs/codegen.md``.  Three scalar kinds are
@@ -416,13 +417,13 @@ def _in_source_order(node: ast.AST) -> list[ast.AST]:
 def default_overrides() -> dict[object, str]:
     """Callables translated to a C function rather than from their source.
 
-    The kernels' compiled approximations of ``atan2`` (:func:`uhp.model.kernels._atan2_fast`, exact
-    to rounding, and the branch-free series :func:`uhp.model.kernels._atan2_series`) are C's
+    The kernels' compiled approximations of ``atan2`` (:func:`uhp.model.kernels.atan2_fast`, exact
+    to rounding, and the branch-free series :func:`uhp.model.kernels.atan2_series`) are C's
     ``atan2``, which is exact to rounding everywhere.
     """
-    from ..model.kernels import _atan2_fast, _atan2_series
+    from ..model.kernels import atan2_fast, atan2_series
 
-    return {_atan2_fast: "atan2", _atan2_series: "atan2"}
+    return {atan2_fast: "atan2", atan2_series: "atan2"}
 
 
 class _Program:
@@ -454,10 +455,15 @@ class _Program:
         self.active.add(id(py))
         func = _parse(py)
         bindings = {}
+        decorators = {id(n) for d in func.node.decorator_list for n in ast.walk(d)}
         for node in _in_source_order(func.node):
             if isinstance(node, ast.Name) and node.id not in func.local_names:
                 if node.id not in bindings:
                     bindings[node.id] = self._binding_key(self.resolve(func, node))
+            elif isinstance(node, ast.Attribute) and id(node) not in decorators:
+                kernel = self._module_kernel(func, node)  # (``simd.drive_row``)
+                if kernel is not None:
+                    bindings.setdefault(ast.unparse(node), self._binding_key(kernel))
         self.active.discard(id(py))
         key = (py.__code__, tuple(sorted(bindings.items(), key=lambda kv: kv[0])))
         func = self.by_key.setdefault(key, func)
@@ -468,11 +474,31 @@ class _Program:
         self.keep.append(py)
         return func
 
+    def _module_kernel(self, func: _Func, node: ast.Attribute) -> object | None:
+        """The kernel a module's attribute ``node`` is (``simd.drive_row``), else None.
+
+        Discovered where it stands, as a kernel called by name is, so that the callees keep
+        their order and their C names are assigned with the others'.
+        """
+        base = node.value
+        while isinstance(base, ast.Attribute):
+            base = base.value
+        if not isinstance(base, ast.Name) or base.id in func.local_names:
+            return None
+        try:
+            value = self.resolve(func, node)
+        except CodegenError:
+            return None  # (not a module's attribute: the kinds report it where it is used)
+        py = getattr(value, "py_func", value)
+        if _library_name(value) is None and isinstance(py, types.FunctionType):
+            return value
+        return None
+
     def _binding_key(self, value: object) -> tuple:
         override = self.override(value)
         lib = _library_name(value)
         if override is not None or lib in LIBM:
-            return ("c", override or LIBM[lib][0])  # (np.arctan2 and _atan2_fast: both atan2)
+            return ("c", override or LIBM[lib][0])  # (np.arctan2 and atan2_fast: both atan2)
         py = getattr(value, "py_func", value)
         if lib is None and isinstance(py, types.FunctionType):
             return ("kernel", self.discover(py).key)
