@@ -82,11 +82,12 @@ def test_an_old_module_path_loads_the_new_module_with_a_warning():
 
 def test_the_old_paths_are_gone_from_the_tree():
     """No file remains at an old path (the finder serves them all), and every new path is a
-    module of the tree."""
+    module or a package of the tree."""
     root = Path(uhp.__file__).parent
     for old, new in MOVED.items():
         assert not (root.parent / (old.replace(".", "/") + ".py")).exists(), old
-        assert (root.parent / (new.replace(".", "/") + ".py")).exists(), new
+        path = root.parent / new.replace(".", "/")
+        assert path.with_suffix(".py").exists() or (path / "__init__.py").exists(), new
 
 
 def test_the_command_line_loads_nothing_heavy_for_help_and_argument_errors():
