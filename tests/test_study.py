@@ -4,6 +4,7 @@ failing task, Ctrl-C-free bookkeeping and bit-for-bit equality of the seeds' res
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import json
 import math
@@ -20,7 +21,7 @@ import pandas as pd
 import pytest
 
 from uhp.cli import main
-from uhp.experiments import study
+from uhp.experiments import protocol, study
 from uhp.experiments.study_report import summary_markdown
 from uhp.experiments.validation import run_all
 from uhp.twin.scenarios import EXPERIMENTS
@@ -30,7 +31,9 @@ from uhp.twin.truth import DEVIATION_NAMES, SPEC_TOLERANCES, Tolerances
 pytestmark = pytest.mark.filterwarnings("ignore:Port 8787 is already in use")
 SRC = str(Path(study.__file__).resolve().parents[1])
 SHORT = 1.0  # [s] per experiment: the metrics are defined (EDGE is 0.5 * the 0.1 s span)
-OPTIONS = study.StudyOptions(duration=SHORT)
+# the nominal set (--no-identify): a second per seed; the protocol (the default) is tested
+# on one seed below, and costs tens of seconds per seed
+OPTIONS = study.StudyOptions(duration=SHORT, identify=False)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -76,19 +79,53 @@ def test_scaled_tolerances_keep_the_damping():
 # the per-seed job
 
 
-def test_run_seed_is_what_validate_runs():
-    """Bit for bit the metrics of run_all (what ``uhp validate --truth-seed 4`` runs)."""
-    row = study.run_seed(4, OPTIONS)
-    results = run_all(OPTIONS.params, 4, duration=SHORT)
+def _assert_metrics_equal(row: dict, results: dict) -> None:
     for name, r in results.items():
         for key, values in r.metrics.items():
             for against in ("reference", "truth"):
                 got, want = row[f"{name}.{key}.{against}"], values[against]
-                assert got == want or (math.isnan(got) and math.isnan(want))
+                assert got == want or (math.isnan(got) and math.isnan(want)), (name, key)
+
+
+def test_run_seed_no_identify_is_what_validate_no_identify_runs():
+    """Bit for bit the metrics of run_all (``uhp validate --no-identify --truth-seed 4``)."""
+    row = study.run_seed(4, OPTIONS)
+    _assert_metrics_equal(row, run_all(OPTIONS.params, 4, duration=SHORT))
     devs = [k for k in row if k.startswith("dev_")]
     assert devs[: len(DEVIATION_NAMES)] == [f"dev_{n}" for n in DEVIATION_NAMES]
     assert len(devs) == len(DEVIATION_NAMES) + len(EXPERIMENTS) * len(study.SENSOR_ERROR_NAMES)
     assert abs(row["dev_k_t"]) <= SPEC_TOLERANCES.k_t and row["dev_k_t"] != 0.0
+
+
+def test_run_seed_by_default_is_what_validate_runs(monkeypatch):
+    """The default task is the protocol: bit for bit the identified set's metrics of
+    ``run_protocol`` (``uhp validate --truth-seed 2``), not the nominal set's.  The protocol's
+    identification (tens of seconds) runs once: the second call must get the same inputs
+    (the prior, the truth robot, the seed) and is given the first call's result."""
+    calls = []
+    identify = protocol.identify_on_twin
+
+    def once(p, robot, seed=0):
+        if calls:
+            assert (p, robot.params, seed) == calls[0][:3]
+            return calls[0][3]
+        calls.append((p, robot.params, seed, identify(p, robot, seed)))
+        return calls[0][3]
+
+    monkeypatch.setattr(protocol, "identify_on_twin", once)
+    options = study.StudyOptions(duration=SHORT)
+    assert options.identify and "identifies" in options.estimators
+    row = study.run_seed(2, options)
+    res = protocol.run_protocol(options.params, 2, duration=SHORT)
+    assert len(calls) == 1 and res.identification is calls[0][3]
+    _assert_metrics_equal(row, res.identified)
+    nominal = study.run_seed(2, OPTIONS)
+    _assert_metrics_equal(nominal, res.nominal)
+    # the two sets' metrics differ (so the equalities above tell them apart)
+    assert all(row[f"{k}.truth"] != nominal[f"{k}.truth"] for k in res.nominal["whole"].metrics)
+    assert {k: v for k, v in row.items() if k.startswith("dev_")} == {
+        k: v for k, v in nominal.items() if k.startswith("dev_")
+    }
 
 
 def test_tolerances_reach_the_robot():
@@ -206,7 +243,9 @@ def test_failed_task_is_retried_once_then_reported(client, tmp_path):
     res = study.study(client, range(5), tmp_path, OPTIONS, job=failing_job, check_top=0)
     assert res.run.failures == {2: "RuntimeError: injected failure for seed 2"}
     assert list(res.run.table["seed"]) == [0, 1, 3, 4]
-    assert "injected failure for seed 2" in (tmp_path / "summary.md").read_text()
+    md = (tmp_path / "summary.md").read_text()
+    assert "injected failure for seed 2" in md
+    assert f"| estimators | {OPTIONS.estimators} |" in md and "no identification" in md
     assert "injected failure" in (tmp_path / "study.html").read_text()
     assert pd.read_csv(tmp_path / "failures.csv")["seed"].tolist() == [2]
     # a transient failure is retried, and the retry's result kept
@@ -228,10 +267,13 @@ def test_resume_skips_the_seeds_done(client, tmp_path):
     assert list(table["seed"]) == list(range(6))
     assert table.iloc[:3]["wall_s"].tolist() == first.run.table["wall_s"].tolist()
     assert not list((tmp_path / "seeds").glob(".*tmp"))  # no temporary file left behind
-    # another study's directory is refused
-    other = study.StudyOptions(duration=2 * SHORT)
+    # another study's directory is refused: other durations, or the protocol's identified
+    # sets where the nominal set's were run
+    other = study.StudyOptions(duration=2 * SHORT, identify=False)
     with pytest.raises(ValueError, match="duration differ"):
         study.study(client, range(3), tmp_path, other, job=fake_job)
+    with pytest.raises(ValueError, match="identify differ"):
+        study.study(client, range(3), tmp_path, study.StudyOptions(duration=SHORT), job=fake_job)
 
 
 def test_a_failed_seed_is_tried_again_on_resume(client, tmp_path):
@@ -332,7 +374,8 @@ def external_cluster():
 def test_external_scheduler_gives_the_same_seeds_bit_for_bit(external_cluster, tmp_path):
     address, workers = external_cluster
     assert sorted(workers.values()) == ["study-w1", "study-w2"]
-    common = ["study", "--seeds", "0:3", "--duration", str(SHORT), "--check-top", "0"]
+    common = ["study", "--seeds", "0:3", "--duration", str(SHORT), "--check-top", "0",
+              "--no-identify"]  # fmt: skip
     assert main([*common, "--workers", "2", "--out", str(tmp_path / "local")]) == 0
     assert main([*common, "--scheduler", address, "--out", str(tmp_path / "remote")]) == 0
     local = pd.read_parquet(tmp_path / "local" / "per_seed.parquet")
@@ -351,7 +394,8 @@ def test_ctrl_c_leaves_a_valid_partial_result_and_the_rerun_completes(tmp_path):
     traceback, the seeds done so far in per_seed.parquet; the rerun does only the rest."""
     env = {**os.environ, "PYTHONPATH": os.pathsep.join([SRC, os.environ.get("PYTHONPATH", "")])}
     out = tmp_path / "run"
-    argv = ["study", "--seeds", "0:30", "--duration", "5", "--workers", "2", "--out", str(out)]
+    argv = ["study", "--seeds", "0:30", "--duration", "5", "--workers", "2", "--out", str(out),
+            "--no-identify"]  # fmt: skip
     proc = subprocess.Popen(
         [sys.executable, "-m", "uhp", *argv], env=env, start_new_session=True, text=True,
         stdout=subprocess.PIPE, stderr=subprocess.PIPE,
@@ -401,6 +445,21 @@ def test_cli_bad_arguments(argv, status, tmp_path, capsys):
     assert err and err[-1].startswith("uhp") and "Traceback" not in "\n".join(err)
     if status == 1:
         assert len(err) == 1 and err[0].startswith("uhp: error: ")
+
+
+def test_cli_identifies_by_default(monkeypatch, tmp_path):
+    """``uhp study`` runs the protocol's identified sets unless ``--no-identify``."""
+    seen = []
+
+    def stop(client, seeds, out, options, **kwargs):
+        seen.append(options)
+        raise KeyboardInterrupt  # no tasks: only the options are looked at
+
+    monkeypatch.setattr(study, "open_client", lambda *args: contextlib.nullcontext())
+    monkeypatch.setattr(study, "study", stop)
+    for extra in ([], ["--no-identify"]):
+        assert main(["study", *extra, "--out", str(tmp_path)]) == 130
+    assert [o.identify for o in seen] == [True, False]
 
 
 def test_cli_bad_tolerance_file_is_one_line(tmp_path, capsys):

@@ -23,8 +23,12 @@ __all__ = ["add_parser", "cmd_study"]
 
 
 _EPILOG_STUDY = """\
-Runs, for every truth seed of A:B (half-open: 0:200 is 200 seeds), exactly what
-`uhp validate --truth-seed S` runs with the same options, one Dask task per seed: on a local
+Runs, for every truth seed of A:B (half-open: 0:200 is 200 seeds), what
+`uhp validate --truth-seed S` runs and reports first, with the same options: by default the
+paper's protocol (the identification logs simulated on the truth robot and identified,
+starting from --params, then the four experiments estimated with the identified set; tens of
+seconds per seed); with --no-identify the experiments estimated with --params alone (as
+`uhp validate --no-identify`; about a second per seed).  One Dask task per seed: on a local
 cluster of one single-threaded worker per core (--workers N), or on an existing Dask cluster
 (--scheduler tcp://HOST:PORT; its workers need uhp installed).  Each seed's result is written
 to DIR/seeds/ as it completes; rerunning with the same DIR skips the seeds done (Ctrl-C leaves
@@ -43,6 +47,7 @@ fractions; the fields left out keep spec §6's values):
 
 examples:
   uhp study --seeds 0:8
+  uhp study --seeds 0:200 --no-identify --out runs/nominal200
   uhp study --seeds 0:200 --workers 2 --out runs/study200
   uhp study --seeds 0:200 --tolerances tight.toml --out runs/tight
   uhp study --seeds 0:1000 --scheduler tcp://10.0.0.5:8786 --out runs/cluster
@@ -64,7 +69,9 @@ def _study_options(args: argparse.Namespace) -> tuple[object, str, str]:
             tol, tol_source = SPEC_TOLERANCES, "spec §6"
     except ValueError as exc:
         raise BadInput(str(exc)) from exc
-    options = study.StudyOptions(params=p, tolerances=tol, duration=args.duration)
+    options = study.StudyOptions(
+        params=p, tolerances=tol, duration=args.duration, identify=args.identify
+    )
     return options, p_source, tol_source
 
 
@@ -152,6 +159,10 @@ def add_parser(verbs: argparse._SubParsersAction) -> None:
     st.add_argument(
         "--duration", type=positive_float, default=20.0, metavar="S",
         help="seconds logged per experiment (default 20, as uhp validate)",
+    )  # fmt: skip
+    st.add_argument(
+        "--no-identify", dest="identify", action="store_false",
+        help="skip the protocol's identification: estimate with --params alone",
     )  # fmt: skip
     st.add_argument(
         "--check-top", type=int, default=1, metavar="K",

@@ -1,10 +1,14 @@
 """Monte Carlo over the tolerances on Dask: how accurate the estimators are across the robots
 that could be built (``uhp study``).
 
-One task per truth seed runs :func:`run_seed`: exactly what ``uhp validate --truth-seed S``
-runs (:func:`uhp.experiments.validation.run_all` with the same options), and returns one flat row:
-every metric against the reference sensor and against the truth, and the drawn deviation of every
-drawn value (:func:`uhp.twin.truth.drawn_deviations`) and of every fixed sensor error
+One task per truth seed runs :func:`run_seed`: what ``uhp validate --truth-seed S`` runs and
+reports first, by default the paper's protocol (the identification logs simulated on the truth
+robot and identified, :func:`uhp.experiments.protocol.identify_on_twin`, then the four
+experiments estimated with the identified set); with ``StudyOptions(identify=False)``
+(``uhp study --no-identify``, as ``uhp validate --no-identify``) the experiments estimated with
+the given set alone.  It returns one flat row: every metric against the reference sensor and
+against the truth, and the drawn deviation of every drawn value
+(:func:`uhp.twin.truth.drawn_deviations`) and of every fixed sensor error
 (:func:`uhp.twin.logs.experiment_sensor_errors`).  :func:`run_study` submits the tasks to a
 ``dask.distributed`` client (:func:`open_client`: a local cluster or an existing scheduler),
 writes each row as it completes (``as_completed``) to ``DIR/seeds/``, then aggregates:
@@ -50,8 +54,9 @@ from ..twin.truth import (
     deviation_bands,
     drawn_deviations,
     truth_from_draws,
+    truth_params,
 )
-from .validation import EXTRA, PAPER, run_all
+from .validation import EXTRA, PAPER, run_all_sets
 
 __all__ = [
     "MAX_ONE_AT_A_TIME",
@@ -104,11 +109,23 @@ class StudyOptions:
         Band half-widths of the truth robots (default spec §6).
     duration : float
         Seconds logged per experiment [s].
+    identify : bool
+        True (default, as ``uhp validate``): each task runs the protocol, identifying a set on
+        its truth robot (starting from ``params``) and estimating with it; False
+        (``--no-identify``): the experiments estimated with ``params`` alone.
     """
 
     params: Params = field(default_factory=nominal)
     tolerances: Tolerances = SPEC_TOLERANCES
     duration: float = DURATION
+    identify: bool = True
+
+    @property
+    def estimators(self) -> str:
+        """What the tasks estimate with, in words (the report's and the command's)."""
+        if self.identify:
+            return "the set the protocol identifies on each truth robot (as uhp validate)"
+        return "the given set, no identification (as uhp validate --no-identify)"
 
     def to_json(self) -> dict[str, Any]:
         """The options as JSON-ready data (``DIR/study.json``; a resumed study must match)."""
@@ -116,6 +133,7 @@ class StudyOptions:
             "params": dataclasses.asdict(self.params),
             "tolerances": dataclasses.asdict(self.tolerances),
             "duration": self.duration,
+            "identify": self.identify,
         }
         return json.loads(json.dumps(data))  # tuples as lists, as they read back
 
@@ -200,12 +218,21 @@ def sensor_deviations(seed: int) -> dict[str, float]:
 def run_seed(
     seed: int, options: StudyOptions, *, draws: np.ndarray | None = None
 ) -> dict[str, float]:
-    """One study task: ``uhp validate --truth-seed seed`` with ``options``, as one flat row.
+    """One study task: what ``uhp validate --truth-seed seed`` runs and reports first, with
+    ``options``, as one flat row.
+
+    The truth robot is drawn around ``options.params`` with ``options.tolerances``.  With
+    ``options.identify`` (the default, as ``uhp validate``) the protocol's identification
+    logs are simulated on it and identified starting from ``options.params``
+    (:func:`uhp.experiments.protocol.identify_on_twin`), and the four experiments are
+    estimated with the identified set (:func:`uhp.experiments.protocol.run_protocol`'s
+    ``main`` results); otherwise (``uhp validate --no-identify``) with ``options.params``.
 
     Parameters
     ----------
     seed : int
-        The truth seed: it draws the robot, the tremor and the sensors.
+        The truth seed: it draws the robot, the tremor and the sensors (and the protocol's
+        sensors and noise).
     options : StudyOptions
     draws : (N_DRAWS,) array_like, optional
         The robot's uniform draws instead of the seed's (a one-at-a-time run: see
@@ -218,14 +245,22 @@ def run_seed(
         :func:`uhp.experiments.validation.metrics` (SI units), then with the seed's own draws
         ``dev_<name>`` for :data:`uhp.twin.truth.DEVIATION_NAMES` and for
         :func:`sensor_deviations`.
+
+    Raises
+    ------
+    uhp.identify.IdentificationError
+        A fit of the protocol fails (the study records the seed as failed).
     """
-    robot = None
-    if draws is not None:
-        robot = truth_from_draws(options.params, draws, options.tolerances, seed=seed)
-    results = run_all(
-        options.params, seed, duration=options.duration, tolerances=options.tolerances,
-        robot=robot,
-    )  # fmt: skip
+    from .protocol import identify_on_twin
+
+    p = options.params
+    if draws is None:
+        robot = truth_params(p, seed, options.tolerances)
+    else:
+        robot = truth_from_draws(p, draws, options.tolerances, seed=seed)
+    if options.identify:  # run_protocol's steps, on this robot (a one-at-a-time one too)
+        p = identify_on_twin(p, robot, seed).params
+    results = run_all_sets({"main": p}, robot, seed, duration=options.duration)["main"]
     row: dict[str, float] = {}
     for name, result in results.items():
         for key, values in result.metrics.items():
@@ -784,6 +819,7 @@ def _meta(run: StudyRun, options: StudyOptions, extra: Mapping[str, object]) -> 
         "done": f"{len(t)} ({run.skipped} from an earlier run)",
         "failed": len(run.failures),
         "interrupted": "yes: a partial result" if run.interrupted else "no",
+        "estimators": options.estimators,
         "tolerances": "spec §6" + (f", except {changed}" if changed else ""),
         "duration per experiment": f"{options.duration:g} s",
         "wall time of this run's tasks": f"{run.wall_s:.1f} s",
