@@ -3,9 +3,11 @@
 What is measured
 ----------------
 :func:`uhp.experiments.study.run_study` (one task per truth seed running
-:func:`uhp.experiments.study.run_seed`, exactly what ``uhp validate --truth-seed S`` runs, each
-result written to ``DIR/seeds/`` as it completes) over a fixed batch of seeds (``--seeds``, default
-6, at the validation's 20 s per experiment), on a local cluster
+:func:`uhp.experiments.study.run_seed`, each result written to ``DIR/seeds/`` as it completes)
+over a fixed batch of seeds (``--seeds``, default 6, at the validation's 20 s per experiment),
+with the nominal set (``uhp study --no-identify``: what ``uhp validate --no-identify
+--truth-seed S`` runs, about a second per seed; ``--identify``: the study's default, the
+protocol's identification first, tens of seconds per seed), on a local cluster
 (:func:`uhp.experiments.study.open_client`) of one single-threaded worker process, then of two.  The
 aggregation (summary, sensitivities, figures) is not timed: it runs once at the end of a study,
 whatever the number of seeds per worker.
@@ -61,10 +63,14 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seeds", type=int, default=6, help="seeds in the batch (default 6)")
     ap.add_argument("--duration", type=float, default=20.0, help="s per experiment")
     ap.add_argument("--repeats", type=int, default=1, help="timed calls per cluster")
+    ap.add_argument(
+        "--identify", action="store_true", help="the protocol per seed (the study's default)"
+    )
     args = ap.parse_args(argv)
     seeds = range(args.seeds)
-    options = study.StudyOptions(duration=args.duration)
-    print(f"batch: seeds 0:{args.seeds}, {args.duration:g} s per experiment, 4 experiments")
+    options = study.StudyOptions(duration=args.duration, identify=args.identify)
+    print(f"batch: seeds 0:{args.seeds}, {args.duration:g} s per experiment, 4 experiments, "
+          f"estimators: {options.estimators}")  # fmt: skip
     t1 = timed_batch(1, seeds, options, args.repeats)
     t2 = timed_batch(2, seeds, options, args.repeats)
     a, b = t1.result, t2.result

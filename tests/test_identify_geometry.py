@@ -207,14 +207,15 @@ def test_the_kinematics_target(seeds):
 @pytest.mark.slow
 def test_cli_simulates_a_jig_and_calibrates(tmp_path, capsys):
     """``uhp simulate calibration-jig`` writes the jig columns; ``uhp identify --what
-    geometry`` prints the calibration and writes a valid set with the calibrated ``L_C``."""
+    geometry`` prints the calibration and writes a valid set with the calibrated ``L_C``, on
+    a robot (truth seed 11) whose ``L_C`` is 1.25 mm off the nominal set's."""
     jig, ws = tmp_path / "jig.parquet", tmp_path / "ws.parquet"
     code, text, err = run_cli(capsys, "simulate", "calibration-jig", "--duration", "26",
-                              "--out", str(jig), "--truth-seed", "4")  # fmt: skip
+                              "--out", str(jig), "--truth-seed", "11")  # fmt: skip
     assert code == 0, err
     assert {"jig_x", "jig_y"} <= set(pd.read_parquet(jig).columns)
     code, _, err = run_cli(capsys, "simulate", "excite-workspace", "--duration", "10", "--out",
-                           str(ws), "--truth-seed", "4")  # fmt: skip
+                           str(ws), "--truth-seed", "11")  # fmt: skip
     assert code == 0, err
     out = tmp_path / "g.toml"
     code, text, err = run_cli(capsys, "identify", str(ws), str(jig), "--what", "geometry",
@@ -222,7 +223,11 @@ def test_cli_simulates_a_jig_and_calibrates(tmp_path, capsys):
     assert code == 0, err
     assert "L_C = l4 + d1 + l7" in text and "identified" in text and "jig 1" in text
     p = load_params(out)
-    assert abs(p.L_C - truth_params(P, 4).params.L_C) < 0.1e-3  # nominal: 0.01 mm off on seed 4
+    true = truth_params(P, 11).params.L_C
+    # within a tenth of the nominal set's error on this robot (1.25 mm): the calibration's
+    # standard error is 28 µm, its error measured 1.3 µm; the nominal L_C is ten times the bound
+    assert abs(p.L_C - true) < 0.1 * abs(P.L_C - true)
+    assert abs(P.L_C - true) > 1e-3  # a robot on which the calibration has something to do
     assert p.pantograph.l3 != P.pantograph.l3 and p.drive.l2 == P.drive.l2
 
 

@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 
 from uhp.identify import identify_logs
+from uhp.identify.pantograph import base_parameters
 from uhp.model.params import nominal, with_motors
 from uhp.twin.logs import simulate_log
 from uhp.twin.scenarios import motor_excitation, pantograph_excitation, workspace_excitation
@@ -38,15 +40,33 @@ def test_without_the_absolute_scales_only_the_products_are_identified(seed):
     ``I_m, B_m, F_c`` within 5 % (their error is the drum's spring-sum error, ±2 %), both
     held-out validations better than the nominal set's; but with the two drums' torque
     constants drawn apart the spring sums stay the set's, so gravity and ``T0`` are not
-    separated from the springs' scale (``S[0]`` measured 3-30 % off on seeds 0-1, against
-    ≤ 0.17 % with the full protocol, tests/test_protocol.py; docs/identification.md)."""
+    separated from the springs' scale (``S[0]`` measured 1.1 % and 8.3 % off on seeds 0 and
+    1, against ≤ 0.17 % with the full protocol, tests/test_protocol.py;
+    docs/identification.md)."""
     robot, logs = _logs(seed)
     res = identify_logs(logs, P, "all")
     truth, got = robot.params, res.params
+    # What the motor logs determine: each drum's I_m, B_m, F_c over its torque gain k_t (the
+    # spring-sum error scales all four alike), within half the nominal set's error on the same
+    # robot: identified 0.0-0.5 %, nominal 0.3-16 % on seeds 0-1 (the smallest margin: drum 1's
+    # F_c on seed 1, 0.08 % against 0.27 %).
+    for drum, (mo, tm, pm) in enumerate(zip(got.motors, truth.motors, P.motors, strict=True)):
+        for f in ("I_m", "B_m", "F_c"):
+
+            def err(m, f=f, tm=tm):
+                return abs(getattr(m, f) / m.k_t / (getattr(tm, f) / tm.k_t) - 1)
+
+            assert err(mo) <= 0.5 * err(pm), (drum, f, err(mo), err(pm))
     for mo, tm in zip(got.motors, truth.motors, strict=True):
         for f in ("I_m", "B_m", "F_c"):
             assert abs(getattr(mo, f) / getattr(tm, f) - 1) < REL_TOL, f
-    assert got.drive.k_S == P.drive.k_S or res.pantograph is not None
+    # What they do not: each drum's spring sum (k_A + k_C, k_B + k_D) stays the prior's
+    # (the Pantograph fit only splits it), so S[0] is off by the scale's error
+    k, k0 = np.asarray(got.drive.k_S), np.asarray(P.drive.k_S)
+    for a, b in ((0, 2), (1, 3)):
+        assert k[a] + k[b] == pytest.approx(k0[a] + k0[b], rel=1e-9), (a, b)
+    s0 = res.pantograph.names.index("S[0]")
+    assert abs(base_parameters(got)[s0] / base_parameters(truth)[s0] - 1) > 5e-3
     for kind in ("motor", "pantograph"):
         v = res.validation[kind]
         assert v["identified"] < v["before"], kind

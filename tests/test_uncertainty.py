@@ -287,33 +287,62 @@ def test_refuses_the_momentum_observer():
 # ---------------------------------------------------------------------------------------------
 # a small calibration check (the full one: scripts/uncertainty_calibration.py)
 
+#: Tuning seeds (>= 1000, never the evaluation seeds 0-199) of the calibration check.
+CALIBRATION_SEEDS = range(1000, 1030)
+
+
+def _calibration(err: np.ndarray, std: np.ndarray) -> tuple[np.ndarray, float, float]:
+    """Per column the mean band over the RMS error, their geometric mean over the columns,
+    and the fraction of all samples within two bands (the columns weighted alike)."""
+    ok = np.isfinite(err) & np.isfinite(std)
+    n = ok.sum(0)
+    rms = np.sqrt((np.where(ok, err, 0.0) ** 2).sum(0) / n)
+    ratio = np.where(ok, std, 0.0).sum(0) / n / rms
+    inside = (ok & (np.abs(err) <= 2 * std)).sum(0) / n
+    return ratio, float(np.exp(np.mean(np.log(ratio)))), float(inside.mean())
+
 
 @pytest.mark.slow
-def test_calibration_on_a_few_tuning_seeds():
-    """Three truth robots (tuning seeds, >= 1000), 5 s logs: within 2σ and not inflated."""
-    inside, n, err2, sd = np.zeros(9), np.zeros(9), np.zeros(9), np.zeros(9)
+def test_calibration_on_tuning_seeds():
+    """30 truth robots (tuning seeds 1000-1029), 1 s of the whole-system experiment each (the
+    nine columns at once, through the spec sensors), estimated with the nominal set and the
+    tolerance covariance, against the truth.  On one robot the error is mostly one draw of a
+    fixed bias (the parameters dominate every column), so the number of robots, not the
+    length of the logs, sets how well a few seeds measure the band: 30 short logs, not three
+    long ones.
+
+    The bounds, and why they catch a band off by 1.5 either way: a calibrated band's mean
+    over the RMS error is 1 (0.89-1.08 per column over 200 seeds of 20 s logs, docs); scaling
+    every band by ``c`` scales it by ``c``.  The geometric mean over the columns must lie
+    within ``(1/√1.5, √1.5)``, half way (in log) between a correct band and one 1.5 times too
+    wide or too narrow; each column within ``(1/√2, √2)``, half way to a factor of two on that
+    column alone; and the fraction within 2σ (0.954 for a Gaussian error, 1 for a uniform one)
+    within [0.90, 0.995].  Measured here: the geometric mean 1.039 (per column 0.89-1.19),
+    0.972 within 2σ; the bands times 1.5 give 1.56 and 99.99 %, divided by 1.5 0.69 and
+    83.7 %: each fails both pooled bounds, which the last loop asserts.  Checked by
+    monkeypatching ``UncertaintyParts.std`` to 1.5 and 1/1.5 times itself: the test fails;
+    unpatched it passes."""
     cov = U.tolerance_covariance(NOMINAL)
-    for seed in (1000, 1001, 1002):
+    errs, stds = [], []
+    for seed in CALIBRATION_SEEDS:
         robot = truth_params(NOMINAL, seed)
-        for name in ("kinematics", "pantograph"):
-            log = simulate_log(name, robot, SPEC_SENSORS, seed=seed, duration=5.0)
-            out, _ = uhp_io.estimate_log(NOMINAL, log, uncertainty=cov)
-            true = np.column_stack([
-                out[[f"true_P_Cn_{c}" for c in "xyz"]], out[[f"true_F_Tr_{c}" for c in "xyz"]],
-                force_series(NOMINAL, out).F_Cn_true,
-            ])  # fmt: skip
-            e = out[list(U.ESTIMATED)].to_numpy() - true
-            s = out[list(U.UNCERTAINTY_COLUMNS)].to_numpy()
-            ok = np.isfinite(e) & np.isfinite(s)
-            inside += (ok & (np.abs(e) <= 2 * s)).sum(0)
-            n += ok.sum(0)
-            err2 += (np.where(ok, e, 0.0) ** 2).sum(0)
-            sd += np.where(ok, s, 0).sum(0)
-    frac, ratio = inside / n, (sd / n) / np.sqrt(err2 / n)
-    # Three parameter draws say little about the fraction (docs: the 5 % quantile of one
-    # seed's fraction is 10-90 %); these bounds catch a band that is off by a factor of two
-    assert np.all(frac > 0.75), frac
-    assert np.all((ratio > 0.5) & (ratio < 2.5)), ratio
+        log = simulate_log("whole", robot, SPEC_SENSORS, seed=seed, duration=1.0)
+        out, _ = uhp_io.estimate_log(NOMINAL, log, uncertainty=cov)
+        true = np.column_stack([
+            out[[f"true_P_Cn_{c}" for c in "xyz"]], out[[f"true_F_Tr_{c}" for c in "xyz"]],
+            force_series(NOMINAL, out).F_Cn_true,
+        ])  # fmt: skip
+        errs.append(out[list(U.ESTIMATED)].to_numpy() - true)
+        stds.append(out[list(U.UNCERTAINTY_COLUMNS)].to_numpy())
+    err, std = np.concatenate(errs), np.concatenate(stds)
+    ratio, pooled, inside = _calibration(err, std)
+    assert np.all((ratio > 1 / math.sqrt(2)) & (ratio < math.sqrt(2))), ratio
+    assert 1 / math.sqrt(1.5) < pooled < math.sqrt(1.5), pooled
+    assert 0.90 <= inside <= 0.995, inside
+    for c in (1.5, 1 / 1.5):  # the same data with the bands scaled: both pooled bounds fail
+        _, pooled_c, inside_c = _calibration(err, c * std)
+        assert not 1 / math.sqrt(1.5) < pooled_c < math.sqrt(1.5), (c, pooled_c)
+        assert not 0.90 <= inside_c <= 0.995, (c, inside_c)
 
 
 # ---------------------------------------------------------------------------------------------
