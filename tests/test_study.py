@@ -122,7 +122,9 @@ def test_run_seed_by_default_is_what_validate_runs(monkeypatch):
     nominal = study.run_seed(2, OPTIONS)
     _assert_metrics_equal(nominal, res.nominal)
     # the two sets' metrics differ (so the equalities above tell them apart)
-    assert all(row[f"{k}.truth"] != nominal[f"{k}.truth"] for k in res.nominal["whole"].metrics)
+    assert all(
+        row[f"whole.{k}.truth"] != nominal[f"whole.{k}.truth"] for k in res.nominal["whole"].metrics
+    )
     assert {k: v for k, v in row.items() if k.startswith("dev_")} == {
         k: v for k, v in nominal.items() if k.startswith("dev_")
     }
@@ -131,7 +133,7 @@ def test_run_seed_by_default_is_what_validate_runs(monkeypatch):
 def test_tolerances_reach_the_robot():
     """With every band zero the metrics are the nominal robot's: the option is threaded."""
     zero = Tolerances(**{f: 0.0 for f in Tolerances.__dataclass_fields__})
-    row = study.run_seed(4, study.StudyOptions(tolerances=zero, duration=SHORT))
+    row = study.run_seed(4, study.StudyOptions(tolerances=zero, duration=SHORT, identify=False))
     assert all(row[f"dev_{n}"] == 0.0 for n in DEVIATION_NAMES)
     base = run_all(OPTIONS.params, 4, duration=SHORT, tolerances=zero)
     assert row["whole.P_Cn.max.truth"] == base["whole"].metrics["P_Cn.max"]["truth"]
