@@ -32,7 +32,7 @@ pytestmark = pytest.mark.filterwarnings("ignore:Port 8787 is already in use")
 SRC = str(Path(study.__file__).resolve().parents[1])
 SHORT = 1.0  # [s] per experiment: the metrics are defined (EDGE is 0.5 * the 0.1 s span)
 # the nominal set (--no-identify): a second per seed; the protocol (the default) is tested
-# on one seed below, and costs tens of seconds per seed
+# on one seed below (about 8 s of CPU per seed, and 1 s experiments do not shorten its logs)
 OPTIONS = study.StudyOptions(duration=SHORT, identify=False)
 
 
@@ -100,7 +100,7 @@ def test_run_seed_no_identify_is_what_validate_no_identify_runs():
 def test_run_seed_by_default_is_what_validate_runs(monkeypatch):
     """The default task is the protocol: bit for bit the identified set's metrics of
     ``run_protocol`` (``uhp validate --truth-seed 2``), not the nominal set's.  The protocol's
-    identification (tens of seconds) runs once: the second call must get the same inputs
+    identification (8 s of CPU) runs once: the second call must get the same inputs
     (the prior, the truth robot, the seed) and is given the first call's result."""
     calls = []
     identify = protocol.identify_on_twin

@@ -26,9 +26,9 @@ _EPILOG_STUDY = """\
 Runs, for every truth seed of A:B (half-open: 0:200 is 200 seeds), what
 `uhp validate --truth-seed S` runs and reports first, with the same options: by default the
 paper's protocol (the identification logs simulated on the truth robot and identified,
-starting from --params, then the four experiments estimated with the identified set; tens of
-seconds per seed); with --no-identify the experiments estimated with --params alone (as
-`uhp validate --no-identify`; about a second per seed).  One Dask task per seed: on a local
+starting from --params, then the four experiments estimated with the identified set; about
+8 s of CPU per seed); with --no-identify the experiments estimated with --params alone (as
+`uhp validate --no-identify`; under a second per seed).  One Dask task per seed: on a local
 cluster of one single-threaded worker per core (--workers N), or on an existing Dask cluster
 (--scheduler tcp://HOST:PORT; its workers need uhp installed).  Each seed's result is written
 to DIR/seeds/ as it completes; rerunning with the same DIR skips the seeds done (Ctrl-C leaves
