@@ -122,7 +122,7 @@ class StudyOptions:
 
     @property
     def estimators(self) -> str:
-        """What the tasks estimate with, in words (the report's and the command's)."""
+        """What the tasks estimate with, in words (the first table of the study's report)."""
         if self.identify:
             return "the set the protocol identifies on each truth robot (as uhp validate)"
         return "the given set, no identification (as uhp validate --no-identify)"
