@@ -29,6 +29,7 @@ import errno
 import os
 import shutil
 import signal
+import stat
 import sys
 import threading
 from collections.abc import Iterator
@@ -290,7 +291,7 @@ class Output:
     def _commit(self) -> None:
         if not self.directory:
             if self.target.exists():  # the new file gets the old one's permissions
-                os.chmod(self.path, self.target.stat().st_mode & 0o7777)
+                os.chmod(self.path, stat.S_IMODE(self.target.stat().st_mode))
             os.replace(self.path, self.target)
         elif not self.target.exists():
             os.replace(self.path, self.target)

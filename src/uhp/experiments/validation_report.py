@@ -40,7 +40,7 @@ from matplotlib.figure import Figure
 
 from ..model.params import Params
 from ..twin.scenarios import EXPERIMENTS
-from .report_page import Num, Page, new_figure, number
+from .report_page import Num, Page, axes_without_data, new_figure, number
 from .validation import (
     EXTRA,
     PAPER,
@@ -453,7 +453,14 @@ def write_report(
         f"{MAX_PLOT_POINTS} points; every error and metric is computed on the full log.",
         note=True,
     )
+    not_drawn = []
     for name, fig in figures(results, p, truth=truth).items():
+        empty = axes_without_data(fig)  # e.g. a run too short for the differentiator's window
+        if empty:
+            not_drawn.append(f"{name} (no data in {', '.join(empty)})")
+            continue
         page.figure(name, fig, FIGURES[name])
+    if not_drawn:
+        page.paragraph(f"Not drawn, for want of data in this run: {'; '.join(not_drawn)}.")
     page.write("report.html")
     return page.paths
