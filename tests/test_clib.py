@@ -191,9 +191,16 @@ def test_export_c_bad_usage_is_one_line(capsys, tmp_path):
     assert len(capsys.readouterr().err.strip().splitlines()) == 1
 
 
+@pytest.fixture(scope="module")
+def c_estimators() -> dict[str, CEstimator]:
+    """One C estimator per force method, for the examples to reset: a construction translates
+    the built-in library's sources again (0.5-1 s), a reset only reloads the set."""
+    return {force: CEstimator(NOMINAL, force=force) for force in ("momentum", "inverse-dynamics")}
+
+
 @settings(max_examples=20)
 @given(st.lists(st.tuples(fractions, angles), min_size=90, max_size=120), st.integers(0, 99))
-def test_c_equals_python_online_over_the_workspace(poses, seed):
+def test_c_equals_python_online_over_the_workspace(c_estimators, poses, seed):
     rng = np.random.default_rng(seed)
     P = np.array([on_sphere(NOMINAL, workspace_xy(r, th)) for r, th in poses])
     q_m = rng.uniform(-1.5, 1.5, (len(P), 2))
@@ -202,9 +209,10 @@ def test_c_equals_python_online_over_the_workspace(poses, seed):
     t = np.arange(len(P)) * 1e-3
     t[rng.integers(1, len(P))] += 0.01  # a gap
     cols = [t, q_m[:, 0], q_m[:, 1], n[:, 0], n[:, 1]]
-    for force in ("momentum", "inverse-dynamics"):
+    for force, c in c_estimators.items():
         ref = OnlineEstimator(NOMINAL, force=force).step_many(*cols)
-        got = CEstimator(NOMINAL, force=force).step_many(*cols)
+        c.reset()  # the previous example's samples forgotten, as by a new estimator
+        got = c.step_many(*cols)
         np.testing.assert_array_equal(got, ref)
         assert np.any(got[:, -1].astype(int) & Flag.TIME_GAP)
 
