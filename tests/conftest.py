@@ -75,3 +75,81 @@ def assert_error_line(err: str, *needles: str) -> None:
     assert lines[0].startswith("uhp: error: "), err
     for needle in needles:
         assert needle in lines[0], (needle, err)
+
+
+# ---------------------------------------------------------------------------------------------
+# Distribution over pytest-xdist's workers (pyproject.toml: ``--dist loadgroup``).  A test that
+# uses a fixture wider than one test (module, class or package scope: the C library, the
+# experiments' logs, the identified seeds) runs in its file's group, so that fixture is built
+# once; a test that uses none is a work unit of its own, which either worker may take.  The
+# units go out longest first (the durations of the last run, kept in pytest's cache; without
+# them a ``slow`` test counts as SLOW_GUESS), so no long unit starts last.
+
+SHARED_SCOPES = frozenset({"class", "module", "package"})
+#: [s] The expected duration of a ``slow`` test and of another that the cache does not know.
+SLOW_GUESS, FAST_GUESS = 20.0, 0.5
+DURATIONS_KEY = "uhp/durations"
+
+
+def _shares_a_fixture(item: pytest.Item) -> bool:
+    """Whether ``item`` uses a fixture other tests share (True when pytest does not say)."""
+    info = getattr(item, "_fixtureinfo", None)  # pytest's own record of the item's fixtures
+    if info is None:
+        return True
+    return any(d.scope in SHARED_SCOPES for defs in info.name2fixturedefs.values() for d in defs)
+
+
+def _group(item: pytest.Item) -> str | None:
+    """The item's ``xdist_group`` name, as xdist reads it (None: a unit of its own)."""
+    names = {str(m.args[0] if m.args else m.kwargs.get("name", "default"))
+             for m in item.iter_markers("xdist_group")}  # fmt: skip
+    return "_".join(sorted(names)) or None
+
+
+def _expected(item: pytest.Item, known: dict[str, float]) -> float:
+    if item.nodeid in known:
+        return known[item.nodeid]
+    return SLOW_GUESS if item.get_closest_marker("slow") else FAST_GUESS
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    units: dict[str, list[pytest.Item]] = {}
+    for item in items:
+        if item.get_closest_marker("xdist_group") is None and _shares_a_fixture(item):
+            item.add_marker(pytest.mark.xdist_group(item.nodeid.split("::")[0]))
+        units.setdefault(_group(item) or item.nodeid, []).append(item)
+    if not hasattr(config, "workerinput"):
+        return  # one process: the files' own order
+    known = config.workerinput.get(DURATIONS_KEY, {})
+    cost = {key: sum(_expected(i, known) for i in unit) for key, unit in units.items()}
+    # every worker sorts the same collection the same way (xdist checks that they agree)
+    order = sorted(units, key=lambda key: -cost[key])
+    items[:] = [i for key in order for i in units[key]]
+
+
+LAST_DURATIONS = pytest.StashKey[dict[str, float]]()
+
+
+@pytest.hookimpl(optionalhook=True)
+def pytest_configure_node(node) -> None:
+    """Hand every worker the controller's one read of the cache: the workers must order the
+    collection alike, even if another run rewrites the cache meanwhile."""
+    config = node.config
+    if LAST_DURATIONS not in config.stash:
+        cache = getattr(config, "cache", None)
+        config.stash[LAST_DURATIONS] = cache.get(DURATIONS_KEY, {}) if cache is not None else {}
+    node.workerinput[DURATIONS_KEY] = config.stash[LAST_DURATIONS]
+
+
+_durations: dict[str, float] = {}
+
+
+def pytest_runtest_logreport(report: pytest.TestReport) -> None:
+    _durations[report.nodeid] = _durations.get(report.nodeid, 0.0) + report.duration
+
+
+def pytest_sessionfinish(session: pytest.Session) -> None:
+    cache = getattr(session.config, "cache", None)
+    if cache is None or hasattr(session.config, "workerinput") or not _durations:
+        return  # the controller (or the one process) keeps what its workers measured
+    cache.set(DURATIONS_KEY, {**cache.get(DURATIONS_KEY, {}), **_durations})
