@@ -149,7 +149,21 @@ def pytest_runtest_logreport(report: pytest.TestReport) -> None:
 
 
 def pytest_sessionfinish(session: pytest.Session) -> None:
-    cache = getattr(session.config, "cache", None)
-    if cache is None or hasattr(session.config, "workerinput") or not _durations:
+    if hasattr(session.config, "workerinput"):
         return  # the controller (or the one process) keeps what its workers measured
-    cache.set(DURATIONS_KEY, {**cache.get(DURATIONS_KEY, {}), **_durations})
+    _fail_on_skips_in_ci(session)
+    cache = getattr(session.config, "cache", None)
+    if cache is not None and _durations:
+        cache.set(DURATIONS_KEY, {**cache.get(DURATIONS_KEY, {}), **_durations})
+
+
+def _fail_on_skips_in_ci(session: pytest.Session) -> None:
+    """In CI (``CI`` set, as CI services do) every test runs: a skip (no compiler, no MuJoCo,
+    no ruff) fails the run, so a missing tool cannot pass for a passing suite."""
+    if os.environ.get("CI", "").lower() in ("", "0", "false", "no"):
+        return
+    reporter = session.config.pluginmanager.get_plugin("terminalreporter")
+    skipped = reporter.stats.get("skipped", []) if reporter is not None else []
+    if skipped:
+        reporter.write_line(f"CI={os.environ['CI']}: {len(skipped)} skipped, none may be", red=True)
+        session.exitstatus = pytest.ExitCode.TESTS_FAILED

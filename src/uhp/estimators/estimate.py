@@ -174,8 +174,9 @@ def estimate_contact_force(
     the motion give ``J_Trᵀ F_Cn`` and hence the tangential part of ``F_Cn``.
 
     * ``"inverse-dynamics"``: ``q̇``, ``q̈`` from a differentiator
-      (:mod:`uhp.estimators.differentiator`): the offline zero-phase Savitzky-Golay fit by default (``q`` smoothed by the same fit),
-      causal with ``Differentiator(causal=True)`` or the control-grade
+      (:mod:`uhp.estimators.differentiator`): the offline zero-phase Savitzky-Golay fit by
+      default (``q`` smoothed by the same fit), causal with ``Differentiator(causal=True)`` or
+      the control-grade
       :class:`~uhp.estimators.differentiator.TrackingFilter` (on the measured ``q``: the filter's
       own smoothed value lags).
     * ``"momentum"``: the generalised-momentum observer ``r = K (p - p(0) - ∫ (J_Trᵀ F_Tr +

@@ -111,9 +111,10 @@ Method
 ------
 From a log with the force sensor (spec §8 columns ``F_Cn_x/y/z``): ``q = (alpha, phi1)`` and the
 tensions from :func:`uhp.estimators.estimate.estimate_kinematics`, the gradient-form ``F_Tr``
-("Pretension") and the generalised force ``Q = J_Trᵀ (F_Tr - c F_Cn)``. ``q`` and ``Q`` are low-passed by the
-*same* zero-phase Butterworth filter (:data:`FILTER_CUTOFF`, :data:`FILTER_ORDER`; "parallel
-filtering") and ``q̇``, ``q̈`` are central differences of the filtered ``q``. (The offline
+("Pretension") and the generalised force ``Q = J_Trᵀ (F_Tr - c F_Cn)``. ``q`` and ``Q`` are
+low-passed by the *same* zero-phase Butterworth filter (:data:`FILTER_CUTOFF`,
+:data:`FILTER_ORDER`; "parallel filtering") and ``q̇``, ``q̈`` are central differences of the
+filtered ``q``. (The offline
 Savitzky-Golay differentiator's smoother and second-derivative filters have different pass bands: at
 the 8-12 Hz tremor that alone biases ``M_alpha[0]`` by +8 % on noiseless twin logs, against 0.6 %
 here.) Rows within :data:`EDGE_TIME` of a run's ends are dropped (filter transients). Besides ``Y
