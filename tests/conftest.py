@@ -165,5 +165,6 @@ def _fail_on_skips_in_ci(session: pytest.Session) -> None:
     reporter = session.config.pluginmanager.get_plugin("terminalreporter")
     skipped = reporter.stats.get("skipped", []) if reporter is not None else []
     if skipped:
-        reporter.write_line(f"CI={os.environ['CI']}: {len(skipped)} skipped, none may be", red=True)
+        msg = f"CI={os.environ['CI']}: {len(skipped)} skipped, and in CI none may be"
+        reporter.write_sep("!", msg, red=True)
         session.exitstatus = pytest.ExitCode.TESTS_FAILED
