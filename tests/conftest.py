@@ -5,6 +5,14 @@ from __future__ import annotations
 import os
 import sys
 
+# One BLAS thread per process, set before NumPy loads OpenBLAS: the parallelism is xdist's
+# workers (one per core), and a second BLAS thread each only contends for the same two cores.
+# Measured on this 2-core machine, under load: one seed's identification 3x faster alone,
+# 3x faster again with two processes at once (6.6 s against 17-21 s; 14-17 s against 45-50 s).
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+os.environ.setdefault("MKL_NUM_THREADS", "1")
+
 import numpy as np
 import pytest
 from hypothesis import HealthCheck, settings
