@@ -37,14 +37,20 @@ IDENTIFIED = (
 )
 
 
-@pytest.fixture(scope="module")
-def protocol():
-    out = {}
-    for seed in SEEDS:
-        robot = truth_params(NOMINAL, seed)
-        ident = identify_on_twin(NOMINAL, robot, seed)
-        out[seed] = (robot, ident, parameter_errors(ident, robot, NOMINAL))
-    return out
+@pytest.fixture(
+    scope="module",
+    # one xdist group per seed: its two tests share its identification, and the eight seeds
+    # (10 s each on a quiet machine) spread over the workers
+    params=[pytest.param(s, marks=pytest.mark.xdist_group(f"protocol seed {s}")) for s in SEEDS],
+    ids=[f"seed{s}" for s in SEEDS],
+)
+def protocol(request):
+    """One truth seed of 0-7: the seed, its robot, the protocol's identification on it and the
+    parameter errors."""
+    seed = request.param
+    robot = truth_params(NOMINAL, seed)
+    ident = identify_on_twin(NOMINAL, robot, seed)
+    return seed, robot, ident, parameter_errors(ident, robot, NOMINAL)
 
 
 def test_protocol_logs_are_a_labs_logs():
@@ -85,23 +91,22 @@ def test_the_truth_is_drawn_around_the_base_not_the_estimators_set():
 
 @pytest.mark.slow
 def test_identified_parameters_beat_the_nominal_set_on_every_seed(protocol):
-    """Issue 14's rule, on every seed and every parameter claimed; and it can fail: the
-    nominal set itself, taken as "identified", fails it on every seed."""
-    bad = []
-    for seed, (_, _, errors) in protocol.items():
-        e = errors.set_index("name")
-        assert set(IDENTIFIED) <= set(e.index), set(IDENTIFIED) - set(e.index)
-        bad += [(seed, n, e.loc[n].to_dict()) for n in IDENTIFIED if not e.loc[n, "discriminates"]]
-        as_prior = e.loc[list(IDENTIFIED)]
-        fails = as_prior["prior_error"] > np.maximum(
-            0.5 * as_prior["prior_error"], 2.0 * as_prior["se"]
-        )
-        assert fails.mean() > 0.8, seed
+    """Issue 14's rule, on every seed (one test each) and every parameter claimed; and it can
+    fail: the nominal set itself, taken as "identified", fails it on every seed."""
+    seed, _, _, errors = protocol
+    e = errors.set_index("name")
+    assert set(IDENTIFIED) <= set(e.index), set(IDENTIFIED) - set(e.index)
+    bad = [(seed, n, e.loc[n].to_dict()) for n in IDENTIFIED if not e.loc[n, "discriminates"]]
+    as_prior = e.loc[list(IDENTIFIED)]
+    fails = as_prior["prior_error"] > np.maximum(
+        0.5 * as_prior["prior_error"], 2.0 * as_prior["se"]
+    )
+    assert fails.mean() > 0.8, seed
     assert not bad, bad
 
 
 @pytest.mark.slow
 def test_held_out_predictions_are_not_worse_than_nominal(protocol):
-    for seed, (_, ident, _) in protocol.items():
-        for kind, v in ident.validation.items():
-            assert v["identified"] <= v["before"], (seed, kind, v)
+    seed, _, ident, _ = protocol
+    for kind, v in ident.validation.items():
+        assert v["identified"] <= v["before"], (seed, kind, v)
