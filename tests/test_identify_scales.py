@@ -210,26 +210,31 @@ def _twin_log(robot, seed, err, kind, n, duration=None):
     return log.drop(columns=[c for c in log if c.startswith("true_")])
 
 
-@pytest.fixture(scope="module")
-def procedures():
-    """Per seed: the robot, its sensor errors, the motor fit of one locked log, the scales
-    and the unhooked fit (the procedures' own fits, without the Pantograph's)."""
-    out = {}
-    for seed in SEEDS:
-        robot = truth_params(P, seed)
-        err = robot_sensor_errors(seed, SPEC_SENSORS)
-        # 10 s of the motor excitation: the products g (k_upper + k_lower) as from 20 s
-        # (within 0.01 %), in a seventh of the fit's time
-        motor = identify_motor(_twin_log(robot, seed, err, "motor", 1, duration=10.0), P)
-        w = _twin_log(robot, seed, err, "known-weights", 3)
-        t = _twin_log(robot, seed, err, "tension-meter", 4)
-        sc = S.identify_scales([w], [t], apply_motor(P, motor))
-        u_log = _twin_log(robot, seed, err, "cables-unhooked", 5)
-        un = U.identify_unhooked(
-            u_log, P, sc.force_gain, sc.force_gain_se, sc.incl_bias, sc.incl_bias_se
-        )
-        out[seed] = (robot, err, motor, sc, un)
-    return out
+@pytest.fixture(
+    scope="module",
+    # one xdist group per seed: its two tests share its fits, and the seeds spread over the
+    # workers
+    params=[pytest.param(s, marks=pytest.mark.xdist_group(f"scales seed {s}")) for s in SEEDS],
+    ids=[f"seed{s}" for s in SEEDS],
+)
+def procedures(request):
+    """One truth seed of 0-7: the seed, its robot, its sensor errors, the motor fit of one
+    locked log, the scales and the unhooked fit (the procedures' own fits, without the
+    Pantograph's)."""
+    seed = request.param
+    robot = truth_params(P, seed)
+    err = robot_sensor_errors(seed, SPEC_SENSORS)
+    # 10 s of the motor excitation: the products g (k_upper + k_lower) as from 20 s
+    # (within 0.01 %), in a seventh of the fit's time
+    motor = identify_motor(_twin_log(robot, seed, err, "motor", 1, duration=10.0), P)
+    w = _twin_log(robot, seed, err, "known-weights", 3)
+    t = _twin_log(robot, seed, err, "tension-meter", 4)
+    sc = S.identify_scales([w], [t], apply_motor(P, motor))
+    u_log = _twin_log(robot, seed, err, "cables-unhooked", 5)
+    un = U.identify_unhooked(
+        u_log, P, sc.force_gain, sc.force_gain_se, sc.incl_bias, sc.incl_bias_se
+    )
+    return seed, robot, err, motor, sc, un
 
 
 def _rule(err: float, nominal_err: float, se: float) -> bool:
@@ -242,28 +247,26 @@ def test_scales_discriminate_on_seeds_0_to_7(procedures):
     products over the weights' spring sums): the identified error is at most max(½ × the
     nominal set's error, 2 standard errors) on every seed (for the gains the nominal is an
     uncalibrated sensor, gain 1)."""
-    bad = []
-    for seed, (robot, err, motor, sc, _) in procedures.items():
-        t = robot.params
-        g = apply_motor(S.apply_scales(P, sc), motor)
-        ts = _sums(t)
-        checks = {"T0": (sc.T0 - t.drive.T0, P.drive.T0 - t.drive.T0, sc.T0_se)}
-        for j in range(2):
-            checks[f"sum{j + 1}"] = (
-                sc.spring_sums[j] / ts[j] - 1, _sums(P)[j] / ts[j] - 1,
-                sc.spring_sums_se[j] / ts[j],
-            )  # fmt: skip
-        for a in range(3):
-            checks[f"gain_{a}"] = (
-                sc.force_gain[a] - err.force_gain[a],
-                1.0 - err.force_gain[a],
-                sc.force_gain_se[a],
-            )
-        for j, m in enumerate(motor.motors):
-            gk, tk = g.motors[j].k_t, t.motors[j].k_t
-            k_se = S.torque_constant_se(sc, j, m.products_se[3] / m.products[3], gk)
-            checks[f"k_t_{j + 1}"] = (gk / tk - 1, P.motors[j].k_t / tk - 1, k_se / tk)
-        bad += [(seed, k, v) for k, v in checks.items() if not _rule(*v)]
+    seed, robot, err, motor, sc, _ = procedures
+    t = robot.params
+    g = apply_motor(S.apply_scales(P, sc), motor)
+    ts = _sums(t)
+    checks = {"T0": (sc.T0 - t.drive.T0, P.drive.T0 - t.drive.T0, sc.T0_se)}
+    for j in range(2):
+        checks[f"sum{j + 1}"] = (
+            sc.spring_sums[j] / ts[j] - 1, _sums(P)[j] / ts[j] - 1, sc.spring_sums_se[j] / ts[j],
+        )  # fmt: skip
+    for a in range(3):
+        checks[f"gain_{a}"] = (
+            sc.force_gain[a] - err.force_gain[a],
+            1.0 - err.force_gain[a],
+            sc.force_gain_se[a],
+        )
+    for j, m in enumerate(motor.motors):
+        gk, tk = g.motors[j].k_t, t.motors[j].k_t
+        k_se = S.torque_constant_se(sc, j, m.products_se[3] / m.products[3], gk)
+        checks[f"k_t_{j + 1}"] = (gk / tk - 1, P.motors[j].k_t / tk - 1, k_se / tk)
+    bad = [(seed, k, v) for k, v in checks.items() if not _rule(*v)]
     assert not bad, bad
 
 
@@ -272,16 +275,16 @@ def test_unhooked_discriminates_on_seeds_0_to_7(procedures):
     """M_alpha[0], M_phi[0], S[0], S[2] from the unhooked log (the force calibrated by the
     weights, the inclinometer's biases from their rests), by the same rule on every seed; the
     biases within 3 standard errors of the sensor's."""
+    seed, robot, err, _, sc, un = procedures
     bad = []
-    for seed, (robot, err, _, sc, un) in procedures.items():
-        if not np.all(np.abs(sc.incl_bias - err.incl_bias) < 3 * sc.incl_bias_se):
-            bad.append((seed, "incl_bias", sc.incl_bias - err.incl_bias, sc.incl_bias_se))
-        bt, bn = ip.base_parameters(robot.params), ip.base_parameters(P)
-        for name in ("M_alpha[0]", "M_phi[0]", "S[0]", "S[2]"):
-            i = un.names.index(name)
-            e = un.base[i] / bt[i] - 1
-            if not _rule(e, bn[i] / bt[i] - 1, un.base_se[i] / abs(bt[i])):
-                bad.append((seed, name, e, un.base_se[i] / abs(bt[i])))
+    if not np.all(np.abs(sc.incl_bias - err.incl_bias) < 3 * sc.incl_bias_se):
+        bad.append((seed, "incl_bias", sc.incl_bias - err.incl_bias, sc.incl_bias_se))
+    bt, bn = ip.base_parameters(robot.params), ip.base_parameters(P)
+    for name in ("M_alpha[0]", "M_phi[0]", "S[0]", "S[2]"):
+        i = un.names.index(name)
+        e = un.base[i] / bt[i] - 1
+        if not _rule(e, bn[i] / bt[i] - 1, un.base_se[i] / abs(bt[i])):
+            bad.append((seed, name, e, un.base_se[i] / abs(bt[i])))
     assert not bad, bad
 
 
