@@ -69,12 +69,9 @@ def hull_cable_length(i: int, P: np.ndarray, n_poly: int = 200_000) -> float:
     i_P = n_poly
     # counter-clockwise from the right-hand end over the top to the left-hand end
     start, stop = (i_P, i_far) if sig > 0 else (i_far, i_P)
-    k = v.index(start)
-    length = 0.0
-    while v[k % len(v)] != stop:
-        length += float(np.linalg.norm(pts[v[(k + 1) % len(v)]] - pts[v[k % len(v)]]))
-        k += 1
-    return length
+    k, m = v.index(start), v.index(stop)
+    path = pts[np.roll(v, -k)[: (m - k) % len(v) + 1]]  # the hull's vertices, start to stop
+    return float(np.sum(np.linalg.norm(np.diff(path, axis=0), axis=-1)))
 
 
 def shortest_cable(i: int, P: np.ndarray) -> tuple[float, float]:
