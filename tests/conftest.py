@@ -5,6 +5,14 @@ from __future__ import annotations
 import os
 import sys
 
+# One BLAS thread per process, set before NumPy loads OpenBLAS: the parallelism is xdist's
+# workers (one per core), and a second BLAS thread each only contends for the same two cores.
+# Measured on this 2-core machine, under load: one seed's identification 3x faster alone,
+# 3x faster again with two processes at once (6.6 s against 17-21 s; 14-17 s against 45-50 s).
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+os.environ.setdefault("MKL_NUM_THREADS", "1")
+
 import numpy as np
 import pytest
 from hypothesis import HealthCheck, settings
@@ -102,3 +110,96 @@ def assert_stability_bracket(p: Params, feedback: str, seeds, robots=None) -> No
         for factor, want in zip(STABILITY_BRACKET, (True, False), strict=True):
             stable, p2p, *_ = ex.pulse_response(p, robot, feedback, factor * K_pred, seed=seed)
             assert stable == want, (feedback, seed, factor, K_pred, p2p)
+
+
+# ---------------------------------------------------------------------------------------------
+# Distribution over pytest-xdist's workers (pyproject.toml: ``--dist loadgroup``).  A test that
+# uses a fixture wider than one test (module, class or package scope: the C library, the
+# experiments' logs, the identified seeds) runs in its file's group, so that fixture is built
+# once; a test that uses none is a work unit of its own, which either worker may take.  The
+# units go out longest first (the durations of the last run, kept in pytest's cache; without
+# them a ``slow`` test counts as SLOW_GUESS), so no long unit starts last.
+
+SHARED_SCOPES = frozenset({"class", "module", "package"})
+#: [s] The expected duration of a ``slow`` test and of another that the cache does not know.
+SLOW_GUESS, FAST_GUESS = 20.0, 0.5
+DURATIONS_KEY = "uhp/durations"
+
+
+def _shares_a_fixture(item: pytest.Item) -> bool:
+    """Whether ``item`` uses a fixture other tests share (True when pytest does not say)."""
+    info = getattr(item, "_fixtureinfo", None)  # pytest's own record of the item's fixtures
+    if info is None:
+        return True
+    return any(d.scope in SHARED_SCOPES for defs in info.name2fixturedefs.values() for d in defs)
+
+
+def _group(item: pytest.Item) -> str | None:
+    """The item's ``xdist_group`` name, as xdist reads it (None: a unit of its own)."""
+    names = {str(m.args[0] if m.args else m.kwargs.get("name", "default"))
+             for m in item.iter_markers("xdist_group")}  # fmt: skip
+    return "_".join(sorted(names)) or None
+
+
+def _expected(item: pytest.Item, known: dict[str, float]) -> float:
+    if item.nodeid in known:
+        return known[item.nodeid]
+    return SLOW_GUESS if item.get_closest_marker("slow") else FAST_GUESS
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    units: dict[str, list[pytest.Item]] = {}
+    for item in items:
+        if item.get_closest_marker("xdist_group") is None and _shares_a_fixture(item):
+            item.add_marker(pytest.mark.xdist_group(item.nodeid.split("::")[0]))
+        units.setdefault(_group(item) or item.nodeid, []).append(item)
+    if not hasattr(config, "workerinput"):
+        return  # one process: the files' own order
+    known = config.workerinput.get(DURATIONS_KEY, {})
+    cost = {key: sum(_expected(i, known) for i in unit) for key, unit in units.items()}
+    # every worker sorts the same collection the same way (xdist checks that they agree)
+    order = sorted(units, key=lambda key: -cost[key])
+    items[:] = [i for key in order for i in units[key]]
+
+
+LAST_DURATIONS = pytest.StashKey[dict[str, float]]()
+
+
+@pytest.hookimpl(optionalhook=True)
+def pytest_configure_node(node) -> None:
+    """Hand every worker the controller's one read of the cache: the workers must order the
+    collection alike, even if another run rewrites the cache meanwhile."""
+    config = node.config
+    if LAST_DURATIONS not in config.stash:
+        cache = getattr(config, "cache", None)
+        config.stash[LAST_DURATIONS] = cache.get(DURATIONS_KEY, {}) if cache is not None else {}
+    node.workerinput[DURATIONS_KEY] = config.stash[LAST_DURATIONS]
+
+
+_durations: dict[str, float] = {}
+
+
+def pytest_runtest_logreport(report: pytest.TestReport) -> None:
+    _durations[report.nodeid] = _durations.get(report.nodeid, 0.0) + report.duration
+
+
+def pytest_sessionfinish(session: pytest.Session) -> None:
+    if hasattr(session.config, "workerinput"):
+        return  # the controller (or the one process) keeps what its workers measured
+    _fail_on_skips_in_ci(session)
+    cache = getattr(session.config, "cache", None)
+    if cache is not None and _durations:
+        cache.set(DURATIONS_KEY, {**cache.get(DURATIONS_KEY, {}), **_durations})
+
+
+def _fail_on_skips_in_ci(session: pytest.Session) -> None:
+    """In CI (``CI`` set, as CI services do) every test runs: a skip (no compiler, no MuJoCo,
+    no ruff) fails the run, so a missing tool cannot pass for a passing suite."""
+    if os.environ.get("CI", "").lower() in ("", "0", "false", "no"):
+        return
+    reporter = session.config.pluginmanager.get_plugin("terminalreporter")
+    skipped = reporter.stats.get("skipped", []) if reporter is not None else []
+    if skipped:
+        msg = f"CI={os.environ['CI']}: {len(skipped)} skipped, and in CI none may be"
+        reporter.write_sep("!", msg, red=True)
+        session.exitstatus = pytest.ExitCode.TESTS_FAILED

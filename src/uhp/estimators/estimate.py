@@ -175,8 +175,8 @@ def estimate_contact_force(
 
     * ``"inverse-dynamics"``: ``q̇``, ``q̈`` from a differentiator
       (:mod:`uhp.estimators.differentiator`): the offline zero-phase Savitzky-Golay fit by
-      default (``q`` smoothed by the same fit),
-      causal with ``Differentiator(causal=True)`` or the control-grade
+      default (``q`` smoothed by the same fit), causal with ``Differentiator(causal=True)`` or
+      the control-grade
       :class:`~uhp.estimators.differentiator.TrackingFilter` (on the measured ``q``: the filter's
       own smoothed value lags).
     * ``"momentum"``: the generalised-momentum observer ``r = K (p - p(0) - ∫ (J_Trᵀ F_Tr +

@@ -112,9 +112,9 @@ Method
 From a log with the force sensor (spec §8 columns ``F_Cn_x/y/z``): ``q = (alpha, phi1)`` and the
 tensions from :func:`uhp.estimators.estimate.estimate_kinematics`, the gradient-form ``F_Tr``
 ("Pretension") and the generalised force ``Q = J_Trᵀ (F_Tr - c F_Cn)``. ``q`` and ``Q`` are
-low-passed by the
-*same* zero-phase Butterworth filter (:data:`FILTER_CUTOFF`, :data:`FILTER_ORDER`; "parallel
-filtering") and ``q̇``, ``q̈`` are central differences of the filtered ``q``. (The offline
+low-passed by the *same* zero-phase Butterworth filter (:data:`FILTER_CUTOFF`,
+:data:`FILTER_ORDER`; "parallel filtering") and ``q̇``, ``q̈`` are central differences of the
+filtered ``q``. (The offline
 Savitzky-Golay differentiator's smoother and second-derivative filters have different pass bands: at
 the 8-12 Hz tremor that alone biases ``M_alpha[0]`` by +8 % on noiseless twin logs, against 0.6 %
 here.) Rows within :data:`EDGE_TIME` of a run's ends are dropped (filter transients). Besides ``Y
@@ -141,8 +141,8 @@ Digital twin
 ------------
 The twin evaluates the user's reference and tremor force at every integration stage and logs
 ``F_Cn`` at the period's start, so on twin logs the damping columns see the truth robot's joint
-damping alone (0.02 N·m·s/rad; a run without it identifies about 0.003 or less).  An earlier
-twin held them over each 1 ms period, which made the force lead the motion by half a sample
+damping alone (0.02 N·m·s/rad; a run without it identifies about 0.003 or less).  Until issue 9
+the twin held them over each 1 ms period, which made the force lead the motion by half a sample
 and appeared as an extra damping of 0.15-0.2 N·m·s/rad and 0.6 % of ``M``.
 """
 
