@@ -141,8 +141,8 @@ Digital twin
 ------------
 The twin evaluates the user's reference and tremor force at every integration stage and logs
 ``F_Cn`` at the period's start, so on twin logs the damping columns see the truth robot's joint
-damping alone (0.02 N·m·s/rad; a run without it identifies about 0.003 or less).  Until issue 9
-the twin held them over each 1 ms period, which made the force lead the motion by half a sample
+damping alone (0.02 N·m·s/rad; a run without it identifies about 0.003 or less).  An earlier
+twin held them over each 1 ms period, which made the force lead the motion by half a sample
 and appeared as an extra damping of 0.15-0.2 N·m·s/rad and 0.6 % of ``M``.
 """
 
