@@ -45,11 +45,12 @@ def _run(code: str) -> str:
 
 
 def test_import_uhp_loads_nothing_heavy():
-    """In a fresh interpreter: ``import uhp`` loads none of :data:`HEAVY` and no submodule."""
+    """In a fresh interpreter: ``import uhp`` loads none of :data:`HEAVY` and no submodule but
+    :mod:`uhp._moved` (standard library only), whose finder it installs for the old paths."""
     loaded = json.loads(_run("import json, sys, uhp; print(json.dumps(sorted(sys.modules)))"))
     heavy = [m for m in loaded if m.split(".")[0] in HEAVY]
     assert not heavy, heavy
-    assert [m for m in loaded if m.startswith("uhp")] == ["uhp"]
+    assert [m for m in loaded if m.startswith("uhp")] == ["uhp", "uhp._moved"]
 
 
 def test_the_command_line_loads_nothing_heavy_for_help_and_argument_errors():
