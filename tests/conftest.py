@@ -1,4 +1,5 @@
-"""Shared fixtures and Hypothesis strategies: poses drawn from the whole workspace."""
+"""Shared fixtures and Hypothesis strategies (poses drawn from the whole workspace), and how the
+suite is spread over pytest-xdist's workers (the end of this file)."""
 
 from __future__ import annotations
 
@@ -7,8 +8,8 @@ import sys
 
 # One BLAS thread per process, set before NumPy loads OpenBLAS: the parallelism is xdist's
 # workers (one per core), and a second BLAS thread each only contends for the same two cores.
-# Measured on this 2-core machine, under load: one seed's identification 3x faster alone,
-# 3x faster again with two processes at once (6.6 s against 17-21 s; 14-17 s against 45-50 s).
+# Measured on this 2-core machine, under load, two identifications of one seed: 6.6 s against
+# 17-21 s in one process, 14-17 s against 45-50 s each in two processes at once.
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 os.environ.setdefault("MKL_NUM_THREADS", "1")
@@ -120,6 +121,7 @@ def _expected(item: pytest.Item, known: dict[str, float]) -> float:
     return SLOW_GUESS if item.get_closest_marker("slow") else FAST_GUESS
 
 
+@pytest.hookimpl(trylast=True)  # after pytest's own reordering by fixture parameters
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
     units: dict[str, list[pytest.Item]] = {}
     for item in items:
