@@ -357,7 +357,13 @@ def _verb_interrupted_then(tmp_path, monkeypatch, capsys, then: Callable[[], Non
 
     monkeypatch.setattr(verb, "cmd_estimate", cmd)
     (tmp_path / "old.csv").write_text("an earlier run's\n")
-    code = main(["estimate", "--example", "-o", str(tmp_path / "old.csv")])
+    # main keeps a SIGINT that the process inherited as ignored (nohup, a background job, as a
+    # CI runner may start the suite); this test is about a SIGINT that is delivered
+    inherited = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        code = main(["estimate", "--example", "-o", str(tmp_path / "old.csv")])
+    finally:
+        signal.signal(signal.SIGINT, inherited)
     return code, capsys.readouterr().err
 
 
