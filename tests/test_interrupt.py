@@ -273,7 +273,8 @@ def test_estimate_interrupted_mid_run_in_compiled_code(inputs, tmp_path):
     # (its temporary is being written; or, where the output is written in place, the output)
     writing = lambda: any(cwd.glob(".est.partial-*")) or (cwd / "est.parquet").exists()  # noqa: E731
     before = snapshot(cwd)
-    for sig, delay in ((signal.SIGINT, 0.3), (signal.SIGTERM, 1.0)):
+    # (short delays: on a quiet machine the 600 000 rows are written within a second)
+    for sig, delay in ((signal.SIGINT, 0.1), (signal.SIGTERM, 0.2)):
         result = _interrupt(cwd, argv, sig, writing, _env(), delay=delay)
         assert_interrupted(result, sig, "est.parquet")
         assert snapshot(cwd) == before

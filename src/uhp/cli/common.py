@@ -228,10 +228,16 @@ def progress(i: int, n: int, name: str) -> None:
     done = width * i // n
     end = "\n" if i == n else ""
     label = "done" if i == n else f"running {name}"
+    # an interruption ends the bar's line before its own: the line counts as open from before
+    # a bar is drawn until after the last one has ended it (a signal between the two steps
+    # must not append its line to the bar's)
+    if i != n:
+        outputs.bar_open(True)
     print(
         f"\r[{'#' * done}{'.' * (width - done)}] {i}/{n} {label:<20}",
         end=end,
         file=sys.stderr,
         flush=True,
     )
-    outputs.bar_open(i != n)  # an interruption ends the bar's line before its own
+    if i == n:
+        outputs.bar_open(False)
