@@ -316,7 +316,10 @@ def test_export_c_any_arguments(capsys, out, params, struct, dt, force):
 def test_validate_any_arguments(capsys, duration, seed):
     d = Path(tempfile.mkdtemp(prefix="uhp-fuzz-"))
     try:
-        _run(capsys, "validate", "--duration", duration, "--truth-seed", seed, "--out", str(d))
+        # the nominal set: these arguments reach the protocol as they reach the experiments,
+        # and the protocol (whose logs no --duration shortens) runs in tests/test_cli_twin.py
+        _run(capsys, "validate", "--no-identify", "--duration", duration, "--truth-seed", seed,
+             "--out", str(d))  # fmt: skip
     finally:
         shutil.rmtree(d, ignore_errors=True)
 

@@ -227,7 +227,10 @@ SLOW = {
     "control": (["control", "--exercise", "guidance", "--feedback", "virtual", "--no-identify",
                  "--out", "ctl"], "ctl", True, (), 3),
 }  # fmt: skip
-STUDY = ["study", "--seeds", "0:2", "--duration", "2", "--workers", "1", "--check-top", "0"]
+# the nominal set (a second per seed; the protocol is what the seeds run, not how a study is
+# interrupted, tests/test_study.py)
+STUDY = ["study", "--seeds", "0:2", "--duration", "2", "--workers", "1", "--check-top", "0",
+         "--no-identify"]  # fmt: skip
 
 
 @pytest.mark.parametrize("verb", sorted(FAST))
@@ -308,7 +311,7 @@ def test_study_interrupted_keeps_whole_seeds_and_writes_no_aggregates(inputs, tm
     line, no aggregate under its name, no temporary; the seeds done kept, each a whole file; the
     rerun completes them."""
     cwd = _workdir(tmp_path, inputs)
-    argv = [*STUDY, "--seeds", "0:6", "--out", "st"]
+    argv = [*STUDY, "--seeds", "0:20", "--out", "st"]
     note = "the seeds done are kept in st/seeds/: rerun to resume"
     done = lambda: any((cwd / "st" / "seeds").glob("seed_*.json"))  # noqa: E731
     # (Dask's warning that another cluster on this machine has its dashboard's port is not ours)
@@ -317,7 +320,7 @@ def test_study_interrupted_keeps_whole_seeds_and_writes_no_aggregates(inputs, tm
     left = snapshot(cwd)
     assert set(left) == {"st", "st/study.json", "st/seeds", *_seed_files(cwd)}, left
     seeds = [json.loads((cwd / p).read_text()) for p in _seed_files(cwd)]
-    assert 1 <= len(seeds) < 6 and all("seed" in s for s in seeds)
+    assert 1 <= len(seeds) < 20 and all("seed" in s for s in seeds)
     argv = [*STUDY, "--out", "st"]  # seeds 0:2, of which some are done; paused mid-aggregates
     aggregates = r"(st|\.st\.partial-\d+)/(?!seeds/|\.?study\.json)"  # not the seeds' files
     result = _paused(cwd, argv, signal.SIGTERM, 1, aggregates, PYTHONWARNINGS=env["PYTHONWARNINGS"])

@@ -187,7 +187,9 @@ def _gappy_log(n_rep: int = 3) -> pd.DataFrame:
 @pytest.mark.parametrize("rows", [7, 37, 1000])
 @pytest.mark.parametrize("fmt", [".csv", ".parquet"])
 def test_chunked_equals_whole(tmp_path, rows, fmt):
-    df = _gappy_log()
+    # 7-row chunks on one copy (its gaps and bad rows; 143 chunks), the long gaps between
+    # copies at the 37- and 1000-row chunks' edges
+    df = _gappy_log(1 if rows == 7 else 3)
     src = tmp_path / f"in{fmt}"
     uhp_io.write_log(df, src)
     p = nominal()

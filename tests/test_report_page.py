@@ -215,8 +215,9 @@ def control_page(control_runs, tmp_path_factory) -> Path:
 @pytest.fixture(scope="module")
 def study_page(tmp_path_factory) -> Path:
     """A study of a few seeds, as :func:`uhp.experiments.study.study` writes it (without the
-    Dask cluster and the one-at-a-time check)."""
-    options = study.StudyOptions(duration=SHORT)
+    Dask cluster and the one-at-a-time check; the nominal set, a second per seed: the page is
+    the same with the protocol, tests/test_study.py)."""
+    options = study.StudyOptions(duration=SHORT, identify=False)
     rows = [{"seed": s, **study.run_seed(s, options), "wall_s": 0.0, "worker": "local"}
             for s in range(SEEDS)]  # fmt: skip
     table = pd.DataFrame(rows)

@@ -343,8 +343,7 @@ def external_cluster():
                         address,
                         "--nthreads",
                         "1",
-                        "--nworkers",
-                        "1",
+                        "--no-nanny",  # one process each, so that killing it leaves nothing
                         "--name",
                         name,
                         "--host",
@@ -362,14 +361,10 @@ def external_cluster():
             c.wait_for_workers(2, timeout=120)
             workers = {a: w["name"] for a, w in c.scheduler_info()["workers"].items()}
         yield address, workers
-    finally:
-        for p in reversed(procs):
-            p.terminate()
+    finally:  # killed: a graceful shutdown takes seconds, and nothing of theirs is kept
         for p in procs:
-            try:
-                p.wait(timeout=30)
-            except subprocess.TimeoutExpired:
-                p.kill()
+            p.kill()
+            p.wait(timeout=30)
 
 
 @pytest.mark.slow
@@ -397,7 +392,7 @@ def test_ctrl_c_keeps_the_seeds_done_and_the_rerun_completes(tmp_path):
     names, tests/test_interrupt.py); the rerun does only the rest."""
     env = {**os.environ, "PYTHONPATH": os.pathsep.join([SRC, os.environ.get("PYTHONPATH", "")])}
     out = tmp_path / "run"
-    argv = ["study", "--seeds", "0:30", "--duration", "5", "--workers", "2", "--out", str(out),
+    argv = ["study", "--seeds", "0:12", "--duration", "5", "--workers", "2", "--out", str(out),
             "--no-identify"]  # fmt: skip
     proc = subprocess.Popen(
         [sys.executable, "-m", "uhp", *argv], env=env, start_new_session=True, text=True,
@@ -417,10 +412,10 @@ def test_ctrl_c_keeps_the_seeds_done_and_the_rerun_completes(tmp_path):
     assert proc.returncode == 130 and "Traceback" not in err and "interrupted" in err
     assert not (out / "per_seed.parquet").exists() and not (out / "summary.md").exists()
     done = sorted(int(f.stem.split("_")[1]) for f in (out / "seeds").glob("seed_*.json"))
-    assert 3 <= len(done) < 30
+    assert 3 <= len(done) < 12
     assert main([*argv, "--check-top", "0"]) == 0
     table = pd.read_parquet(out / "per_seed.parquet")
-    assert list(table["seed"]) == list(range(30))
+    assert list(table["seed"]) == list(range(12))
     assert f"({len(done)} from an earlier run)" in (out / "summary.md").read_text()
 
 

@@ -650,16 +650,26 @@ def _parameter_variance(p, t, q_m, n_SA, n_SB, cov: ParameterCovariance, s: _Set
     """``(N, 9)`` variances from the parameter covariance (one estimator run per direction
     and sign; ``est0`` the kinematic and force estimates with ``p``)."""
     out = np.zeros((len(t), 9))
-    base = parameter_values(p, cov.names)
-    for d in cov.directions():
-        pm = [
-            _estimates(with_parameters(p, cov.names, base + sign * d), t, q_m, n_SA, n_SB, s, est0)[
-                0
-            ]
-            for sign in (1.0, -1.0)
-        ]
+    key = (cov.names, cov.std.tobytes(), cov.corr.tobytes())
+    for plus, minus in _perturbed_sets(p, key):
+        pm = [_estimates(q, t, q_m, n_SA, n_SB, s, est0)[0] for q in (plus, minus)]
         out += (0.5 * (pm[0] - pm[1])) ** 2
     return out
+
+
+@lru_cache(maxsize=8)
+def _perturbed_sets(p: Params, key: tuple) -> tuple[tuple[Params, Params], ...]:
+    """``p`` moved by ``+d`` and ``-d`` along every direction ``d`` of the covariance that
+    ``key`` (names, std and corr bytes) fixes; built once for the chunks of a log and the logs
+    estimated with one set (84 validated sets for the tolerance covariance)."""
+    names, std, corr = key
+    n = len(names)
+    cov = ParameterCovariance(names, np.frombuffer(std), np.frombuffer(corr).reshape(n, n))
+    base = parameter_values(p, names)
+    return tuple(
+        (with_parameters(p, names, base + d), with_parameters(p, names, base - d))
+        for d in cov.directions()
+    )
 
 
 def _model_variance(p: Params, est, f, joint_damping: np.ndarray) -> np.ndarray:
