@@ -1,0 +1,326 @@
+"""Potentiometer calibration: the static nonlinearity of ``n_SA``, ``n_SB`` from a locked sweep.
+
+Model
+-----
+With the Pantograph locked at ``P0`` each upper spring's elongation is affine in its own drum
+angle, ``n_i = n_i0 + s_i r_p1 q_mj`` (spec §2), and the drum encoder (2π/52 000 rad, 1.2 µm
+of cable at ``r_p1`` = 10 mm) is some 50 times finer than the potentiometer's static error
+(≤ 60 µm, spec §6).  The gear between the motor's encoder and the drum has backlash: the
+encoder-to-drum offset takes one of two values with the sign of the torque through the gear,
+so a sweep has *branches* with an offset each.  The reading is then::
+
+    n_read = a_branch + b·q + h(n_read / R) + noise,     h(x) = Σ_{k=2..K} c_k x^k
+
+with ``R`` = :data:`~uhp.model.sensors.POT_RANGE`.  ``h`` is a function of the *reading*, so
+that the correction :func:`uhp.model.sensors.pot_correction` is one evaluation, exact for the
+fitted map.  (The twin's bow is a function of the true ``n``; taken on the reading instead,
+one step errs by up to ``max|dh/dn|·max|h|``: 0.09 µm for the datasheet's bow, 0.8 µm at
+three times it, 3.3 µm for a cubic of that size, against 20 µm of noise.  The fit takes the
+inverse on the reading in, up to its order.)
+
+Identifiability
+---------------
+Only the nonlinear part of the map is identifiable: a constant in ``h`` is one with the
+offsets ``a`` (the geometry's ``n_i0``), a slope one with ``b`` (``r_p1``, the
+potentiometer's gain, the cable's compliance).  The map is pinned at mid-range,
+``h(0) = h'(0) = 0``: it has no ``x⁰`` and ``x¹`` terms.  (The pin also rescales ``h`` by
+``1/(1 - h_1/R)``, ``h_1`` the slope it removes: 0.2 % of ``h``, 0.1 µm.)
+
+Method
+------
+Linear least squares in ``(a_branch..., b, c_2..c_K)``.  The order ``K`` (2 to
+:data:`~uhp.model.sensors.POT_MAP_MAX_ORDER`) is the smallest whose held-out RMS is within
+one standard error of the best: the samples are cut into :data:`FOLDS` contiguous blocks
+along ``x`` and each is predicted from the others, so that a polynomial that follows the
+noise of one stretch pays for it in the next (a random split would reward it).  The
+coefficients' covariance is the least-squares one, ``s² (AᵀA)⁻¹`` with ``s`` the residual
+RMS: it assumes white residuals (the potentiometer's noise is white, spec §6; a sweep with
+another error that is not a function of ``x``, e.g. a missing backlash branch, inflates ``s``
+and is refused by :data:`RESIDUAL_RMS_MAX`).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..model.sensors import (
+    POT_MAP_MAX_ORDER,
+    POT_NOISE_STD,
+    POT_RANGE,
+    PotentiometerMap,
+    check_potentiometer_map,
+)
+from .motor import IdentificationError
+
+__all__ = [
+    "BLOCKS_PER_FOLD",
+    "FOLDS",
+    "MIN_BRANCH_SAMPLES",
+    "MIN_SPAN",
+    "PIN_MARGIN",
+    "RESIDUAL_RMS_MAX",
+    "SATURATION_X",
+    "PotentiometerIdentification",
+    "identify_potentiometer",
+]
+
+#: Folds of the held-out choice of ``K``.
+FOLDS = 5
+#: Contiguous blocks along ``x`` per fold (module docstring).
+BLOCKS_PER_FOLD = 4
+#: Smallest span ``x_hi - x_lo`` [-] of a sweep: half the potentiometer's range.  A shorter
+#: sweep leaves most readings outside the calibrated range.
+MIN_SPAN = 1.0
+#: The sweep must reach this far [-] on each side of the pin ``x = 0`` (the pin is then
+#: inside the calibrated range, not an extrapolation).
+PIN_MARGIN = 0.1
+#: Fewest samples per branch: its offset then has a standard error of 20 µm/√500 < 1 µm.
+MIN_BRANCH_SAMPLES = 500
+#: Readings at ``|x| >= SATURATION_X`` are at the ADC's rail (clipped, they carry no map):
+#: dropped and counted.
+SATURATION_X = 0.999
+#: Largest residual RMS [m] of a fit: twice the potentiometer's noise (20 µm, spec §6; the
+#: 12-bit ADC adds 4 µm in quadrature).  A sweep that is not locked leaves millimetres; a
+#: backlash left out (±26 µm at 0.3° on ``r_p1`` = 10 mm) leaves 33 µm and more.
+RESIDUAL_RMS_MAX = 2.0 * POT_NOISE_STD
+
+
+@dataclass(frozen=True)
+class PotentiometerIdentification:
+    """A fitted potentiometer map and how it was found (SI units).
+
+    Attributes
+    ----------
+    map : PotentiometerMap
+        The pinned nonlinearity with its covariance and calibrated range.
+    order : int
+        The chosen ``K``.
+    held_out_rms : dict
+        ``K -> `` held-out residual RMS [m] of each order tried.
+    residual_rms : float
+        RMS of the fit's residual at the chosen order [m].
+    slope, slope_se : float
+        ``b`` and its standard error [m/rad] (``s_i r_p1`` with the gain confounded).
+    offsets : dict
+        Branch label ``-> a_branch`` [m] (label None for a sweep without branches).
+    n_samples : dict
+        Branch label ``->`` samples fitted.
+    n_dropped : int
+        Rows left out as not finite (reading, angle or label).
+    n_saturated : int
+        Rows left out at the ADC's rail (:data:`SATURATION_X`).
+    """
+
+    map: PotentiometerMap
+    order: int
+    held_out_rms: dict
+    residual_rms: float
+    slope: float
+    slope_se: float
+    offsets: dict
+    n_samples: dict
+    n_dropped: int
+    n_saturated: int
+
+    @property
+    def x_range(self) -> tuple[float, float]:
+        """The calibrated range ``(x_lo, x_hi)`` [-]."""
+        return self.map.x_lo, self.map.x_hi
+
+
+def _clean(n_read, q, branch, R: float):
+    """Finite, unsaturated rows: ``(x, y, q, codes, labels, n_dropped, n_saturated)``."""
+    y = np.asarray(n_read, dtype=float)
+    qq = np.asarray(q, dtype=float)
+    if y.ndim != 1 or qq.shape != y.shape:
+        raise IdentificationError(
+            f"n_read and q must be 1-D of one length, got shapes {y.shape} and {qq.shape}"
+        )
+    lab = np.zeros(y.shape) if branch is None else np.asarray(branch)
+    if lab.shape != y.shape:
+        raise IdentificationError(f"branch has shape {lab.shape}, expected {y.shape}")
+    finite = np.isfinite(y) & np.isfinite(qq)
+    if lab.dtype.kind in "fc":
+        finite &= np.isfinite(lab)
+    saturated = finite & (np.abs(y / R) >= SATURATION_X)
+    keep = finite & ~saturated
+    labels, codes = np.unique(lab[keep], return_inverse=True)
+    labels = [None] if branch is None else [v.item() for v in labels]
+    return (y[keep] / R, y[keep], qq[keep], codes, labels,
+            int(np.count_nonzero(~finite)), int(np.count_nonzero(saturated)))  # fmt: skip
+
+
+def _design(x, q_scaled, codes, n_branches: int, order: int) -> np.ndarray:
+    """Columns: one indicator per branch, the scaled angle, ``x^2 .. x^order``."""
+    A = np.zeros((x.size, n_branches + order))
+    A[np.arange(x.size), codes] = 1.0
+    A[:, n_branches] = q_scaled
+    xk = x * x
+    for k in range(2, order + 1):  # products, not ``x**k``: pow is ten times slower
+        A[:, n_branches + k - 1] = xk
+        xk = xk * x
+    return A
+
+
+def _solve(A: np.ndarray, y: np.ndarray):
+    """Least squares by SVD: ``(theta, residual, (AᵀA)⁻¹)``; None if ``A`` is rank deficient."""
+    U, s, Vt = np.linalg.svd(A, full_matrices=False)
+    if s.size == 0 or s[-1] <= 1e-10 * s[0]:
+        return None
+    theta = Vt.T @ ((U.T @ y) / s)
+    return theta, y - A @ theta, (Vt.T / s**2) @ Vt
+
+
+def _fold_of(x: np.ndarray, folds: int) -> np.ndarray:
+    """Fold of each sample: :data:`BLOCKS_PER_FOLD` contiguous blocks along ``x`` per fold,
+    dealt in turn (so that no fold is only an end of the range, an extrapolation)."""
+    blocks = np.array_split(np.argsort(x, kind="stable"), folds * BLOCKS_PER_FOLD)
+    fold = np.empty(x.size, dtype=np.intp)
+    for i, block in enumerate(blocks):
+        fold[block] = i % folds
+    return fold
+
+
+def _held_out(A, y, fold, nb: int, max_order: int) -> dict[int, tuple[float, float]]:
+    """``K -> (`` held-out mean square [m²], its standard error ``)`` over the folds.
+
+    One design of the highest order serves every ``K`` (its first ``nb + K`` columns); each
+    training set's normal equations are the whole sweep's less the fold's.  A branch absent
+    from a training set is left out of it, and its held-out samples with it.
+    """
+    G, g = A.T @ A, A.T @ y
+    sq: dict[int, list[np.ndarray]] = {k: [] for k in range(2, max_order + 1)}
+    for f in range(int(fold.max()) + 1):
+        At, yt = A[fold == f], y[fold == f]
+        Gf, gf = G - At.T @ At, g - At.T @ yt
+        present = np.diag(Gf)[:nb] > 0.5  # the branch columns are 0/1 indicators
+        rows = present[np.argmax(At[:, :nb], axis=1)]
+        for k in sq:
+            cols = np.concatenate([np.flatnonzero(present), np.arange(nb, nb + k)])
+            try:
+                theta = np.linalg.solve(Gf[np.ix_(cols, cols)], gf[cols])
+            except np.linalg.LinAlgError:
+                continue
+            sq[k].append((yt[rows] - At[np.ix_(rows, cols)] @ theta) ** 2)
+    out = {}
+    for k, parts in sq.items():
+        e2 = np.concatenate(parts) if parts else np.array([np.inf])
+        out[k] = (float(e2.mean()), float(e2.std() / math.sqrt(e2.size)))
+    return out
+
+
+def _choose_order(scores: dict[int, tuple[float, float]]) -> int:
+    """Smallest ``K`` whose held-out mean square is within one standard error of the best."""
+    best = min(scores, key=lambda k: scores[k][0])
+    limit = scores[best][0] + scores[best][1]
+    return min(k for k, (mse, _) in scores.items() if mse <= limit)
+
+
+def _check_sweep(x: np.ndarray, codes: np.ndarray, labels: list) -> None:
+    """Refuse a sweep too short, off the pin, or with a branch of too few samples."""
+    if x.size == 0:
+        raise IdentificationError("the sweep has no finite, unsaturated samples")
+    lo, hi = float(x.min()), float(x.max())
+    if hi - lo < MIN_SPAN or lo > -PIN_MARGIN or hi < PIN_MARGIN:
+        raise IdentificationError(
+            f"the sweep covers x in [{lo:.2f}, {hi:.2f}] of the potentiometer's range: need a "
+            f"span >= {MIN_SPAN} reaching {PIN_MARGIN} past mid-range on both sides"
+        )
+    counts = np.bincount(codes, minlength=len(labels))
+    for label, n in zip(labels, counts, strict=True):
+        if n < MIN_BRANCH_SAMPLES:
+            raise IdentificationError(
+                f"branch {label!r} has {n} samples, need >= {MIN_BRANCH_SAMPLES}"
+            )
+
+
+def identify_potentiometer(
+    n_read,
+    q,
+    branch=None,
+    *,
+    R: float = POT_RANGE,
+    max_order: int = POT_MAP_MAX_ORDER,
+    folds: int = FOLDS,
+    residual_rms_max: float = RESIDUAL_RMS_MAX,
+) -> PotentiometerIdentification:
+    """Fit one potentiometer's :class:`~uhp.model.sensors.PotentiometerMap` from a locked sweep.
+
+    Parameters
+    ----------
+    n_read : array_like, shape (N,)
+        Potentiometer readings [m] (``n_SA`` or ``n_SB``).
+    q : array_like, shape (N,)
+        The drum's encoder angle [rad] (``q_m1`` for ``n_SA``, ``q_m2`` for ``n_SB``).
+    branch : array_like, shape (N,), optional
+        Backlash branch of each sample (e.g. the sign of the torque through the gear, ±1);
+        None for a drive without backlash (one offset).
+    R : float
+        Potentiometer range [m] that scales ``x = n_read / R``.
+    max_order : int
+        Highest order ``K`` tried, ``2 .. POT_MAP_MAX_ORDER``.
+    folds : int
+        Contiguous blocks along ``x`` of the held-out choice of ``K`` (module docstring).
+    residual_rms_max : float
+        Largest residual RMS [m] of an accepted fit (:data:`RESIDUAL_RMS_MAX`).
+
+    Returns
+    -------
+    PotentiometerIdentification
+
+    Raises
+    ------
+    IdentificationError
+        One line: shapes, a sweep too short or off mid-range, a branch with too few samples,
+        a residual far above the potentiometer's noise (not a locked sweep), or an
+        implausible map (:func:`~uhp.model.sensors.check_potentiometer_map`).
+    """
+    if not 2 <= max_order <= POT_MAP_MAX_ORDER or not folds >= 2:
+        raise IdentificationError(
+            f"need 2 <= max_order <= {POT_MAP_MAX_ORDER} and folds >= 2, got {max_order}, {folds}"
+        )
+    x, y, qq, codes, labels, n_dropped, n_saturated = _clean(n_read, q, branch, R)
+    _check_sweep(x, codes, labels)
+    nb = len(labels)
+    q_scale = float(np.max(np.abs(qq))) or 1.0  # columns of one size: a well-conditioned SVD
+    qs = qq / q_scale
+    A = _design(x, qs, codes, nb, max_order)
+    scores = _held_out(A, y, _fold_of(x, folds), nb, max_order)
+    order = _choose_order(scores)
+    fit = _solve(A[:, : nb + order], y)
+    if fit is None:
+        raise IdentificationError("the sweep does not determine the map (rank-deficient fit)")
+    theta, resid, inv = fit
+    dof = max(y.size - theta.size, 1)
+    rms = float(np.sqrt(resid @ resid / y.size))
+    if not rms <= residual_rms_max:
+        raise IdentificationError(
+            f"residual RMS {rms * 1e6:.1f} µm is far above the potentiometer's noise "
+            f"({POT_NOISE_STD * 1e6:.0f} µm): not a locked sweep, or backlash branches missing"
+        )
+    cov = (resid @ resid / dof) * inv
+    h = slice(nb + 1, None)
+    pmap = PotentiometerMap(
+        c=theta[h], cov=(cov[h, h] + cov[h, h].T) / 2, x_lo=x.min(), x_hi=x.max(), R=R
+    )
+    try:
+        check_potentiometer_map(pmap)
+    except ValueError as exc:
+        raise IdentificationError(str(exc)) from None
+    return PotentiometerIdentification(
+        map=pmap,
+        order=order,
+        held_out_rms={k: math.sqrt(mse) for k, (mse, _) in scores.items()},
+        residual_rms=rms,
+        slope=float(theta[nb] / q_scale),
+        slope_se=float(math.sqrt(cov[nb, nb]) / q_scale),
+        offsets={lab: float(a) for lab, a in zip(labels, theta[:nb], strict=True)},
+        n_samples={
+            lab: int(n) for lab, n in zip(labels, np.bincount(codes, minlength=nb), strict=True)
+        },
+        n_dropped=n_dropped,
+        n_saturated=n_saturated,
+    )
