@@ -18,6 +18,7 @@ import math
 import numpy as np
 import pytest
 
+from uhp.export.codegen import c_functions
 from uhp.identify import IdentificationError
 from uhp.identify import potentiometer as IP
 from uhp.model.sensors import (
@@ -252,13 +253,15 @@ def test_one_step_against_the_exact_inverse(mult):
     assert np.allclose(m.correct(n), n - m.h(n / R), rtol=0, atol=1e-15)  # one evaluation
 
 
-def test_pot_correction_is_one_formula_for_numpy_and_numba():
+def test_pot_correction_is_one_formula_for_numpy_numba_and_c():
     m = PotentiometerMap(c=(-6e-5, 1e-5, 2e-6, -3e-6, 1e-6), cov=np.zeros((5, 5)))
     r = np.linspace(-R, R, 7)
     want = r - m.h(r / R)
     assert np.allclose(pot_correction(r, *m.coefficients, R), want, rtol=0, atol=1e-15)
     got = [inline.pot_correction(v, *m.coefficients, R) for v in r]
     assert np.allclose(got, want, rtol=0, atol=1e-15)
+    c_text = c_functions([pot_correction], param_types={})  # and it is in the C subset
+    assert "return reading - x * x * (c2 + x * (c3 + x * (c4 + x * (c5 + x * c6))));" in c_text
 
 
 def test_the_linear_map_is_the_identity():
