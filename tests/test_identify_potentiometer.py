@@ -113,8 +113,9 @@ def max_error(res, dev):
     ],
 )
 def test_the_fitted_nonlinear_part_is_within_5_um_of_the_truth(case, b, dev):
-    """Over 3 seeds of a 20 s sweep; measured: at most 1.6 µm (bow), 2.2 µm (2x bow), 2.8 µm
-    (S-curve), 1.5 µm (linear, where it is |h| itself)."""
+    """Over 3 seeds of a 20 s sweep; measured: at most 0.76 µm (bow), 1.27 µm (2x bow),
+    2.80 µm (S-curve), 0.67 µm (linear, where it is |h| itself); over 50 seeds of a 10 s sweep
+    at most 1.7 / 2.1 / 3.9 / 1.5 µm."""
     for seed in range(3):
         n_read, q, branch, _ = sweep(seed, None if b else dev, periods=2, b=b)
         res = IP.identify_potentiometer(n_read, q, branch)
@@ -150,7 +151,8 @@ def test_the_order_is_2_for_the_bow_and_above_2_for_the_s_curve():
 @pytest.mark.parametrize(("case", "b", "dev"), [("bow", POT_BOW_MAX, None), ("S", 0.0, s_curve)])
 def test_the_standard_errors_are_honest(case, b, dev):
     """Over 50 seeds the fitted ``h`` at four ``x`` lies within 2σ of the truth in 85-99 % of
-    cases (95 % if honest; measured 97.5 % for the bow, 94.5 % for the S-curve)."""
+    cases (95 % if honest; measured 94.0 % for the bow, 90.0 % for the S-curve; 90.0 % for
+    the 2x bow, whose inverse on the reading has a cubic part of 0.5 µm that K = 2 leaves)."""
     truth_dev = bow(b) if b else dev
     truth = pinned_truth(truth_dev, X_CHECK)
     hits = []

@@ -23,20 +23,32 @@ Identifiability
 Only the nonlinear part of the map is identifiable: a constant in ``h`` is one with the
 offsets ``a`` (the geometry's ``n_i0``), a slope one with ``b`` (``r_p1``, the
 potentiometer's gain, the cable's compliance).  The map is pinned at mid-range,
-``h(0) = h'(0) = 0``: it has no ``x⁰`` and ``x¹`` terms.  (The pin also rescales ``h`` by
-``1/(1 - h_1/R)``, ``h_1`` the slope it removes: 0.2 % of ``h``, 0.1 µm.)
+``h(0) = h'(0) = 0``: it has no ``x⁰`` and ``x¹`` terms.  For a shape that the polynomial
+cannot follow, the pinned slope is then that of the polynomial's best fit over the sweep, not
+the shape's own slope at ``x = 0``: for ``40 µm·tanh(3x)`` the fitted ``h`` differed from the
+shape pinned at 0 by up to 24 µm at the ends, of which 6 µm is not affine (20 sweeps of 10 s).
+The affine part of such a difference goes into the offsets and the slope of whatever is
+calibrated next with the map applied.  (The pin also rescales ``h`` by
+``1/(1 - h_1/R)``, ``h_1`` the slope it removes: for ``|h_1| <= 60 µm`` that is 0.2 % of
+``h``, 0.1 µm.)
 
 Method
 ------
 Linear least squares in ``(a_branch..., b, c_2..c_K)``.  The order ``K`` (2 to
 :data:`~uhp.model.sensors.POT_MAP_MAX_ORDER`) is the smallest whose held-out RMS is within
-one standard error of the best: the samples are cut into :data:`FOLDS` contiguous blocks
-along ``x`` and each is predicted from the others, so that a polynomial that follows the
-noise of one stretch pays for it in the next (a random split would reward it).  The
+one standard error of the best.  The held-out samples are contiguous blocks along ``x``, not
+random samples (so that an error correlated between neighbouring samples is not predicted by
+its neighbours): ``FOLDS x BLOCKS_PER_FOLD`` blocks of equal count dealt to the folds in turn,
+so that no fold is an end of the range alone (five plain blocks made each end block an
+extrapolation, which chose K = 3 in 9 of 20 sweeps of the tests' quintic S-curve, missing it
+by up to 28 µm).  On white noise, a random split chose the same orders.  The
 coefficients' covariance is the least-squares one, ``s² (AᵀA)⁻¹`` with ``s`` the residual
-RMS: it assumes white residuals (the potentiometer's noise is white, spec §6; a sweep with
-another error that is not a function of ``x``, e.g. a missing backlash branch, inflates ``s``
-and is refused by :data:`RESIDUAL_RMS_MAX`).
+RMS: it assumes white residuals (the potentiometer's noise is white, spec §6).  An error that
+is not a function of ``x`` inflates ``s``: a 0.3° backlash left out (``branch=None``) leaves
+33 µm instead of 20 µm on a sweep of both directions, whose map is still unbiased with standard
+errors 1.6 times larger; a sweep that is not locked leaves far more and is refused
+(:data:`RESIDUAL_RMS_MAX`).  An error that *is* a function of ``x`` is taken for the map, and
+refused only when implausible (:func:`~uhp.model.sensors.check_potentiometer_map`).
 """
 
 from __future__ import annotations
@@ -84,7 +96,7 @@ MIN_BRANCH_SAMPLES = 500
 SATURATION_X = 0.999
 #: Largest residual RMS [m] of a fit: twice the potentiometer's noise (20 µm, spec §6; the
 #: 12-bit ADC adds 4 µm in quadrature).  A sweep that is not locked leaves millimetres; a
-#: backlash left out (±26 µm at 0.3° on ``r_p1`` = 10 mm) leaves 33 µm and more.
+#: backlash left out (±26 µm at 0.3° on ``r_p1`` = 10 mm) leaves 33 µm, accepted.
 RESIDUAL_RMS_MAX = 2.0 * POT_NOISE_STD
 
 
