@@ -333,3 +333,50 @@ def _lag_filter(u, a, b0, b1):
             y[k, j] = y_prev
             u_prev = u[k, j]
     return y
+
+
+# ---------------------------------------------------------------------------------------------
+# The gear's backlash as the motor encoder sees it (an option of the twin's truth robot,
+# :attr:`uhp.twin.truth.TruthRobot.backlash`; the spec's robot has none).
+
+__all__ += ["BACKLASH_MAX", "GEAR_PLAY_TORQUE_WIDTH", "gear_play"]  # (this section's names)
+
+#: [rad] The largest backlash at the drum a twin accepts, 2°: twice the order of a small
+#: planetary gearhead's catalogue no-load backlash (about 1° at its output), beyond any gear
+#: one would calibrate a robot with.
+BACKLASH_MAX = math.radians(2.0)
+#: [N·m] Torque width ``tau_w`` of :func:`gear_play`'s switch between the flanks.  A modelling
+#: width, not a measured property: small against the 2 N·m a potentiometer sweep spans and the
+#: drive's 0.15 N·m of Coulomb friction, of the order of the torque reading's noise (6.4 mN·m),
+#: so a slow sweep (torque rate ~0.2 N·m/s) crosses the gap in ~2 tau_w / 0.2 N·m/s = 50 ms.
+GEAR_PLAY_TORQUE_WIDTH = 5e-3
+
+
+def gear_play(tau, b, tau_w):
+    """Play of the gear at the drum, ``delta = (b/2) tanh(tau/tau_w)`` [rad].
+
+    The motor encoder reads the motor side of the gear: ``q_enc = q_m + delta``, with the play
+    ``delta`` on the flank the torque through the gear pushes against (``+b/2`` while the motor
+    drives the drum forwards, ``tau > 0``; ``-b/2`` backwards), crossing the gap when the
+    torque changes sign.  The quasi-static play is set-valued at ``tau = 0``; the ``tanh``
+    of width ``tau_w`` (:data:`GEAR_PLAY_TORQUE_WIDTH`) makes it a smooth function of the
+    torque alone, so it has no state and the NumPy and compiled paths agree sample by sample.
+
+    Parameters
+    ----------
+    tau : array_like
+        Torque through the gear at the drum [N·m] (at slow speeds, the motor torque).
+    b : float or array_like
+        Backlash at the drum [rad], ``>= 0``; ``0`` gives ``delta = 0`` (signed zero).
+    tau_w : float
+        Torque width of the switch [N·m], ``> 0``.
+
+    Returns
+    -------
+    ndarray or float
+        ``delta`` [rad], within ``[-b/2, b/2]``.
+    """
+    return 0.5 * b * np.tanh(tau / tau_w)
+
+
+_, gear_inline, _ = compile_variants({gear_play: (INLINE,)}, __name__)

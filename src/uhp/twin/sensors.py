@@ -13,6 +13,10 @@ uniform in ``±x``; noise is Gaussian and white.  :func:`apply_sensors` turns a 
 signals into the log columns of spec §8; :func:`loop_sensors` and :func:`sense_row` sample them
 inside the simulator's loop.
 
+A truth robot with backlash (:attr:`~uhp.twin.truth.TruthRobot.backlash`, off by default) adds
+the gear's play to what the encoders see (:func:`~uhp.model.sensors.gear_play` of the torque
+held over the period before the sample, the torque the gear carries at the sample's time).
+
 Every draw is made whatever the configuration (a disabled error is scaled by zero), so turning
 one error off leaves the other errors of a seed unchanged.
 """
@@ -28,6 +32,7 @@ import numpy as np
 from .. import _jit_cache  # noqa: F401 (keys Numba's cache on this module's imports)
 from ..model import sensors as MS
 from ..model.sensors import (
+    GEAR_PLAY_TORQUE_WIDTH,
     SAMPLE_PERIOD,
     SPEC_SENSORS,
     SensorConfig,
@@ -36,6 +41,7 @@ from ..model.sensors import (
     encoder_reading,
     first_order_lag,
     force_reading,
+    gear_play,
     inclinometer_reading,
     lag_coefficients,
     potentiometer_reading,
@@ -311,7 +317,9 @@ def apply_sensors(
     dt : float, optional
         Sample period [s]; inferred from ``t`` if None.  ``t`` must be uniformly spaced.
     robot : TruthRobot, optional
-        Needed for ``tau_m`` (``k_t_true``, ``k_t_nominal``, ``N·eta``).
+        Needed for ``tau_m`` (``k_t_true``, ``k_t_nominal``, ``N·eta``).  With backlash, the
+        encoders read ``q_m`` plus the play of the torque ``tau_m`` of the row before (zero
+        before the first row), which then must be given.
     errors : SensorErrors, optional
         The fixed sensor errors; drawn by :func:`draw_sensor_errors` if None.
 
@@ -327,7 +335,8 @@ def apply_sensors(
     KeyError
         A required signal is missing.
     ValueError
-        Shapes disagree, ``t`` is not uniform, or ``tau_m`` is given without ``robot``.
+        Shapes disagree, ``t`` is not uniform, ``tau_m`` is given without ``robot``, or a
+        robot with backlash comes without ``tau_m``.
     """
     for key in ("t", "q_m", "n_SA", "n_SB"):
         if key not in truth:
@@ -347,7 +356,13 @@ def apply_sensors(
     del enc_rng  # the encoder is deterministic; kept so the channel order is fixed
     h = _sample_period(t, dt)
 
-    q = encoder(get("q_m", (2,)), config)
+    q_m = get("q_m", (2,))
+    if robot is not None and any(robot.backlash):
+        if "tau_m" not in truth:
+            raise ValueError("a robot with backlash needs tau_m (the play follows the torque)")
+        tau_gear = np.concatenate([np.zeros((min(N, 1), 2)), get("tau_m", (2,))[:-1]])
+        q_m = q_m + gear_play(tau_gear, np.asarray(robot.backlash), GEAR_PLAY_TORQUE_WIDTH)
+    q = encoder(q_m, config)
     out: dict[str, np.ndarray] = {
         "t": t.copy(),
         "q_m1": q[:, 0],
@@ -402,6 +417,8 @@ class LoopSensors(NamedTuple):
     noise_tau: np.ndarray  #: (N, 2)
     noise_incl: np.ndarray  #: (N, 2)
     noise_F: np.ndarray  #: (N, 3)
+    backlash: tuple[float, float] = (0.0, 0.0)  #: gear backlash of each drum [rad]
+    play_width: float = GEAR_PLAY_TORQUE_WIDTH  #: :func:`gear_play`'s ``tau_w`` [N m]
 
 
 def loop_sensors(
@@ -421,7 +438,8 @@ def loop_sensors(
     order encoder, ``n_SA``, ``n_SB``, torque, inclinometer, force) draws the noise of the
     ``n_rows - n_preroll`` logged samples; the ``n_preroll`` samples before them draw theirs
     from a second set of children, so that the logged window's noise is the same whatever the
-    pre-roll.  Without ``robot`` the torque reading has no gain error (``k_t`` nominal).
+    pre-roll.  Without ``robot`` the torque reading has no gain error (``k_t`` nominal) and
+    the gears no backlash.
     """
     if errors is None:
         errors = draw_sensor_errors(rng, config)
@@ -456,6 +474,7 @@ def loop_sensors(
         noise_tau=draw(2, (2,)),
         noise_incl=draw(3, (2,)),
         noise_F=draw(4, (3,)),
+        backlash=(0.0, 0.0) if robot is None else robot.backlash,
     )
 
 
@@ -472,14 +491,21 @@ def ideal_loop_sensors(n_rows: int) -> LoopSensors:
 
 
 @numba.njit(cache=True, inline="always")
-def sense_row(k, q1, q2, nA, nB, alpha, phi1, F, tau_prev, lag, S, out):
+def sense_row(k, q1, q2, nA, nB, alpha, phi1, F, tau_prev, g1, g2, lag, S, out):
     """Readings of sample ``k`` into ``out`` (:data:`LOG_COLUMNS` order, ``t`` left to the
     caller) from the true signals at the sample's time.
 
     ``F`` (3,) is the true handle force, ``tau_prev`` (2,) the torque reading of the previous
-    period, ``lag`` (4,) the inclinometer state ``(y_x, y_y, u_x, u_y)`` of the previous
-    sample, updated here (NaN before the first sample: the lag starts at its steady state).
+    period, ``(g1, g2)`` the true torque held over it (through the gears; 0 before the first:
+    only a robot with backlash uses it), ``lag`` (4,) the inclinometer state ``(y_x, y_y,
+    u_x, u_y)`` of the previous sample, updated here (NaN before the first sample: the lag
+    starts at its steady state).
     """
+    # (without backlash q is left alone, not given a signed zero: the default run's bits)
+    if S.backlash[0] != 0.0:
+        q1 = q1 + MS.gear_inline.gear_play(g1, S.backlash[0], S.play_width)
+    if S.backlash[1] != 0.0:
+        q2 = q2 + MS.gear_inline.gear_play(g2, S.backlash[1], S.play_width)
     out[R_Q1] = MS.inline.encoder_reading(q1, S.enc_step, S.enc_quantise)
     out[R_Q2] = MS.inline.encoder_reading(q2, S.enc_step, S.enc_quantise)
     R, std, lsb, half, quant = S.pot

@@ -221,8 +221,9 @@ def _sense(k, t, x, U, m, tw, S, wk, rec):
     rec.FCN[k, 0], rec.FCN[k, 1], rec.FCN[k, 2] = F
     truth_row(t, x, rec.FCN[k], wk.sp, m, tw, rec.TR[k])
     rec.RD[k, 0] = t
-    sense_row(k, x[4], x[5], wk.sp[0], wk.sp[1], x[0], x[1], rec.FCN[k], wk.tau_prev, wk.lag,
-              S, rec.RD[k])  # fmt: skip
+    g1, g2 = (rec.TAU[k - 1, 0], rec.TAU[k - 1, 1]) if k > 0 else (0.0, 0.0)  # through the gears
+    sense_row(k, x[4], x[5], wk.sp[0], wk.sp[1], x[0], x[1], rec.FCN[k], wk.tau_prev, g1, g2,
+              wk.lag, S, rec.RD[k])  # fmt: skip
 
 
 @numba.njit(cache=True, inline="always")

@@ -6,16 +6,19 @@
 means the same robot forever (as long as NumPy keeps the PCG64 stream of
 ``Generator.uniform``), and setting one magnitude to zero leaves every other drawn value of that
 seed unchanged.  A :class:`TruthRobot` holds the drawn parameter set and what the nominal model
-does not know: the unmodelled joint damping and the true torque constants.
+does not know: the unmodelled joint damping, the true torque constants and, as an option, the
+gears' backlash (off by default).
 """
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
 
 from ..model.params import Params
+from ..model.sensors import BACKLASH_MAX
 from ..model.tolerances import (
     N_DRAWS,
     SPEC_TOLERANCES,
@@ -55,6 +58,19 @@ class TruthRobot:
         The nominal parameter set the robot was drawn from (what the estimators know).
     seed : int or None
         The seed it was drawn with; ``None`` for the nominal robot.
+    backlash : (float, float)
+        Backlash of each drum's gear, referred to the drum [rad], ``0 <= b <= BACKLASH_MAX``
+        (2°); a single number is both drums'.  Default 0: the spec's robot (spec §2, §6) states
+        no backlash, so the default twin has none and its logs are what they were; the option
+        shows a calibration against the encoders robust to the tenths of a degree a real
+        gearhead has.  It shows only where it is seen: the encoder reads the motor side,
+        ``q_enc = q_m + delta`` with the play ``delta`` of
+        :func:`uhp.model.sensors.gear_play` on the flank of the torque through the gear (the
+        motor torque: the motor side's inertia and friction are left out, which at the slow
+        speeds where backlash matters shift the switch by millinewton-metres).  The drums'
+        dynamics stay rigid: the drum does not lose contact with the motor while the gear
+        crosses its gap (a free flight of ``b`` against the springs' 0.8 N·m/rad and the
+        friction, over in milliseconds), so the physics and the true signals do not change.
     """
 
     params: Params
@@ -63,6 +79,7 @@ class TruthRobot:
     k_t_nominal: tuple[float, float]
     nominal: Params
     seed: int | None = None
+    backlash: tuple[float, float] | float = (0.0, 0.0)
 
     def __post_init__(self) -> None:
         for name, p in (("k_t_true", self.params), ("k_t_nominal", self.nominal)):
@@ -75,12 +92,29 @@ class TruthRobot:
             object.__setattr__(self, name, given)
         if not (np.isfinite(self.joint_damping) and self.joint_damping >= 0.0):
             raise ValueError(f"joint_damping must be >= 0, got {self.joint_damping!r}")
+        object.__setattr__(self, "backlash", _backlash_pair(self.backlash))
 
     @property
     def k_t_gain(self) -> np.ndarray:
         """Gain of each drum's reported torque, ``k_t_nominal / k_t_true`` (2,) [-] (1 without
         error)."""
         return np.asarray(self.k_t_nominal) / np.asarray(self.k_t_true)
+
+
+def _backlash_pair(b: tuple[float, float] | float) -> tuple[float, float]:
+    """``b`` as one backlash per drum [rad], checked (:attr:`TruthRobot.backlash`)."""
+    try:
+        values = np.atleast_1d(np.asarray(b, dtype=float))
+    except (TypeError, ValueError):
+        values = np.array([np.nan])
+    if values.shape == (1,):
+        values = np.repeat(values, 2)
+    if values.shape != (2,) or not np.all((values >= 0.0) & (values <= BACKLASH_MAX)):
+        raise ValueError(
+            f"backlash must be one or two angles in [0, {BACKLASH_MAX:.6g}] rad "
+            f"(0 to 2°) at the drum, got {b!r}"
+        )
+    return float(values[0]), float(values[1])
 
 
 def truth_draws(seed: int) -> np.ndarray:
@@ -114,7 +148,11 @@ def drawn_deviations(seed: int, tolerances: Tolerances = SPEC_TOLERANCES) -> dic
 
 
 def truth_params(
-    p: Params, seed: int | None, tolerances: Tolerances = SPEC_TOLERANCES
+    p: Params,
+    seed: int | None,
+    tolerances: Tolerances = SPEC_TOLERANCES,
+    *,
+    backlash: tuple[float, float] | float = 0.0,
 ) -> TruthRobot:
     """Draw the truth robot for ``seed`` from the nominal parameter set ``p`` (spec §6).
 
@@ -129,6 +167,9 @@ def truth_params(
     tolerances : Tolerances
         Band half-widths; default :data:`SPEC_TOLERANCES`.  :data:`NO_TOLERANCES` also gives the
         nominal robot (with ``seed`` recorded).
+    backlash : float or (float, float)
+        The gears' backlash at the drum [rad] (:attr:`TruthRobot.backlash`); not drawn, and
+        0 by default (the spec's robot), so it leaves every drawn value of the seed unchanged.
 
     Returns
     -------
@@ -144,13 +185,17 @@ def truth_params(
     ------
     uhp.model.params.ParameterError
         If the drawn set is invalid (only possible with tolerances far beyond spec §6).
+    ValueError
+        The backlash is not in ``[0, BACKLASH_MAX]``.
     """
     if seed is None:
         k_t_nom = tuple(m.k_t for m in p.motors)
-        return TruthRobot(
+        robot = TruthRobot(
             params=p, joint_damping=0.0, k_t_true=k_t_nom, k_t_nominal=k_t_nom, nominal=p
         )
-    return truth_from_draws(p, truth_draws(seed), tolerances, seed=seed)
+    else:
+        robot = truth_from_draws(p, truth_draws(seed), tolerances, seed=seed)
+    return dataclasses.replace(robot, backlash=backlash)
 
 
 def truth_from_draws(
