@@ -25,6 +25,9 @@ module):
   (the pretension ``T0`` apart from gravity).
 * :func:`calibration_jig`: the handle clamped to the points of a calibration jig in turn (the
   geometry calibration, :mod:`uhp.identify.geometry`).
+* :func:`pot_sweep`: Pantograph locked, each drum in turn swept slowly up and down across its
+  upper spring's potentiometer range (the potentiometers' static nonlinearity against the
+  drum encoders).
 """
 
 from __future__ import annotations
@@ -36,8 +39,10 @@ from typing import Literal
 
 import numpy as np
 
+from ..model import drive, pantograph
 from ..model.drive import motor_torque_required
 from ..model.params import Params
+from ..model.sensors import POT_RANGE
 from ..model.tolerances import JIG_ACCURACY
 from .simulator import DrivePD, StageSignals, User, stage_signals
 
@@ -70,6 +75,9 @@ __all__ = [
     "PANTOGRAPH_EXCITATION_DRUMS",
     "PANTOGRAPH_EXCITATION_PATH",
     "PERIOD",
+    "POT_SWEEP_INERTIA_SHARE",
+    "POT_SWEEP_SHARE",
+    "POT_SWEEP_TAU_MAX",
     "PREROLL",
     "TREMOR_AMPLITUDE",
     "TREMOR_BAND",
@@ -85,6 +93,8 @@ __all__ = [
     "known_weights",
     "motor_excitation",
     "pantograph_excitation",
+    "pot_sweep",
+    "pot_sweep_range",
     "ramp",
     "reference_path",
     "scenario",
@@ -1068,3 +1078,155 @@ def unhooked_excitation(
     q = np.zeros((t.size, 2))
     return Scenario("cables-unhooked", t, q, q.copy(), P_ref, V_ref, F_ext, FIRM_ARM,
                     user_signals=signals, cables_unhooked=True)  # fmt: skip
+
+
+# ---------------------------------------------------------------------------------------------
+# the potentiometers' static calibration against the drum encoders
+
+#: Share of each spring's usable elongation (stroke, potentiometer range, taut cable) that
+#: :func:`pot_sweep` covers: a 10 % margin for the PD's tracking error (≤ 12 mrad, 0.1 mm at
+#: the spring) and the truth robot's offsets at ``P0``, clear of the ADC's saturation.
+POT_SWEEP_SHARE = 0.9
+#: Largest inertial torque ``I_m |q̈|`` of :func:`pot_sweep`, as a share of the Coulomb
+#: friction ``F_c``: the motor torque is then the spring load plus friction to within a few
+#: per cent, so the gear's flank (its backlash) switches where that quasi-static torque does.
+POT_SWEEP_INERTIA_SHARE = 0.1
+#: [N·m] Largest quasi-static drum torque :func:`pot_sweep` may need (the motor excitation's
+#: bound, :data:`MOTOR_EXCITATION_TAU_MAX`, under the drive's 4 N·m peak).
+POT_SWEEP_TAU_MAX = MOTOR_EXCITATION_TAU_MAX
+
+
+def pot_sweep_range(p: Params, pot_range: float = POT_RANGE) -> np.ndarray:
+    """Drum angles ``[q_lo, q_hi]`` of each drum's :func:`pot_sweep`, shape (2, 2) [rad].
+
+    With the Pantograph locked at ``P0``, drum ``j``'s springs are affine in its angle,
+    ``n_i = n_i0 + s_i r_p1 q_mj`` (spec §2, :func:`uhp.model.drive.spring_elongations`; the
+    other drum's springs do not move).  Each of them must stay inside its stroke ``|n| <=
+    n_max`` and taut, ``T0 + k_i n_i > 0``; the sensed upper springs (A of drum 1, B of drum
+    2) also inside the potentiometer's range ``|n| <= pot_range``.  The range is where all of
+    them keep :data:`POT_SWEEP_SHARE` of these limits (nominally ``n_max = pot_range = 30 mm``
+    bind, ``T0/k = 32.5 mm`` does not: ``±2.7 rad``, ``±27 mm`` at the potentiometer).
+
+    Parameters
+    ----------
+    p : Params
+        The robot (its ``P0`` offsets ``n_i0``, ``r_p1``, ``n_max``, ``T0``, ``k_S``).
+    pot_range : float
+        The potentiometers' range ``±pot_range`` [m] (:data:`uhp.model.sensors.POT_RANGE`).
+
+    Raises
+    ------
+    ValueError
+        A drum has no such range around ``q_m = 0`` (a robot strained beyond them at rest).
+    """
+    P0 = pantograph.P_Tr_from_angles(p, 0.0, 0.0)
+    n0 = drive.spring_elongations(p, P0, np.zeros(2))
+    slope = drive.spring_elongations(p, P0, np.eye(2)) - n0  # (drum, spring): s_i r_p1 or 0
+    k = np.asarray(p.drive.k_S)
+    hi = np.full(4, p.drive.n_max)
+    lo = -np.minimum(p.drive.n_max, p.drive.T0 / k)
+    hi[:2], lo[:2] = np.minimum(hi[:2], pot_range), np.maximum(lo[:2], -pot_range)
+    out = np.empty((2, 2))
+    for j in range(2):
+        moves = slope[j] != 0.0
+        ends = (POT_SWEEP_SHARE * np.stack([lo, hi]) - n0)[:, moves] / slope[j, moves]
+        out[j] = np.max(np.min(ends, axis=0)), np.min(np.max(ends, axis=0))
+        if not out[j, 0] < 0.0 < out[j, 1]:
+            raise ValueError(f"drum {j + 1} has no sweep range about q_m = 0: {out[j]} rad")
+    return out
+
+
+def _legs(q_range: np.ndarray) -> list[tuple[int, float, float]]:
+    """``(drum, from, to)`` of :func:`pot_sweep`: each drum up, down, up and home in turn."""
+    legs = []
+    for j, (lo, hi) in enumerate(q_range):
+        legs += [(j, 0.0, hi), (j, hi, lo), (j, lo, hi), (j, hi, 0.0)]
+    return legs
+
+
+def pot_sweep(
+    p: Params,
+    duration: float = 120.0,
+    seed: int = 0,
+    *,
+    dt: float = DT,
+    pot_range: float = POT_RANGE,
+) -> Scenario:
+    """A slow sweep of each upper spring across its potentiometer's range, Pantograph locked.
+
+    The potentiometers' static calibration against the drum encoders: with the Pantograph
+    locked at ``P0`` each upper spring's elongation is affine in its own drum's angle
+    (:func:`pot_sweep_range`), so a slow sweep of the drum maps ``n_SA`` (``n_SB``) against
+    ``q_m1`` (``q_m2``).  Drum 1 goes from 0 up to ``q_hi``, down to ``q_lo``, up to ``q_hi``
+    and home to 0 while drum 2 holds at 0, then drum 2 does the same: each direction covers
+    the whole range on its own, so the gear's backlash (:attr:`~uhp.twin.truth.TruthRobot.
+    backlash`), whose flank follows the motor torque, sits on one branch per direction but
+    where the torque ``K q ± F_c`` changes sign (``q ≈ ∓F_c / K``, ``∓0.19 rad`` nominal).
+
+    Each leg is a smoothstep (:func:`ramp`'s shape) whose duration is proportional to its
+    length, all legs sharing the duration after the 3 s pre-roll (drums at rest).  The speed
+    only has to keep the dynamics out of the motor torque: the elongations are kinematic
+    (affine in ``q_m``, whatever the speed), but the flank is set by the torque, and the
+    inertial part ``I_m q̈`` is at most :data:`POT_SWEEP_INERTIA_SHARE` of ``F_c`` (the
+    120 s default: ``|q̇| <= 0.4`` rad/s, ``I_m |q̈| <= 1.6`` mN·m against ``F_c = 150`` mN·m,
+    ``B_m |q̇| <= 8`` mN·m; about 400 samples per millimetre of spring at the fastest).
+
+    Parameters
+    ----------
+    p : Params
+        The robot: the range (:func:`pot_sweep_range`) and the torque check (Eq 19).
+    duration : float
+        Logged duration [s]; at least what keeps ``I_m |q̈|`` within its share of ``F_c``
+        (39 s nominal).
+    seed : int
+        Unused (the run is deterministic but for the sensors' noise, which is the log's).
+    dt : float
+        Control period [s].
+    pot_range : float
+        The potentiometers' range [m].
+
+    Returns
+    -------
+    Scenario
+        Named ``"pot-sweep"``, ``pantograph_locked=True``, nobody at the handle.
+
+    Raises
+    ------
+    ValueError
+        The duration is too short for a slow sweep, or the sweep needs more than
+        :data:`POT_SWEEP_TAU_MAX`.
+    """
+    del seed
+    t, _, _ = _time_grid(duration, dt)
+    q_range = pot_sweep_range(p, pot_range)
+    legs = _legs(q_range)
+    length = np.array([abs(b - a) for _, a, b in legs])
+    speed = length.sum() / duration  # [rad/s] every leg's mean speed
+    qdd_max = POT_SWEEP_INERTIA_SHARE * min(m.F_c / m.I_m for m in p.motors)
+    shortest = float(np.sqrt(6.0 * length.sum() ** 2 / (qdd_max * length.min())))
+    if duration < shortest:
+        raise ValueError(
+            f"too fast a sweep (I_m q̈ beyond {POT_SWEEP_INERTIA_SHARE:.0%} of F_c): "
+            f"need a duration of at least {shortest:.3g} s"
+        )
+    q, qd = np.zeros((t.size, 2)), np.zeros((t.size, 2))
+    start = 0.0
+    for (j, a, b), L in zip(legs, length, strict=True):
+        T = L / speed
+        inside = (t >= start) & (t < start + T)
+        u = (t[inside] - start) / T
+        q[inside, j] = a + (b - a) * u * u * (3.0 - 2.0 * u)
+        qd[inside, j] = (b - a) * 6.0 * u * (1.0 - u) / T
+        q[t >= start + T, j] = b
+        start += T
+    P0 = np.broadcast_to(pantograph.P_Tr_from_angles(p, 0.0, 0.0), (t.size, 3))
+    tau_S = drive.drive_state(p, P0, q).tau_S
+    need = motor_torque_required(p, qd, np.gradient(qd, dt, axis=0), tau_S)
+    if np.max(np.abs(need)) > POT_SWEEP_TAU_MAX:
+        raise ValueError(
+            f"the sweep needs {np.max(np.abs(need)):.3g} N·m, more than {POT_SWEEP_TAU_MAX} N·m"
+        )
+    n = t.size
+    P_ref = np.tile(_rest(p), (n, 1))
+    zeros = np.zeros((n, 3))
+    return Scenario("pot-sweep", t, q, qd, P_ref, zeros, zeros.copy(), pantograph_locked=True)
