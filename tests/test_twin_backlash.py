@@ -24,7 +24,7 @@ from uhp.model.sensors import (
 from uhp.twin import scenarios
 from uhp.twin.logs import simulate_log
 from uhp.twin.sensors import apply_sensors
-from uhp.twin.truth import TruthRobot, truth_params
+from uhp.twin.truth import TruthRobot, truth_draws, truth_from_draws, truth_params
 
 B = math.radians(0.3)  #: [rad] a real gearhead's backlash at the drum
 DURATION = 45.0  #: [s] just over the shortest slow sweep of the robots used here (39-41 s)
@@ -72,6 +72,7 @@ def _full_legs(log: pd.DataFrame, j: int, robot: TruthRobot) -> list[np.ndarray]
 def test_backlash_is_an_option_checked_on_the_robot():
     """Default 0 (the spec's robot); one number is both drums'; outside [0, 2°] refused."""
     assert truth_params(NOMINAL, SEED).backlash == (0.0, 0.0)
+    assert truth_from_draws(NOMINAL, truth_draws(SEED)).backlash == (0.0, 0.0)
     assert truth_params(NOMINAL, None, backlash=B).backlash == (B, B)
     r = dataclasses.replace(truth_params(NOMINAL, SEED), backlash=(B, 0.0))
     assert r.backlash == (B, 0.0)
