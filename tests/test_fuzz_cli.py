@@ -226,6 +226,7 @@ numbers = st.one_of(
             "excite-pantograph",
             "excite-workspace",
             "calibration-jig",
+            "pot-sweep",
             "x",
         ]
     ),
@@ -233,8 +234,9 @@ numbers = st.one_of(
     seed=st.sampled_from(["-1", "0", "3", "none", "x", "99999999999999999999"]),
     noise=st.sampled_from([None, "-1", "5", "1e3", "18446744073709551617"]),
     ext=st.sampled_from([".csv", ".parquet", ".tdms", ".txt"]),
+    backlash=st.sampled_from([None, "0.3", "0", "-1", "2.5", "nan", "x"]),
 )
-def test_simulate_any_arguments(capsys, scenario, duration, seed, noise, ext):
+def test_simulate_any_arguments(capsys, scenario, duration, seed, noise, ext, backlash):
     d = Path(tempfile.mkdtemp(prefix="uhp-fuzz-"))
     try:
         dur = duration
@@ -245,6 +247,7 @@ def test_simulate_any_arguments(capsys, scenario, duration, seed, noise, ext):
             pass
         argv = ["simulate", scenario, "--duration", dur, "--out", str(d / f"s{ext}")]
         argv += ["--truth-seed", seed] + ([] if noise is None else ["--noise-seed", noise])
+        argv += [] if backlash is None else ["--backlash", backlash]
         _run(capsys, *argv)
     finally:
         shutil.rmtree(d, ignore_errors=True)
