@@ -76,6 +76,11 @@ class Flag(enum.IntFlag):
         the gap tolerance): a sample off the grid, which the filters skip like a repeat.
     NON_FINITE_TIME
         ``t`` is NaN or infinite: the kinematic estimates are kept, the filters skip the row.
+    OUTSIDE_POT_CALIBRATION
+        A potentiometer reading is outside the range its calibration covered
+        (:class:`uhp.model.calibration.PotentiometerMap`, ``x_lo..x_hi``): the estimates are
+        kept, corrected by the map's extrapolation.  Warns only; never set for an
+        uncalibrated potentiometer.
     """
 
     NON_FINITE_INPUT = 1
@@ -90,6 +95,7 @@ class Flag(enum.IntFlag):
     TIME_BACKWARDS = 512
     TIME_JITTER = 1024
     NON_FINITE_TIME = 2048
+    OUTSIDE_POT_CALIBRATION = 4096
 
 
 #: Flags for which a row's estimates are replaced by NaN.

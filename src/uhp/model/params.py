@@ -8,8 +8,15 @@ the values the two share, and the optional sub-tables ``[motor.drum1]`` and ``[m
 the values of one drum (drum 1 drives ``q_m1``, drum 2 ``q_m2``).  Two optional annex tables
 that :func:`load_params` passes over are written by ``uhp identify``: ``[provenance]`` (the
 procedure behind each identified value) and ``[covariance]`` (their standard errors and
-correlations); :func:`load_annex` reads them.  :func:`load_params` validates everything and
-refuses a bad file with a :class:`ParameterError` that names the parameter and the reason.
+correlations); :func:`load_annex` reads them.  An optional ``[sensors]`` table holds a lab's
+calibration of the sensors (:class:`~uhp.model.calibration.SensorCalibration`): a sub-table
+``[sensors.pot_A]``, ``[sensors.pot_B]`` per calibrated potentiometer with its map's fields
+(:meth:`~uhp.model.calibration.PotentiometerMap.to_dict`: ``c``, ``cov`` [m, m²], ``x_lo``,
+``x_hi`` [-], ``R`` [m]); a potentiometer without one is uncalibrated, and
+:func:`dump_params` writes the table only for a calibrated set, so that an uncalibrated set's
+file (``nominal.toml``, and its digest in the C library) is what it was before the table
+existed.  :func:`load_params` validates everything and refuses a bad file with a
+:class:`ParameterError` that names the parameter and the reason.
 
 All values are SI: m, rad, N, N/m, kg, kg·m², N·m, s.
 """
@@ -24,6 +31,14 @@ from dataclasses import dataclass, fields
 from importlib import resources
 from pathlib import Path
 from typing import Any
+
+from .calibration import (
+    NO_CALIBRATION,
+    POT_TABLES,
+    PotentiometerMap,
+    SensorCalibration,
+    check_potentiometer_map,
+)
 
 __all__ = [
     "ANNEX_TABLES",
@@ -202,13 +217,15 @@ class Params:
     :func:`dataclasses.replace` on an existing set; an invalid combination raises
     :class:`ParameterError` at once, so no algorithm ever sees one.  ``motors`` holds one
     :class:`MotorParams` per drum, in the order of :data:`DRUMS` (:func:`with_motors` changes
-    them).
+    them).  ``sensors`` is the sensors' calibration (the potentiometers' maps; default none:
+    the datasheet's sensors).
     """
 
     drive: DriveParams
     motors: tuple[MotorParams, MotorParams]
     pantograph: PantographParams
     workspace: WorkspaceParams = WorkspaceParams()
+    sensors: SensorCalibration = NO_CALIBRATION
 
     def __post_init__(self) -> None:
         _validate(self)
@@ -383,8 +400,38 @@ def _validate_motor(prefix: str, mo: MotorParams) -> None:
     )
 
 
+#: [m] Plausible range ``R`` of a potentiometer map (:func:`_validate_sensors`): a linear
+#: potentiometer of a cable drive spans millimetres to a metre; a map in mm has ``R = 30``.
+POT_RANGE_PLAUSIBLE = (1e-3, 1.0)
+
+
+def _validate_sensors(cal: Any) -> None:
+    """The sensors' calibration: each calibrated potentiometer's map is plausible
+    (:func:`~uhp.model.calibration.check_potentiometer_map`, a range ``R`` in SI)."""
+    _check(
+        isinstance(cal, SensorCalibration),
+        "sensors",
+        f"must be a SensorCalibration, got {type(cal).__name__}",
+    )
+    lo, hi = POT_RANGE_PLAUSIBLE
+    for name, pmap, calibrated in zip(POT_TABLES, cal.pot, cal.calibrated, strict=True):
+        if not calibrated:
+            continue
+        hint = "; probably in mm" if lo <= pmap.R * 1e-3 <= hi else ""
+        _check(
+            lo <= pmap.R <= hi,
+            f"sensors.{name}.R",
+            f"{pmap.R!r} m is implausible in SI (expected {lo:g} to {hi:g} m){hint}",
+        )
+        try:
+            check_potentiometer_map(pmap)
+        except ValueError as exc:
+            raise ParameterError(f"sensors.{name}", str(exc)) from None
+
+
 def _validate(p: Params) -> None:
     _check_motors(p.motors)
+    _validate_sensors(p.sensors)
     d, pp, ws = p.drive, p.pantograph, p.workspace
     for sec in _SECTIONS:
         for prefix, obj in _section_objects(sec, getattr(p, _ATTRIBUTE.get(sec, sec))):
@@ -515,6 +562,9 @@ _SHAPES: dict[str, tuple[int, ...]] = {
     "pantograph.I_E": (5, 3),
 }
 _OPTIONAL_SECTIONS = {"workspace"}
+#: The optional table of the sensors' calibration (module docstring), read apart from the
+#: sections: its sub-tables are maps, not parameters.
+SENSORS_TABLE = "sensors"
 #: Top-level tables a parameter file may carry beside the parameters (module docstring).
 ANNEX_TABLES = ("provenance", "covariance")
 
@@ -575,6 +625,28 @@ def _build_motors(table: Any) -> tuple[MotorParams, MotorParams]:
     return motors[0], motors[1]
 
 
+def _build_sensors(table: Any) -> SensorCalibration:
+    """The sensors' calibration from ``[sensors]``: a map per ``[sensors.pot_X]`` sub-table,
+    the identity (uncalibrated) where it is absent."""
+    if not isinstance(table, Mapping):
+        raise ParameterError(SENSORS_TABLE, "must be a table")
+    for key in table:
+        if key not in POT_TABLES:
+            raise ParameterError(
+                f"{SENSORS_TABLE}.{key}", f"unknown key (expected one of {list(POT_TABLES)})"
+            )
+    maps = []
+    for name in POT_TABLES:
+        if name not in table:
+            maps.append(PotentiometerMap())
+            continue
+        try:
+            maps.append(PotentiometerMap.from_dict(table[name]))
+        except ValueError as exc:
+            raise ParameterError(f"{SENSORS_TABLE}.{name}", str(exc)) from None
+    return SensorCalibration(pot=(maps[0], maps[1]))
+
+
 def params_from_dict(data: Mapping[str, Any]) -> Params:
     """Build and validate a :class:`Params` from a nested mapping with the TOML layout.
 
@@ -589,8 +661,9 @@ def params_from_dict(data: Mapping[str, Any]) -> Params:
         violated constraint, or an implausible value; the message names the parameter.
     """
     for sec in data:
-        if sec not in _SECTIONS and sec not in ANNEX_TABLES:
-            raise ParameterError(sec, f"unknown section (expected one of {sorted(_SECTIONS)})")
+        if sec not in _SECTIONS and sec not in ANNEX_TABLES and sec != SENSORS_TABLE:
+            expected = sorted([*_SECTIONS, SENSORS_TABLE])
+            raise ParameterError(sec, f"unknown section (expected one of {expected})")
     built: dict[str, Any] = {}
     for sec, cls in _SECTIONS.items():
         if sec not in data:
@@ -601,8 +674,9 @@ def params_from_dict(data: Mapping[str, Any]) -> Params:
         built[sec] = (
             _build_motors(data[sec]) if sec == "motor" else _build_section(sec, cls, data[sec])
         )
+    sensors = _build_sensors(data.get(SENSORS_TABLE, {}))
     try:
-        p = Params(**{_ATTRIBUTE.get(sec, sec): v for sec, v in built.items()})
+        p = Params(**{_ATTRIBUTE.get(sec, sec): v for sec, v in built.items()}, sensors=sensors)
     except ParameterError:
         _plausible_sections(built, guessed_only=True)  # a wrong unit explains it better
         raise
@@ -623,7 +697,8 @@ def _motors_to_dict(motors: tuple[MotorParams, MotorParams]) -> dict[str, Any]:
 
 
 def params_to_dict(p: Params) -> dict[str, dict[str, Any]]:
-    """The parameter set as a nested dict with the TOML layout (tuples become lists)."""
+    """The parameter set as a nested dict with the TOML layout (tuples become lists); the
+    ``sensors`` table only for a calibrated set, with a sub-table per calibrated potentiometer."""
 
     def conv(v: Any) -> Any:
         return [conv(x) for x in v] if isinstance(v, tuple) else v
@@ -635,6 +710,13 @@ def params_to_dict(p: Params) -> dict[str, dict[str, Any]]:
             out[sec] = _motors_to_dict(obj)
         else:
             out[sec] = {f.name: conv(getattr(obj, f.name)) for f in fields(obj)}
+    cal = p.sensors
+    if cal.is_calibrated:
+        out[SENSORS_TABLE] = {
+            name: pmap.to_dict()
+            for name, pmap, on in zip(POT_TABLES, cal.pot, cal.calibrated, strict=True)
+            if on
+        }
     return out
 
 
