@@ -7,6 +7,9 @@ import argparse
 from dataclasses import fields
 from pathlib import Path
 
+import numpy as np
+
+from ..model.calibration import POT_TABLES
 from ..model.params import Params, derived_quantities
 from .common import PARAMETER_UNITS, Formatter, load_parameters
 
@@ -31,9 +34,25 @@ def _print_params(p: Params, source: str) -> None:
         for f in fields(obj):
             unit = PARAMETER_UNITS.get(f"{sec}.{f.name}", "?")
             print(f"  {f.name:<9} = {_fmt_value(getattr(obj, f.name)):<24} [{unit}]")
+    _print_sensors(p)
     print("derived quantities:")
     for name, (value, unit, what) in derived_quantities(p).items():
         print(f"  {name:<11} = {value:<10.6g} [{unit}]  {what}")
+
+
+def _print_sensors(p: Params) -> None:
+    """The ``[sensors]`` calibration, if the set has one: each calibrated potentiometer's map."""
+    cal = p.sensors
+    for name, pmap, on in zip(POT_TABLES, cal.pot, cal.calibrated, strict=True):
+        if not on:
+            continue
+        std = np.sqrt(np.diagonal(np.asarray(pmap.cov, dtype=float).reshape(len(pmap.c), -1)))
+        print(f"[sensors.{name}]  (K = {pmap.order}; corrected: n = reading - h(reading/R))")
+        print(f"  {'c':<9} = {_fmt_value(pmap.c):<24} [m]  c_2 .. c_K of h(x)")
+        print(f"  {'c_std':<9} = {_fmt_value(tuple(float(v) for v in std)):<24} [m]")
+        print(f"  {'x range':<9} = [{pmap.x_lo:.4g}, {pmap.x_hi:.4g}]{'':<10} [-]  x = reading/R")
+        print(f"  {'R':<9} = {pmap.R!r:<24} [m]")
+        print(f"  {'nonlin.':<9} = {pmap.nonlinearity():<24.4g} [m]  from the chord")
 
 
 def cmd_params_show(args: argparse.Namespace) -> int:

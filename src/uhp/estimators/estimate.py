@@ -21,6 +21,7 @@ from ..model import kernels as K
 from ..model.constants import model
 from ..model.flags import Flag, check_gap_tolerance
 from ..model.params import Params
+from . import online_kernels as OK
 from .differentiator import (
     GAP_TOLERANCE,
     Differentiator,
@@ -81,29 +82,33 @@ def estimate_kinematics(
     q_m : array_like, shape (..., 2)
         Drum angles [rad] (encoders).
     n_SA, n_SB : array_like, shape (...)
-        Upper spring elongations [m] (potentiometers).
+        Upper spring elongations [m] as the potentiometers read them; a potentiometer that
+        ``p.sensors`` calibrates has its reading corrected by its map first
+        (:func:`uhp.estimators.online_kernels.pot_readings`), the others are used as they are.
 
     Returns
     -------
     KinematicEstimate
         Flags: ``NON_FINITE_INPUT``; ``SPRING_OVER_RANGE`` (measured or computed ``|n| >
         n_max``); ``OUTSIDE_WORKSPACE`` (no pose on the sphere, beyond the workspace disc, or
-        no four-bar closure); ``NOT_CONVERGED``; ``SLACK_CABLE``.  All but the last make the
-        row's estimates NaN.
+        no four-bar closure); ``NOT_CONVERGED``; ``SLACK_CABLE``; ``OUTSIDE_POT_CALIBRATION``
+        (a calibrated reading beyond its map's range).  The first four make the row's
+        estimates NaN.
     """
     q = np.asarray(q_m, dtype=float)
     a, b = np.broadcast_arrays(np.asarray(n_SA, dtype=float), np.asarray(n_SB, dtype=float))
     shape = np.broadcast_shapes(q.shape[:-1], a.shape)
     q = np.broadcast_to(q, (*shape, 2)).reshape(-1, 2)
+    m = model(p)
+    nA = K.kernel_array(np.broadcast_to(a, shape).ravel())
+    nB = K.kernel_array(np.broadcast_to(b, shape).ravel())
+    if p.sensors.is_calibrated:  # (else the readings are the elongations, as they are)
+        nA, nB, pot_bits = OK.pot_readings(nA, nB, m)
     OUT, flags = K.kinematic_chain(
-        K.kernel_array(q[:, 0]),
-        K.kernel_array(q[:, 1]),
-        K.kernel_array(np.broadcast_to(a, shape).ravel()),
-        K.kernel_array(np.broadcast_to(b, shape).ravel()),
-        model(p),
-        K.SOLVE_TOL,
-        K.MAX_ITER,
+        K.kernel_array(q[:, 0]), K.kernel_array(q[:, 1]), nA, nB, m, K.SOLVE_TOL, K.MAX_ITER
     )
+    if p.sensors.is_calibrated:
+        flags |= pot_bits
 
     def rows(name: str) -> np.ndarray:
         # An estimate's rows of the kernel's (N_OUT, N) block as a (...) or (..., k) view.

@@ -13,6 +13,8 @@ Bad samples (one semantics, batch and online, docs/estimators.md):
 
 * an input that is not finite, a spring over range, a pose outside the workspace, a solve that
   does not converge: the row's estimates are NaN and the filters skip it;
+* a calibrated potentiometer's reading outside its calibrated range: flagged, kept, corrected by
+  the map's extrapolation (:func:`pot_reading`, which both paths call on every reading first);
 * the time step from the previous row is flagged by cause (:func:`time_flags`);
 * the filters use a row only if it continues their grid (:func:`run_action`): one period after
   the last row they used.  A longer step (a gap, or rows skipped for bad input) or a step back
@@ -31,6 +33,7 @@ import numpy as np
 
 from .. import _jit_cache  # noqa: F401 (keys Numba's cache on this module's imports
 from ..model import kernels as K
+from ..model import sensors
 from ..model.constants import Model
 from ..model.flags import Flag
 from ..model.kernels import (
@@ -40,6 +43,7 @@ from ..model.kernels import (
     contact_velocity,
     momentum_terms,
 )
+from ..model.sensors import pot_correction
 
 # Flag bits as plain ints (compiled kernels read module-level ints, not enums).
 DERIVATIVE_UNAVAILABLE = int(Flag.DERIVATIVE_UNAVAILABLE)
@@ -49,6 +53,7 @@ TIME_REPEAT = int(Flag.TIME_REPEAT)
 TIME_BACKWARDS = int(Flag.TIME_BACKWARDS)
 TIME_JITTER = int(Flag.TIME_JITTER)
 NON_FINITE_TIME = int(Flag.NON_FINITE_TIME)
+OUTSIDE_POT_CALIBRATION = int(Flag.OUTSIDE_POT_CALIBRATION)
 INVALIDATING = K.INVALIDATING
 
 #: What the filters do with a usable row (:func:`run_action`).
@@ -254,17 +259,40 @@ def motion_step(s, t, alpha, phi1, usable, cfg):
     return ad, fd, add, fdd, 0
 
 
+def pot_reading(j, n, m):
+    """Spring elongation of potentiometer ``j``'s reading ``n`` [m] and its flag bit.
+
+    For a calibrated potentiometer (``m.pot_calibrated[j]``), the map's correction
+    ``n - h(n/R)`` (:func:`uhp.model.sensors.pot_correction`) and
+    :data:`OUTSIDE_POT_CALIBRATION` where the finite ``x = n/R`` is outside the calibrated
+    range ``[x_lo, x_hi]``; otherwise the reading itself, untouched, and no flag.
+    """
+    if m.pot_calibrated[j] == 0.0:
+        return n, 0
+    R = m.pot_R[j]
+    x = n / R
+    bit = 0
+    if np.isfinite(x) and (x < m.pot_x_lo[j] or x > m.pot_x_hi[j]):
+        bit = OUTSIDE_POT_CALIBRATION
+    k = 5 * j
+    c = m.pot_c
+    return pot_correction(n, c[k], c[k + 1], c[k + 2], c[k + 3], c[k + 4], R), bit
+
+
 def online_step(s, m, cfg, t, q1, q2, nA, nB, out):
     """One sample through the chain, the filters and the force estimator; returns the flag.
 
+    ``nA``, ``nB`` are the potentiometer readings (:func:`pot_reading` makes them elongations).
     Writes the :data:`COLUMNS` to ``out`` (NaN for what cannot be computed) and updates ``s``.
     Never fails: every bad input ends as a flag bit (module docstring).
     """
+    nA, bit_A = pot_reading(0, nA, m)
+    nB, bit_B = pot_reading(1, nB, m)
     (
         _, _, n_C, n_D, TA, TB, TC, TD, Fx, Fy, Fz, alpha, phi1, phi2, phi3,
         Hx, Hy, Hz, Cx, Cy, Cz, tau1, tau2, x, y, z, bits,
     ) = chain_fast(q1, q2, nA, nB, m, cfg.solve_tol, cfg.max_iter)  # fmt: skip
-    flag = int(bits) | time_flags(t, s[S_T_PREV], cfg.dt, cfg.gap_tolerance)
+    flag = int(bits) | bit_A | bit_B | time_flags(t, s[S_T_PREV], cfg.dt, cfg.gap_tolerance)
     if np.isfinite(t):
         s[S_T_PREV] = t
     usable = (flag & INVALIDATING) == 0 and np.isfinite(t)
@@ -358,6 +386,7 @@ def _from_vector(cls: type, widths: tuple[int, ...]):
 #: The compiled variants of the step's formulas (:func:`uhp.model.kernels.compile_variants`);
 #: the kernels' formulas they call are :mod:`uhp.model.kernels`' variants.
 VARIANTS = {
+    pot_reading: (K.INLINE,),
     biquad: (K.INLINE,),
     track: (K.EXACT,),
     time_flags: (K.EXACT,),
@@ -369,7 +398,9 @@ VARIANTS = {
     online_step: (K.EXACT,),
 }
 # (no SIMD variants: the step runs one sample at a time)
-exact, inline, _ = K.compile_variants(VARIANTS, __name__, using=(K.exact, K.inline, K.simd))
+exact, inline, _ = K.compile_variants(
+    VARIANTS, __name__, using=(K.exact, K.inline, K.simd, sensors.inline)
+)
 
 
 def _example_model() -> Model:
@@ -408,6 +439,24 @@ def step_block(s, P, C, t, q1, q2, nA, nB, OUT):
 def reset_vector(s):
     """:func:`reset_state`, compiled."""
     exact.reset_state(s)
+
+
+@numba.njit(cache=True, error_model="numpy")
+def pot_readings(nA, nB, m):
+    """:func:`pot_reading` of every row: the elongations ``(nA, nB)`` and the flag bits.
+
+    The batch chain's first pass (:func:`uhp.estimators.estimate.estimate_kinematics`), the same
+    arithmetic as the online step's; new arrays, the readings are not written to.
+    """
+    N = nA.shape[0]
+    outA = np.empty(N)
+    outB = np.empty(N)
+    bits = np.zeros(N, dtype=np.int64)
+    for k in range(N):
+        outA[k], bA = inline.pot_reading(0, nA[k], m)
+        outB[k], bB = inline.pot_reading(1, nB[k], m)
+        bits[k] = bA | bB
+    return outA, outB, bits
 
 
 @numba.njit(cache=True, error_model="numpy")

@@ -16,7 +16,12 @@ sum of four independent parts (docs/estimators.md §10):
   ``q̇`` and ``q̈``, and the force's Jacobians with respect to those and to ``F_Tr``
   (differences of :func:`uhp.model.dynamics.inverse_dynamics_and_contact_force`) into the force.
 * **Potentiometer bow** (``±0.1 %`` FS, uniform, fixed per sensor: ``σ = 60 µm/√3`` of the
-  bow amplitude): a systematic error, propagated like a parameter.
+  bow amplitude): a systematic error, propagated like a parameter.  For a potentiometer that
+  the parameter set calibrates (``p.sensors``, :class:`uhp.model.calibration.PotentiometerMap`)
+  the estimators correct the bow, and what is left is the map's own error: its coefficients'
+  covariance, factored into independent directions like the parameters', each moved ``±``
+  through the estimator (to first order, the map's standard error at the reading,
+  :meth:`~uhp.model.calibration.PotentiometerMap.std`, through the estimate's slope).
 * **Parameters** (:class:`ParameterCovariance`): an identified set's covariance (the
   ``[covariance]`` table of its file, :func:`read_covariance`), or the spec §6 tolerance bands
   around a nominal set (:func:`tolerance_covariance`, from :mod:`uhp.twin.truth`: uniform bands,
@@ -37,6 +42,7 @@ encoders and potentiometers alone), and neither do the motor parameters.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import re
@@ -53,6 +59,7 @@ from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import connected_components
 
 from ..model import dynamics as dy
+from ..model.calibration import SensorCalibration
 from ..model.params import (
     DRUMS,
     ParameterError,
@@ -632,11 +639,17 @@ def _sensor_variance(p, t, q_m, n_SA, n_SB, est, f, noise: SensorNoise, s: _Setu
 
 
 def _bow_variance(p, t, q_m, n_SA, n_SB, noise: SensorNoise, s: _Setup) -> np.ndarray:
-    """``(N, 9)`` variances from the two potentiometers' bows (one direction each)."""
+    """``(N, 9)`` variances from the two potentiometers' bows (one direction each), or for a
+    calibrated one from its map's covariance (:func:`_map_sets`, one run per direction)."""
     out = np.zeros((len(t), 9))
-    if noise.pot_bow_std == 0:
-        return out
     for which in (0, 1):
+        if p.sensors.calibrated[which]:
+            for plus, minus in _map_sets(p, which):
+                pm = [_estimates(q, t, q_m, n_SA, n_SB, s)[0] for q in (plus, minus)]
+                out += (0.5 * (pm[0] - pm[1])) ** 2
+            continue
+        if noise.pot_bow_std == 0:
+            continue
         pm = []
         for sign in (1.0, -1.0):
             n = [np.asarray(n_SA, float), np.asarray(n_SB, float)]
@@ -644,6 +657,27 @@ def _bow_variance(p, t, q_m, n_SA, n_SB, noise: SensorNoise, s: _Setup) -> np.nd
             pm.append(_estimates(p, t, q_m, n[0], n[1], s)[0])
         out += (0.5 * (pm[0] - pm[1])) ** 2
     return out
+
+
+@lru_cache(maxsize=8)
+def _map_sets(p: Params, which: int) -> tuple[tuple[Params, Params], ...]:
+    """``p`` with potentiometer ``which``'s map moved by ``+d`` and ``-d`` along every direction
+    ``d`` of its coefficients' covariance (``cov = Σ d dᵀ``, from its eigenvectors)."""
+    pmap = p.sensors.pot[which]
+    if not pmap.c:
+        return ()
+    w, V = np.linalg.eigh(np.asarray(pmap.cov, dtype=float))
+    c = np.asarray(pmap.c, dtype=float)
+    out = []
+    for k in np.flatnonzero(w > 0):
+        d = V[:, k] * math.sqrt(w[k])
+        pair = []
+        for sign in (1.0, -1.0):
+            moved = dataclasses.replace(pmap, c=tuple(c + sign * d))
+            pot = tuple(moved if j == which else m for j, m in enumerate(p.sensors.pot))
+            pair.append(dataclasses.replace(p, sensors=SensorCalibration(pot=pot)))
+        out.append((pair[0], pair[1]))
+    return tuple(out)
 
 
 def _parameter_variance(p, t, q_m, n_SA, n_SB, cov: ParameterCovariance, s: _Setup, est0):

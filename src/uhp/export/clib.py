@@ -39,7 +39,7 @@ __all__ = [
 ]
 
 #: Version of the library's interface (the functions, the structs' layout, the outputs' order).
-ABI_VERSION = 2
+ABI_VERSION = 3
 #: How the library is compiled here (and must be on a target: ISO C99 contracts no
 #: multiply-add, which keeps the Python kernels' bits; docs/deploy.md).
 CFLAGS = ("-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-pedantic", "-ffp-contract=off")
@@ -60,6 +60,8 @@ _CONFIG_RANGES = {
     "obs_settle": (-0.5, 1e9),
 }
 _MODEL_POSITIVE = ("l1", "l2", "r_p1", "r_p2", "l3", "L_G", "L_C", "c", "l8", "l9", "l10")
+# ... and every element of these (the potentiometers' scales, which the maps divide by).
+_MODEL_POSITIVE_ARRAYS = ("pot_R",)
 
 
 class CLibraryError(RuntimeError):
@@ -141,6 +143,9 @@ def _checks(m: Model, cfg: OK.OnlineConfig) -> list[str]:
         out.append(f"if (!isfinite({expr})) return {len(out) + 1};")
     for name in _MODEL_POSITIVE:
         out.append(f"if (!(p->model.{name} > 0.0)) return {len(out) + 1};")
+    for name in _MODEL_POSITIVE_ARRAYS:
+        for i in range(len(getattr(m, name))):
+            out.append(f"if (!(p->model.{name}[{i}] > 0.0)) return {len(out) + 1};")
     for name, (lo, hi) in _CONFIG_RANGES.items():
         out.append(
             f"if (!(p->config.{name} > {lo!r} && p->config.{name} < {hi!r})) return {len(out) + 1};"

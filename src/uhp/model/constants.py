@@ -61,6 +61,12 @@ class Model(NamedTuple):
     ``s_E1, s_E2, s_E3`` [m]; E4's centre from ``P_G`` along the transverse bar ``l84`` [m];
     E5's from ``P_I`` along the parallel bar ``lcm5`` [m]; masses ``m_E`` (5,) [kg]; principal
     inertias ``I_E`` (5 x (axial, in-plane, normal)) flattened to (15,) [kg·m²].
+
+    Potentiometer maps (:class:`uhp.model.calibration.SensorCalibration`), one value per
+    potentiometer ``(n_SA, n_SB)``: ``pot_calibrated`` (1.0 calibrated, 0.0 not: the reading is
+    used as it is) [-], ``pot_c`` the coefficients ``c_2..c_6`` of ``n_SA``'s map then of
+    ``n_SB``'s (10,) [m], the calibrated range ``pot_x_lo``, ``pot_x_hi`` [-] and the scale
+    ``pot_R`` [m] of ``x = reading / R``.
     """
 
     l1: float
@@ -98,6 +104,11 @@ class Model(NamedTuple):
     lcm5: float
     m_E: tuple[float, float, float, float, float]
     I_E: tuple[float, ...]
+    pot_calibrated: Float2
+    pot_c: tuple[float, ...]
+    pot_x_lo: Float2
+    pot_x_hi: Float2
+    pot_R: Float2
 
 
 def body_centres(pp: PantographParams, lcm) -> tuple[float, float, float, float, float]:
@@ -120,7 +131,7 @@ def _f(values) -> tuple[float, ...]:
 @lru_cache(maxsize=64)
 def model(p: Params) -> Model:
     """The :class:`Model` of parameter set ``p`` (built once per set; ``p`` is immutable)."""
-    d, pp = p.drive, p.pantograph
+    d, pp, pot = p.drive, p.pantograph, p.sensors.pot
     s_E1, s_E2, s_E3, l84, lcm5 = (float(v) for v in body_centres(pp, pp.lcm))
     return Model(
         l1=float(d.l1),
@@ -158,4 +169,9 @@ def model(p: Params) -> Model:
         lcm5=lcm5,
         m_E=_f(pp.m),
         I_E=_f(v for row in pp.I_E for v in row),
+        pot_calibrated=_f(p.sensors.calibrated),
+        pot_c=_f(c for pmap in pot for c in pmap.coefficients),
+        pot_x_lo=_f(pmap.x_lo for pmap in pot),
+        pot_x_hi=_f(pmap.x_hi for pmap in pot),
+        pot_R=_f(pmap.R for pmap in pot),
     )
