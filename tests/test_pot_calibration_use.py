@@ -135,16 +135,18 @@ def test_the_right_map_removes_the_bow_from_the_batch_and_online_estimates(logs)
 
 
 def test_the_flag_marks_exactly_the_rows_outside_the_calibrated_range(logs):
-    """A map calibrated over ``|x| <= 0.5`` (15 mm): the rows whose reading is beyond it are
-    flagged, batch and online, and keep the estimates of the same polynomial over the whole
-    range (the extrapolation); a NaN reading is not 'outside' (it is a non-finite input)."""
+    """Maps calibrated over ``|x| <= 0.7`` (21 mm) and ``-0.2 <= x <= 0.75``: the rows whose
+    reading is beyond its map's range are flagged, batch and online, and keep the estimates of
+    the same polynomial over the whole range (the extrapolation); a NaN reading is not
+    'outside' (it is a non-finite input)."""
     log = logs["spec"].copy()
-    log.loc[5, "n_SA"] = np.nan
-    narrow = calibrated(bow_map(BOW[0], -0.5, 0.5), bow_map(BOW[1], -0.4, 0.45))
+    narrow = calibrated(bow_map(BOW[0], -0.7, 0.7), bow_map(BOW[1], -0.2, 0.75))
     wide = calibrated(bow_map(BOW[0]), bow_map(BOW[1]))
+    k = int(np.flatnonzero(~narrow.sensors.pot[1].outside(log["n_SB"].to_numpy()))[0])
+    log.loc[k, "n_SA"] = np.nan  # (a row whose n_SB is inside)
     a, b = log["n_SA"].to_numpy(), log["n_SB"].to_numpy()
     expected = narrow.sensors.pot[0].outside(a) | narrow.sensors.pot[1].outside(b)
-    assert 0 < expected.sum() < len(log) and not expected[5]
+    assert 100 < expected.sum() < len(log) - 100 and not expected[k]
     e_n, e_w = batch(narrow, log), batch(wide, log)
     assert np.array_equal((e_n.flags & OUTSIDE) != 0, expected)
     assert not np.any(e_w.flags & OUTSIDE)
@@ -263,42 +265,46 @@ def test_c_equals_python_online_with_a_calibrated_map_across_the_range_and_beyon
 
 
 def test_the_calibrated_bow_part_is_the_maps_standard_error_propagated(logs):
-    """Potentiometer A calibrated with a map of a given covariance, B not.  The bow part of
-    ``P_Cn`` is (a) the variance of the estimates over 400 draws of A's coefficients, within
-    the draws' scatter (χ² with 400 degrees: 7 %; 25 % allowed over 40 rows), (b) to first
-    order the estimate's slope times :meth:`PotentiometerMap.std` at the reading, and B's part
-    is the datasheet's band as for an uncalibrated set."""
+    """Potentiometer A calibrated with a map of a given covariance, B not.  A's bow part of
+    ``P_Cn`` (the total less B's datasheet band, which a zero-variance map of A isolates) is
+    (a) the variance of the estimates over 400 draws of A's coefficients, within the draws'
+    scatter (χ² with 400 degrees: 7 % per row; 25 % allowed per row, 10 % pooled), and (b) to
+    first order the estimate's slope in ``n_SA`` times :meth:`PotentiometerMap.std` at the
+    reading.  The default set's bow part is the datasheet's, as before."""
     log = logs["spec"].iloc[::50].reset_index(drop=True)  # 40 rows across the springs' range
     cov = np.array([[4.0, -1.0, 0.5], [-1.0, 2.0, 0.2], [0.5, 0.2, 1.0]]) * 1e-12
     m_A = PotentiometerMap(c=(-50e-6, 5e-6, 3e-6), cov=cov, x_lo=-0.9, x_hi=0.9)
-    pc = calibrated(m_A, PotentiometerMap())
     t, q = log["t"].to_numpy(), log[["q_m1", "q_m2"]].to_numpy()
     a, b = log["n_SA"].to_numpy(), log["n_SB"].to_numpy()
-    kw = {"force": None, "covariance": None}
-    bow_cal = uncertainty_parts(pc, t, q, a, b, **kw).bow[:, :3]
-    bow_unc = uncertainty_parts(P, t, q, a, b, **kw).bow[:, :3]
-    only_a = uncertainty_parts(calibrated(PotentiometerMap(), PotentiometerMap()), t, q, a, b, **kw)
-    np.testing.assert_array_equal(only_a.bow[:, :3], bow_unc)  # the default set, bit for bit
-    # (a) Monte Carlo over the coefficients.
+
+    def bow(p):
+        return uncertainty_parts(p, t, q, a, b, force=None).bow[:, :3]
+
+    bow_cal = bow(calibrated(m_A, PotentiometerMap()))
+    bow_unc = bow(P)
+    bow_B = bow(calibrated(bow_map(0.0, var=0.0), PotentiometerMap()))  # A's std is zero
+    part_A = bow_cal - bow_B
+    np.testing.assert_array_equal(bow(calibrated(PotentiometerMap(), PotentiometerMap())), bow_unc)
+    # (a) Monte Carlo over A's coefficients.
     rng = np.random.default_rng(7)
     draws = rng.multivariate_normal(np.asarray(m_A.c), cov, size=400)
     est = np.stack(
-        [batch(calibrated(dataclasses.replace(m_A, c=tuple(c)), PotentiometerMap()), log, a, b).P_Cn
+        [batch(calibrated(dataclasses.replace(m_A, c=tuple(c)), PotentiometerMap()), log).P_Cn
          for c in draws]
     )  # fmt: skip
     mc = est.var(axis=0, ddof=1)
-    big = bow_cal > 1e-3 * bow_cal.max()
-    np.testing.assert_allclose(mc[big], bow_cal[big], rtol=0.25)
-    pooled = mc[big].sum() / bow_cal[big].sum()
+    big = part_A > 1e-3 * part_A.max()
+    assert big.sum() >= 30  # (n_SA moves P_Cn_x; y and z hardly)
+    np.testing.assert_allclose(mc[big], part_A[big], rtol=0.25)
+    pooled = mc[big].sum() / part_A[big].sum()
     assert abs(pooled - 1.0) < 0.1, pooled
-    # (b) first order: the slope of P_Cn in n_SA times the map's standard error at the reading.
-    J = reading_jacobian(pc, q, a, b)[:, :3, 2]
-    first = (J * m_A.std(a / R)[:, None]) ** 2
-    np.testing.assert_allclose(bow_cal, first, rtol=1e-3, atol=1e-3 * float(first.max()))
-    # B's part is unchanged: the calibrated set's total minus A's part from the map equals the
-    # uncalibrated set's B part (the datasheet's bow band through the same differences).
-    pb = calibrated(PotentiometerMap(), bow_map(0.0, var=0.0))  # B "calibrated", zero std
-    bow_a_only = uncertainty_parts(pb, t, q, a, b, **kw).bow[:, :3]  # A's datasheet band alone
-    np.testing.assert_allclose(bow_cal, first + (bow_unc - bow_a_only), rtol=1e-3,
-                               atol=1e-3 * float(bow_unc.max()))  # fmt: skip
-    assert math.isfinite(float(bow_cal.sum())) and np.all(bow_cal < bow_unc)
+    # (b) First order: the slope of P_Cn in n_SA times the map's standard error at the reading
+    # (the slope in the reading over dn/dreading = 1 - h'(x)/R, 0.3 % here).
+    J = reading_jacobian(calibrated(m_A, PotentiometerMap()), q, a, b)[:, :3, 2]
+    x = a / R
+    dh = sum(k * c * x ** (k - 1) for k, c in enumerate(m_A.c, start=2))
+    first = (J / (1.0 - dh / R)[:, None] * m_A.std(x)[:, None]) ** 2
+    np.testing.assert_allclose(part_A, first, rtol=1e-3, atol=1e-3 * float(first.max()))
+    # The map's band is far below the datasheet's (a few µm against 60 µm/√3 (1 - x²)).
+    assert part_A[:, 0].sum() < 0.01 * (bow_unc - bow_B)[:, 0].sum()  # (x: what n_SA moves)
+    assert math.isfinite(float(part_A.sum()))

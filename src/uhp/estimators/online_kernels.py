@@ -274,9 +274,9 @@ def pot_reading(j, n, m):
     bit = 0
     if np.isfinite(x) and (x < m.pot_x_lo[j] or x > m.pot_x_hi[j]):
         bit = OUTSIDE_POT_CALIBRATION
-    k = 5 * j
-    c = m.pot_c
-    return pot_correction(n, c[k], c[k + 1], c[k + 2], c[k + 3], c[k + 4], R), bit
+    k = 5 * j  # (m.pot_c holds c_2..c_6 of n_SA's map, then of n_SB's)
+    c2, c3, c4, c5, c6 = m.pot_c[k], m.pot_c[k + 1], m.pot_c[k + 2], m.pot_c[k + 3], m.pot_c[k + 4]
+    return pot_correction(n, c2, c3, c4, c5, c6, R), bit
 
 
 def online_step(s, m, cfg, t, q1, q2, nA, nB, out):
