@@ -126,9 +126,11 @@ def test_validation_names_parameter_and_reason(path, value, name, words):
 
 def test_unknown_and_missing_sections():
     d = params_to_dict(NOMINAL)
-    d["sensors"] = {}
-    with pytest.raises(ParameterError, match="sensors: unknown section"):
+    d["sensor"] = {}  # (a typo of the optional [sensors] table, which an empty one is)
+    with pytest.raises(ParameterError, match="sensor: unknown section"):
         params_from_dict(d)
+    d = {**params_to_dict(NOMINAL), "sensors": {}}
+    assert params_from_dict(d) == NOMINAL
     d = params_to_dict(NOMINAL)
     del d["motor"]
     with pytest.raises(ParameterError, match="motor: missing section"):
