@@ -7,8 +7,8 @@ plus the backlash offset ``±r_p1·δ`` (δ = 0.15°, half of a 0.3° backlash a
 of the torque through the gear taken as the sign of the velocity), rounded to its 52 000
 counts/rev; the potentiometer reads through the twin's formula (spec §6: 20 µm white noise,
 12-bit ADC).  The truth's nonlinear part is the exact inverse of its deviation, taken on the
-reading (``g(r) = r - n(r)``, by fixed-point iteration), pinned like the map: less its value
-and its slope at ``x = 0``.
+reading (``g(r) = r - n(r)``, by fixed-point iteration), pinned like the map: less its chord
+through the terminals ``x = ±1``.
 """
 
 from __future__ import annotations
@@ -86,17 +86,19 @@ def inverse_error(dev, x):
 
 
 def pinned_truth(dev, x):
-    """The truth's nonlinear part on the reading, less its value and slope at ``x = 0``."""
-    e = 1e-4
-    g0 = inverse_error(dev, 0.0)
-    g1 = (inverse_error(dev, e) - inverse_error(dev, -e)) / (2 * e)
-    return inverse_error(dev, x) - g0 - g1 * np.asarray(x)
+    """The truth's nonlinear part on the reading, less its chord through the terminals."""
+    g_lo, g_hi = inverse_error(dev, -1.0), inverse_error(dev, 1.0)
+    x = np.asarray(x)
+    return inverse_error(dev, x) - 0.5 * (g_hi + g_lo) - 0.5 * (g_hi - g_lo) * x
 
 
 def max_error(res, dev):
-    """Largest ``|h_fit - h_true|`` [m] over the calibrated range (both pinned)."""
+    """Largest difference [m] of the nonlinear parts, ``h_fit - h_true`` less its chord over
+    the calibrated range (the affine part is not the map's to identify: it is the offsets' and
+    the slope's; where the map pins it, at the terminals, is an extrapolation of the sweep)."""
     x = np.linspace(res.map.x_lo, res.map.x_hi, 401)
-    return float(np.max(np.abs(res.map.h(x) - pinned_truth(dev, x))))
+    d = res.map.h(x) - pinned_truth(dev, x)
+    return float(np.max(np.abs(d - d[0] - (d[-1] - d[0]) * (x - x[0]) / (x[-1] - x[0]))))
 
 
 # ---------------------------------------------------------------------------------------------
@@ -235,7 +237,9 @@ def test_corrected_readings_of_a_bowed_potentiometer_are_the_true_length():
         assert abs(e.mean()) < TOL + 3 * NOISE_RMS / math.sqrt(e.size), k
     assert np.std(err) == pytest.approx(NOISE_RMS, rel=0.05)
     uncorrected = (n_read - affine) - (n_true - (N0 + R_P1 * (q - DELTA * branch)))
-    assert np.abs(np.mean(uncorrected[np.abs(n_true) > 0.8 * R])) > 20e-6  # the bow was there
+    # the bow was there: 60 µm (1 - x²) is 40-60 µm higher at mid-range than beyond 0.8
+    mid, ends = np.abs(n_true) < 0.2 * R, np.abs(n_true) > 0.8 * R
+    assert np.mean(uncorrected[mid]) - np.mean(uncorrected[ends]) > 30e-6
 
 
 @pytest.mark.parametrize("mult", [1, 2, 3])
@@ -263,7 +267,8 @@ def test_pot_correction_is_one_formula_for_numpy_numba_and_c():
     got = [inline.pot_correction(v, *m.coefficients, R) for v in r]
     assert np.allclose(got, want, rtol=0, atol=1e-15)
     c_text = c_functions([pot_correction], param_types={})  # and it is in the C subset
-    assert "return reading - x * x * (c2 + x * (c3 + x * (c4 + x * (c5 + x * c6))));" in c_text
+    assert "poly = x * x * (c2 + x * (c3 + x * (c4 + x * (c5 + x * c6))));" in c_text
+    assert "return reading - (poly - (c2 + c4 + c6) - x * (c3 + c5));" in c_text
 
 
 def test_the_linear_map_is_the_identity():
@@ -277,10 +282,10 @@ def test_the_linear_map_is_the_identity():
 
 def test_std_outside_and_nonlinearity():
     m = PotentiometerMap(c=(-6e-5,), cov=((4e-12,),), x_lo=-0.9, x_hi=0.8)
-    assert m.std(0.5) == pytest.approx(2e-6 * 0.25)
+    assert m.std(0.5) == pytest.approx(2e-6 * 0.75)  # |ψ_2(0.5)| = |0.25 - 1|
     assert m.outside(np.array([-0.95, 0.0, 0.85]) * R).tolist() == [True, False, True]
-    # chord from h(-0.9) to h(0.8), deviation of -6e-5 x² from it, largest at x = -0.05
-    chord = lambda x: -6e-5 * (0.81 + (0.64 - 0.81) * (x + 0.9) / 1.7)  # noqa: E731
+    # chord from h(-0.9) to h(0.8), deviation of -6e-5 (x² - 1) from it, largest at x = -0.05
+    chord = lambda x: -6e-5 * (0.81 + (0.64 - 0.81) * (x + 0.9) / 1.7 - 1.0)  # noqa: E731
     assert m.nonlinearity() == pytest.approx(abs(chord(-0.05) - m.h(-0.05)), rel=1e-9)
     full = PotentiometerMap(c=(-POT_BOW_MAX,), cov=((0.0,),))
     assert full.nonlinearity() == pytest.approx(POT_BOW_MAX)  # the twin's bow: its amplitude

@@ -7,9 +7,8 @@ chain, the online step and the C library, flags a reading beyond its range
 An uncalibrated set is what it was, bit for bit.
 
 The twin's bow ``b (1 - x²)`` (:func:`uhp.model.sensors.potentiometer_reading`) is, as a map
-pinned at mid-range, ``h(x) = -b x²`` on the reading (to ``2 b²/R ≈ 0.2 µm``); its mid-range
-offset ``b`` is not a map's (an offset is the geometry's, or the lab's zeroing), so the
-comparisons against the truth zero the readings at mid-range first (:func:`zeroed`).
+pinned at the terminals, ``c_2 = -b``: ``h(x) = b (1 - x²)`` on the reading (to ``2 b²/R ≈
+0.2 µm``).
 """
 
 from __future__ import annotations
@@ -50,11 +49,6 @@ def calibrated(*maps: PotentiometerMap):
 def bow_map(b: float, x_lo: float = -1.0, x_hi: float = 1.0, var: float = 1e-14):
     """The pinned map of the twin's bow ``b (1 - x²)``: ``h(x) = -b x²``."""
     return PotentiometerMap(c=(-b,), cov=((var,),), x_lo=x_lo, x_hi=x_hi)
-
-
-def zeroed(log):
-    """The readings with the bows' mid-range offset ``b`` removed (the lab's zeroing)."""
-    return log["n_SA"].to_numpy() - BOW[0], log["n_SB"].to_numpy() - BOW[1]
 
 
 @pytest.fixture(scope="module")
@@ -103,34 +97,22 @@ def test_an_uncalibrated_set_leaves_the_readings_as_they_are_bit_for_bit(logs):
 
 
 def test_the_right_map_removes_the_bow_from_the_batch_and_online_estimates(logs):
-    """Noiseless sensors, readings zeroed at mid-range: the bow's ``-b x²`` left 110 µm RMS
-    in ``P_Cn`` (measured); the exact map leaves 0.31 µm (the map's second-order ``2b²/R``
-    and the chain's rounding).  Asserted: a factor of 50.  Without the zeroing the map cannot
-    help the RMS (the pinned map keeps the offset ``b`` everywhere, 240 µm against 158 µm
-    uncalibrated), but the error's spread about its mean falls from 58 µm to 0.10 µm."""
+    """Noiseless sensors: the bows left 158 µm RMS in ``P_Cn`` (measured); the exact map
+    leaves 0.27 µm (the map's second-order ``2b²/R`` and the chain's rounding).  Asserted: a
+    factor of 50.  With the spec's noise and ADC the bow's part goes and the noise's stays
+    (183 -> 93 µm; asserted: below 0.75 times).  (With the map pinned at mid-range instead,
+    its mid-range offset ``b`` stayed in every corrected reading: 240 µm against 158.)"""
     log = logs["noiseless"]
     pc = calibrated(bow_map(BOW[0]), bow_map(BOW[1]))
-    a, b = zeroed(log)
     err = {}
     for name, p in (("uncal", P), ("cal", pc)):
-        e = batch(p, log, a, b)
-        o = online(p, log, a, b)
+        e = batch(p, log)
+        o = online(p, log)
         np.testing.assert_array_equal(o[:, P_CN], e.P_Cn)  # online = batch, bit for bit
         err[name] = rms_error(e.P_Cn, log)
     assert err["uncal"] > 80e-6 and err["cal"] < err["uncal"] / 50, err
-    # The readings as the twin gives them: the error's variation goes, its offset stays.
-    spread = {}
-    for name, p in (("uncal", P), ("cal", pc)):
-        d = batch(p, log).P_Cn - log[["true_P_Cn_x", "true_P_Cn_y", "true_P_Cn_z"]].to_numpy()
-        spread[name] = float(np.sqrt(np.mean(np.sum((d - d.mean(axis=0)) ** 2, axis=1))))
-    assert spread["cal"] < spread["uncal"] / 50, spread
-    # With the spec's noise and ADC the bow's part goes and the noise's stays (144 -> 93 µm).
     log = logs["spec"]
-    a, b = zeroed(log)
-    e_unc, e_cal = (
-        rms_error(batch(P, log, a, b).P_Cn, log),
-        rms_error(batch(pc, log, a, b).P_Cn, log),
-    )
+    e_unc, e_cal = rms_error(batch(P, log).P_Cn, log), rms_error(batch(pc, log).P_Cn, log)
     assert e_cal < 0.75 * e_unc, (e_unc, e_cal)
 
 

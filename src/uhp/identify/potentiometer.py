@@ -22,15 +22,16 @@ Identifiability
 ---------------
 Only the nonlinear part of the map is identifiable: a constant in ``h`` is one with the
 offsets ``a`` (the geometry's ``n_i0``), a slope one with ``b`` (``r_p1``, the
-potentiometer's gain, the cable's compliance).  The map is pinned at mid-range,
-``h(0) = h'(0) = 0``: it has no ``x⁰`` and ``x¹`` terms.  For a shape that the polynomial
-cannot follow, the pinned slope is then that of the polynomial's best fit over the sweep, not
-the shape's own slope at ``x = 0``: for ``40 µm·tanh(3x)`` the fitted ``h`` differed from the
-shape pinned at 0 by up to 24 µm at the ends, of which 6 µm is not affine (20 sweeps of 10 s).
-The affine part of such a difference goes into the offsets and the slope of whatever is
-calibrated next with the map applied.  (The pin also rescales ``h`` by
-``1/(1 - h_1/R)``, ``h_1`` the slope it removes: for ``|h_1| <= 60 µm`` that is 0.2 % of
-``h``, 0.1 µm.)
+potentiometer's gain, the cable's compliance).  The map is pinned at the potentiometer's
+terminals, ``h(±1) = 0`` (:class:`uhp.model.sensors.PotentiometerMap`: the datasheet's
+terminal-based linearity, the convention a parameter set's geometry reads the potentiometer
+with): its basis ``ψ_k`` has no free ``x⁰`` and ``x¹`` terms.  A sweep covers ``|x| <= 0.9``
+or so: the terminals are an extrapolation of the fitted polynomial, exact for a polynomial
+shape of the chosen order.  For a shape that the polynomial cannot follow, the fitted ``h``
+differs from the shape by more than an affine part: for ``40 µm·tanh(3x)`` by up to 6 µm of
+non-affine difference (20 sweeps of 10 s; measured with the earlier mid-range pin, which
+differs from this one by an affine part only); the affine part of such a difference goes into
+the offsets and the slope of whatever is calibrated next with the map applied.
 
 Method
 ------
@@ -58,6 +59,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..model.calibration import pot_basis
 from ..model.sensors import (
     POT_MAP_MAX_ORDER,
     POT_NOISE_STD,
@@ -86,8 +88,8 @@ BLOCKS_PER_FOLD = 4
 #: Smallest span ``x_hi - x_lo`` [-] of a sweep: half the potentiometer's range.  A shorter
 #: sweep leaves most readings outside the calibrated range.
 MIN_SPAN = 1.0
-#: The sweep must reach this far [-] on each side of the pin ``x = 0`` (the pin is then
-#: inside the calibrated range, not an extrapolation).
+#: The sweep must reach this far [-] past mid-range on each side: a sweep of one half of the
+#: range extrapolates the map over the other half, to the far terminal.
 PIN_MARGIN = 0.1
 #: Fewest samples per branch: its offset then has a standard error of 20 µm/√500 < 1 µm.
 MIN_BRANCH_SAMPLES = 500
@@ -166,14 +168,11 @@ def _clean(n_read, q, branch, R: float):
 
 
 def _design(x, q_scaled, codes, n_branches: int, order: int) -> np.ndarray:
-    """Columns: one indicator per branch, the scaled angle, ``x^2 .. x^order``."""
+    """Columns: one indicator per branch, the scaled angle, the map's ``ψ_2 .. ψ_order``."""
     A = np.zeros((x.size, n_branches + order))
     A[np.arange(x.size), codes] = 1.0
     A[:, n_branches] = q_scaled
-    xk = x * x
-    for k in range(2, order + 1):  # products, not ``x**k``: pow is ten times slower
-        A[:, n_branches + k - 1] = xk
-        xk = xk * x
+    A[:, n_branches + 1 :] = pot_basis(x, order)
     return A
 
 
@@ -232,7 +231,8 @@ def _choose_order(scores: dict[int, tuple[float, float]]) -> int:
 
 
 def _check_sweep(x: np.ndarray, codes: np.ndarray, labels: list) -> None:
-    """Refuse a sweep too short, off the pin, or with a branch of too few samples."""
+    """Refuse a sweep too short, on one half of the range, or with a branch of too few
+    samples."""
     if x.size == 0:
         raise IdentificationError("the sweep has no finite, unsaturated samples")
     lo, hi = float(x.min()), float(x.max())

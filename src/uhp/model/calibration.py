@@ -32,6 +32,7 @@ __all__ = [
     "PotentiometerMap",
     "SensorCalibration",
     "check_potentiometer_map",
+    "pot_basis",
     "pot_correction",
 ]
 
@@ -45,15 +46,40 @@ POT_BOW_MAX = POT_NONLINEARITY_FS * 2 * POT_RANGE
 def pot_correction(reading, c2, c3, c4, c5, c6, R):
     """Corrected length ``n = reading - h(reading/R)`` [m] of :class:`PotentiometerMap`.
 
-    ``h(x) = c2 x² + c3 x³ + c4 x⁴ + c5 x⁵ + c6 x⁶`` [m] (Horner) is the map's static
-    nonlinearity as a function of the *reading*, so one evaluation is the exact correction.
+    ``h(x) = Σ_k c_k ψ_k(x)`` [m], ``ψ_k = x^k - 1`` for even ``k`` and ``x^k - x`` for odd
+    ``k`` (zero at the terminals ``x = ±1``), is the map's static nonlinearity as a function
+    of the *reading*, so one evaluation is the exact correction: the polynomial by Horner,
+    less its chord through the terminals.
     """
     x = reading / R
-    return reading - x * x * (c2 + x * (c3 + x * (c4 + x * (c5 + x * c6))))
+    poly = x * x * (c2 + x * (c3 + x * (c4 + x * (c5 + x * c6))))
+    return reading - (poly - (c2 + c4 + c6) - x * (c3 + c5))
 
 
 # ---------------------------------------------------------------------------------------------
 # The calibrated static nonlinearity of one potentiometer (fitted by uhp.identify.potentiometer).
+
+
+def pot_basis(x, order: int) -> np.ndarray:
+    """The map's basis ``ψ_k(x) = x^k - 1`` (even ``k``), ``x^k - x`` (odd ``k``), ``k = 2..order``.
+
+    Each is zero at the terminals ``x = ±1`` (:class:`PotentiometerMap`).
+
+    Parameters
+    ----------
+    x : array_like
+        Readings on the unit range, ``reading / R`` [-].
+    order : int
+        ``K``, the highest power.
+
+    Returns
+    -------
+    ndarray, shape ``x.shape + (order - 1,)``
+        ``ψ_2(x), ..., ψ_K(x)`` [-].
+    """
+    x = np.asarray(x, dtype=float)[..., None]
+    k = np.arange(2, order + 1)
+    return x**k - np.where(k % 2 == 0, 1.0, x)
 
 #: [-] Highest order ``K`` of a :class:`PotentiometerMap` (coefficients ``c_2 .. c_K``): the
 #: number of coefficients :func:`pot_correction` takes.
@@ -68,14 +94,22 @@ _MAP_KEYS = ("c", "cov", "x_lo", "x_hi", "R")
 
 @dataclass(frozen=True)
 class PotentiometerMap:
-    """Static nonlinearity of one potentiometer, ``h(x) = Σ_{k=2..K} c_k x^k`` [m] (spec §6).
+    """Static nonlinearity of one potentiometer, ``h(x) = Σ_{k=2..K} c_k ψ_k(x)`` [m] (spec §6).
 
     ``x = reading / R`` is the *reading* on the unit range, so the corrected length is
     ``n = reading - h(x)`` in one evaluation (:func:`pot_correction`, :meth:`correct`).  The map
-    is pinned at the potentiometer's mid-range: ``h(0) = 0`` and ``h'(0) = 0``.  Only the
-    nonlinear part is identifiable from a locked sweep: an offset is one with the geometry's
-    ``n_i0``, a slope one with ``r_p1``, the potentiometer's gain and the cable's compliance
-    (:mod:`uhp.identify.potentiometer`).
+    is pinned at the potentiometer's terminals, ``h(-1) = h(1) = 0`` (``ψ_k = x^k - 1`` for
+    even ``k``, ``x^k - x`` for odd ``k``): the terminal-based linearity of a potentiometer's
+    datasheet, and the convention of every parameter set, whose geometry takes a reading at face
+    value (an ideal potentiometer reads ``n`` on its terminal line).  The twin's bow
+    ``b (1 - x²)`` (:func:`uhp.model.sensors.potentiometer_reading`) is ``c_2 = -b`` exactly (on
+    the reading, to ``2 b²/R``).  Only the nonlinear part is identifiable from a locked sweep:
+    an offset is one with the geometry's ``n_i0``, a slope one with ``r_p1``, the
+    potentiometer's gain and the cable's compliance (:mod:`uhp.identify.potentiometer`); the
+    pin fixes which affine part the map carries.  (Pinned at mid-range instead, ``h(0) =
+    h'(0) = 0``, the exact map of the twin's bow would leave its mid-range offset ``b`` in every
+    corrected reading: measured on a noiseless twin log, 240 µm of ``P_Cn`` error against 158
+    µm uncorrected.)
 
     Attributes
     ----------
@@ -145,17 +179,17 @@ class PotentiometerMap:
         pad = (0.0,) * (POT_MAP_MAX_ORDER - 1 - len(self.c))
         return self.c + pad  # type: ignore[return-value]
 
-    def _powers(self, x: np.ndarray) -> np.ndarray:
-        """``x^k`` for ``k = 2..K``, shape ``x.shape + (K-1,)``."""
-        return np.asarray(x, dtype=float)[..., None] ** np.arange(2, self.order + 1)
+    def basis(self, x) -> np.ndarray:
+        """``ψ_k(x)`` for ``k = 2..K`` (:func:`pot_basis`), shape ``x.shape + (K-1,)``."""
+        return pot_basis(x, self.order)
 
     def h(self, x) -> np.ndarray:
         """``h(x)`` [m] at ``x`` [-] (array_like, any shape)."""
-        return self._powers(x) @ np.asarray(self.c, dtype=float).reshape(-1)
+        return self.basis(x) @ np.asarray(self.c, dtype=float).reshape(-1)
 
     def std(self, x) -> np.ndarray:
         """Standard error of ``h(x)`` [m] from the coefficients' covariance (0 for identity)."""
-        phi = self._powers(x)
+        phi = self.basis(x)
         cov = np.asarray(self.cov, dtype=float).reshape(phi.shape[-1], phi.shape[-1])
         return np.sqrt(np.maximum(np.einsum("...i,ij,...j->...", phi, cov, phi), 0.0))
 
@@ -175,7 +209,7 @@ class PotentiometerMap:
         """Terminal-based nonlinearity [m]: ``max |h - chord|`` over ``[x_lo, x_hi]``.
 
         The chord joins ``h`` at the ends of the range, so the measure does not depend on the
-        affine part that the pin removes; for the twin's bow ``b·(1 - x²)`` on ``[-1, 1]`` it
+        affine part that the pin fixes; for the twin's bow ``b·(1 - x²)`` on ``[-1, 1]`` it
         is ``|b|``.  The extremes are at the ends, at the real roots of ``h' - slope``, and
         (against a near-double root's rounding) on a grid of 1001 points.
         """
@@ -184,7 +218,9 @@ class PotentiometerMap:
         lo, hi = self.x_lo, self.x_hi
         h_lo, h_hi = self.h(lo), self.h(hi)
         slope = (h_hi - h_lo) / (hi - lo)
-        dpoly = np.polynomial.Polynomial([0.0, 0.0, *self.c]).deriv() - slope
+        c = self.c
+        full = [-sum(c[0::2]), -sum(c[1::2]), *c]  # ψ's chord terms: x⁰ from even k, x¹ odd
+        dpoly = np.polynomial.Polynomial(full).deriv() - slope
         roots = dpoly.roots()
         real = roots.real[(np.abs(roots.imag) < 1e-9) & (roots.real > lo) & (roots.real < hi)]
         x = np.concatenate([np.linspace(lo, hi, 1001), real])
@@ -232,8 +268,9 @@ def check_potentiometer_map(
     """Refuse a map whose nonlinearity exceeds ``limit`` [m]; return the map otherwise.
 
     The measure is :meth:`PotentiometerMap.nonlinearity` (deviation from the chord), not
-    ``|h|`` itself: the pin at mid-range (``h(0) = h'(0) = 0``) is not the datasheet's best
-    line, and an affine part is not identifiable anyway.  The datasheet bounds the deviation
+    ``|h|`` itself: the pin at the terminals is not the datasheet's best line (a shape within
+    the band can reach ``2·POT_BOW_MAX`` from the terminal line), and an affine part is not
+    identifiable anyway.  The datasheet bounds the deviation
     from a straight line by ``POT_BOW_MAX`` (60 µm, spec §6), which bounds the deviation from
     the chord by ``2·POT_BOW_MAX`` whatever the shape (the chord is within the band too).  The
     default limit, ``3·POT_BOW_MAX`` (180 µm), leaves a margin of 1.5 over that and over the
