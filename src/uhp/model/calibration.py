@@ -81,6 +81,7 @@ def pot_basis(x, order: int) -> np.ndarray:
     k = np.arange(2, order + 1)
     return x**k - np.where(k % 2 == 0, 1.0, x)
 
+
 #: [-] Highest order ``K`` of a :class:`PotentiometerMap` (coefficients ``c_2 .. c_K``): the
 #: number of coefficients :func:`pot_correction` takes.
 POT_MAP_MAX_ORDER = 6
