@@ -27,10 +27,12 @@ import pandas as pd
 from ..model.params import Params
 from .geometry import GeometryCalibration, identify_geometry, is_jig_log
 from .motor import (
+    LOCKED_RMS,
     IdentificationError,
     MotorIdentification,
     apply_motor,
     identify_motor,
+    is_locked,
     validate_motor,
 )
 from .pantograph import (
@@ -52,6 +54,7 @@ from .unhooked import UnhookedIdentification, identify_unhooked, is_unhooked_log
 
 __all__ = [
     "KINDS",
+    "LOCKED_RMS",
     "GeometryCalibration",
     "IdentificationError",
     "IdentifyResult",
@@ -69,26 +72,9 @@ __all__ = [
 #: What :func:`identify_logs` can identify, in the order it does.
 KINDS = ("motor", "geometry", "pantograph")
 
-#: A log is "locked" (Pantograph held at P0) when the potentiometers follow the drums,
-#: ``n_S ≈ r_p1 q_m``, to this RMS [m]: ten times the potentiometer's noise and bow (spec §6),
-#: far below the millimetres a free Pantograph adds.
-LOCKED_RMS = 0.5e-3
 #: Fraction of a single log used for fitting when no second log of its kind is given; the
 #: rest validates.
 FIT_FRACTION = 0.7
-
-
-def is_locked(log: pd.DataFrame, p: Params) -> bool:
-    """Whether a log was taken with the Pantograph locked at ``P0`` (module constant)."""
-    r = p.drive.r_p1
-    a = log["n_SA"].to_numpy(float) - r * log["q_m1"].to_numpy(float)
-    b = log["n_SB"].to_numpy(float) - r * log["q_m2"].to_numpy(float)
-    ok = np.isfinite(a) & np.isfinite(b)
-    if not ok.any():
-        return False
-    return bool(
-        np.sqrt(np.mean(a[ok] ** 2)) < LOCKED_RMS and np.sqrt(np.mean(b[ok] ** 2)) < LOCKED_RMS
-    )
 
 
 @dataclass

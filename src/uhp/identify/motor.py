@@ -104,6 +104,7 @@ __all__ = [
     "C_F_BOUNDS",
     "IDENT_DIFFERENTIATOR",
     "INERTIA_MIN_SHARE",
+    "LOCKED_RMS",
     "LOCK_RESIDUAL_MAX",
     "LOCK_SLOPE_RTOL",
     "MIN_CLEAN_ROWS",
@@ -119,6 +120,7 @@ __all__ = [
     "MotorIdentification",
     "apply_motor",
     "identify_motor",
+    "is_locked",
     "validate_motor",
 ]
 
@@ -181,6 +183,25 @@ _CURVATURE_STEP = 0.05  # step in log(c_f) of the residual's curvature (5 % in c
 
 class IdentificationError(ValueError):
     """A log cannot be used for identification (the message says why), or the fit failed."""
+
+
+#: A log is "locked" (Pantograph held at P0) when the potentiometers follow the drums,
+#: ``n_S ≈ r_p1 q_m``, to this RMS [m]: ten times the potentiometer's noise and bow (spec §6),
+#: far below the millimetres a free Pantograph adds.
+LOCKED_RMS = 0.5e-3
+
+
+def is_locked(log: pd.DataFrame, p: Params) -> bool:
+    """Whether a log was taken with the Pantograph locked at ``P0`` (module constant)."""
+    r = p.drive.r_p1
+    a = log["n_SA"].to_numpy(float) - r * log["q_m1"].to_numpy(float)
+    b = log["n_SB"].to_numpy(float) - r * log["q_m2"].to_numpy(float)
+    ok = np.isfinite(a) & np.isfinite(b)
+    if not ok.any():
+        return False
+    return bool(
+        np.sqrt(np.mean(a[ok] ** 2)) < LOCKED_RMS and np.sqrt(np.mean(b[ok] ** 2)) < LOCKED_RMS
+    )
 
 
 class MotorEstimate(NamedTuple):

@@ -57,7 +57,9 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+import pandas as pd
 
+from ..model.params import Params
 from ..model.sensors import (
     POT_MAP_MAX_ORDER,
     POT_NOISE_STD,
@@ -65,18 +67,25 @@ from ..model.sensors import (
     PotentiometerMap,
     check_potentiometer_map,
 )
-from .motor import IdentificationError
+from .motor import IdentificationError, is_locked
 
 __all__ = [
     "BLOCKS_PER_FOLD",
     "FOLDS",
+    "HOLD_ANGLE",
     "MIN_BRANCH_SAMPLES",
     "MIN_SPAN",
     "PIN_MARGIN",
     "RESIDUAL_RMS_MAX",
     "SATURATION_X",
+    "SWEEP_SHARE",
+    "TORQUE_BAND",
     "PotentiometerIdentification",
+    "PotentiometerMaps",
     "identify_potentiometer",
+    "is_pot_sweep",
+    "potentiometer_maps",
+    "sweep_rows",
 ]
 
 #: Folds of the held-out choice of ``K``.
@@ -336,3 +345,170 @@ def identify_potentiometer(
         n_dropped=n_dropped,
         n_saturated=n_saturated,
     )
+
+
+# ---------------------------------------------------------------------------------------------
+# a sweep log (``uhp simulate pot-sweep``): which rows calibrate which potentiometer
+
+#: [rad] A drum *holds* while its encoder stays within this of its home angle ``q_m = 0``
+#: (``P0``): 0.5 mm of cable at ``r_p1`` = 10 mm, ten times a drive's static error at rest
+#: (the twin's PD: under 0.01 rad) and three times the largest play (2°: ±0.017 rad), a fiftieth
+#: of a sweep (±2.7 rad nominal).
+HOLD_ANGLE = 0.05
+#: Share of the potentiometer's range (``x = n/R`` in ``[-1, 1]``) each drum's sweep must
+#: span, while the other drum holds, for a log to be a sweep: ``x_hi - x_lo >= 2 SWEEP_SHARE``
+#: (:func:`uhp.twin.scenarios.pot_sweep` spans 90 % of the range less the offsets, 1.8).
+SWEEP_SHARE = 0.6
+#: [N·m] Rows whose drum torque is within ± this of zero are left out: the gear is between its
+#: flanks there (or, at rest, anywhere in its play).  Eight times the reported torque's noise
+#: (6.4 mN·m, spec §6), ten times the play's torque width (the twin's tanh, 5 mN·m, is then
+#: within 4e-9 of its flank), a third of the Coulomb friction (150 mN·m) a leg's torque jumps by
+#: at a reversal of the drum.
+TORQUE_BAND = 0.05
+
+#: The potentiometer of each drum (drum 1 moves ``n_SA``, drum 2 ``n_SB``, spec §2).
+_POTS = (("n_SA", "q_m1", "tau_m1", "q_m2"), ("n_SB", "q_m2", "tau_m2", "q_m1"))
+
+
+def _runs(mask: np.ndarray) -> list[slice]:
+    """The runs of consecutive True rows of ``mask``."""
+    edges = np.flatnonzero(np.diff(np.r_[0, mask.astype(np.int8), 0]))
+    return [slice(int(a), int(b)) for a, b in zip(edges[::2], edges[1::2], strict=True)]
+
+
+def sweep_rows(log: pd.DataFrame, drum: int) -> slice:
+    """The rows of ``drum``'s (1 or 2) sweep: the longest span of the other drum holding
+    (:data:`HOLD_ANGLE`) over which ``drum``'s potentiometer moves furthest, trimmed to the
+    first and last row of ``drum`` away from home (its own rest is not used: at rest its gear
+    sits anywhere in its play).  An empty slice if the drum never leaves home."""
+    n_col, q_col, _, other = _POTS[drum - 1]
+    q, q_other = log[q_col].to_numpy(float), log[other].to_numpy(float)
+    x = log[n_col].to_numpy(float)
+    best, best_span = slice(0, 0), -1.0
+    for run in _runs(np.abs(q_other) <= HOLD_ANGLE):
+        away = np.flatnonzero(np.abs(q[run]) > HOLD_ANGLE)
+        if away.size == 0:
+            continue
+        rows = slice(run.start + int(away[0]), run.start + int(away[-1]) + 1)
+        xr = x[rows][np.isfinite(x[rows])]
+        span = float(np.ptp(xr)) if xr.size else 0.0
+        if span > best_span:
+            best, best_span = rows, span
+    return best
+
+
+def _sweep_span(log: pd.DataFrame, drum: int, R: float) -> tuple[float, float]:
+    """``(x_lo, x_hi)`` of ``drum``'s potentiometer over its sweep rows (NaN if none)."""
+    x = log[_POTS[drum - 1][0]].to_numpy(float)[sweep_rows(log, drum)] / R
+    x = x[np.isfinite(x)]
+    return (float(x.min()), float(x.max())) if x.size else (math.nan, math.nan)
+
+
+def is_pot_sweep(log: pd.DataFrame, p: Params, *, R: float = POT_RANGE) -> bool:
+    """Whether ``log`` is a potentiometer sweep (:func:`uhp.twin.scenarios.pot_sweep`).
+
+    The rule: the Pantograph is locked at ``P0`` (:func:`uhp.identify.is_locked`), and each
+    drum in turn, while the other holds at home (:data:`HOLD_ANGLE`), moves its
+    potentiometer (``n_SA`` for drum 1, ``n_SB`` for drum 2) across ``2 SWEEP_SHARE`` of its
+    range and past :data:`PIN_MARGIN` on both sides of mid-range.  A motor excitation moves
+    both drums at once, never holding one for long: it is not a sweep, nor is a log where a
+    drum covers a small part of its potentiometer.  A log without the columns is not one.
+    """
+    if not {"n_SA", "n_SB", "q_m1", "q_m2"} <= set(log.columns) or len(log) == 0:
+        return False
+    if not is_locked(log, p):
+        return False
+    for drum in (1, 2):
+        lo, hi = _sweep_span(log, drum, R)
+        if not (hi - lo >= 2.0 * SWEEP_SHARE and lo < -PIN_MARGIN and hi > PIN_MARGIN):
+            return False
+    return True
+
+
+@dataclass(frozen=True)
+class PotentiometerMaps:
+    """Both potentiometers' fits from one sweep (:func:`potentiometer_maps`).
+
+    Attributes
+    ----------
+    n_SA, n_SB : PotentiometerIdentification
+        Drum 1's (``n_SA`` against ``q_m1``) and drum 2's (``n_SB`` against ``q_m2``).
+    rows : dict
+        ``"n_SA"``/``"n_SB" ->`` the log's rows of that drum's sweep, ``(start, stop)``.
+    n_transition : dict
+        ``"n_SA"``/``"n_SB" ->`` rows of the sweep left out with the torque inside
+        :data:`TORQUE_BAND` (the gear between its flanks).
+    """
+
+    n_SA: PotentiometerIdentification
+    n_SB: PotentiometerIdentification
+    rows: dict
+    n_transition: dict
+
+    def __iter__(self):
+        """``(name, identification)`` of ``n_SA`` then ``n_SB``."""
+        return iter((("n_SA", self.n_SA), ("n_SB", self.n_SB)))
+
+
+def potentiometer_maps(
+    log: pd.DataFrame, p: Params, *, R: float = POT_RANGE, **options
+) -> PotentiometerMaps:
+    """Both potentiometers' maps from a sweep log (:func:`is_pot_sweep`).
+
+    For each drum, the rows of its own sweep (:func:`sweep_rows`: the other drum holding; the
+    holding drum's data is not used, its gear sits mid-play at zero torque), less the rows
+    whose reported torque ``tau_mj`` is within :data:`TORQUE_BAND` of zero: the gear crosses
+    its play there (each leg once, where the torque ``K q ± F_c`` changes sign, and at the
+    sweep's start and end at rest).  The backlash branch of each row is the sign of that
+    torque, the flank the gear bears on: the encoder reads the drum through the gear
+    (:func:`uhp.model.sensors.gear_play`).  Then :func:`identify_potentiometer` on
+    ``(n_S, q_m, branch)``; a drive without backlash gets two equal offsets.
+
+    Parameters
+    ----------
+    log : DataFrame
+        Columns ``n_SA, n_SB, q_m1, q_m2, tau_m1, tau_m2`` (spec §8, SI units).
+    p : Params
+        The prior set (for :func:`uhp.identify.is_locked`).
+    R : float
+        Potentiometer range [m].
+    **options
+        Passed to :func:`identify_potentiometer` (``max_order``, ``folds``,
+        ``residual_rms_max``).
+
+    Returns
+    -------
+    PotentiometerMaps
+
+    Raises
+    ------
+    IdentificationError
+        One line: a column missing, not a sweep (:func:`is_pot_sweep`), or a fit refused.
+    """
+    missing = [c for c in ("n_SA", "n_SB", "q_m1", "q_m2", "tau_m1", "tau_m2") if c not in log]
+    if missing:
+        raise IdentificationError(
+            f"potentiometer calibration needs the columns {', '.join(missing)} (the torques "
+            "give the gear's backlash branch)"
+        )
+    if not is_pot_sweep(log, p, R=R):
+        raise IdentificationError(
+            "not a potentiometer sweep: the Pantograph locked at P0 and each drum in turn, the "
+            f"other holding, across {2 * SWEEP_SHARE:.1f} of its potentiometer's range (e.g. "
+            "`uhp simulate pot-sweep`)"
+        )
+    fits, rows, transition = {}, {}, {}
+    for drum, (n_col, q_col, tau_col, _) in enumerate(_POTS, start=1):
+        sl = sweep_rows(log, drum)
+        tau = log[tau_col].to_numpy(float)[sl]
+        flank = np.abs(tau) >= TORQUE_BAND  # NaN torques fail it: dropped with the band
+        try:
+            fits[n_col] = identify_potentiometer(
+                log[n_col].to_numpy(float)[sl][flank], log[q_col].to_numpy(float)[sl][flank],
+                np.sign(tau[flank]), R=R, **options,
+            )  # fmt: skip
+        except IdentificationError as exc:
+            raise IdentificationError(f"{n_col} (drum {drum}): {exc}") from None
+        rows[n_col] = (sl.start, sl.stop)
+        transition[n_col] = int(np.count_nonzero(~flank))
+    return PotentiometerMaps(fits["n_SA"], fits["n_SB"], rows, transition)
