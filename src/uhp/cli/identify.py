@@ -29,7 +29,9 @@ held: `uhp simulate known-weights`) and with T_meter_A (a tension meter at rest:
 tension-meter`) fix the absolute scales: the spring sums, T0, the force sensor's gains (which
 then correct the Pantograph logs) and with them k_t; logs with cables_hooked = 0 (`uhp
 simulate cables-unhooked`) give the Pantograph's gravity without the pretension
-(docs/identification.md, "Absolute scales").
+(docs/identification.md, "Absolute scales").  A potentiometer sweep (Pantograph locked, each
+drum in turn across its potentiometer: `uhp simulate pot-sweep`) calibrates the potentiometers'
+nonlinearity against the encoders, first (docs/identification.md, "Potentiometers").
 The motor fit is validated on the second locked
 log, the Pantograph fit (all its other logs) on the last of its logs; a kind with one log on
 the last 30 % of it.  Writes a complete, valid parameter file: identified values replace those
@@ -39,6 +41,7 @@ examples:
   uhp identify motor1.parquet motor2.parquet --what motor -o identified.toml
   uhp identify m1.parquet m2.parquet w1.parquet p1.parquet p2.parquet -o identified.toml
   uhp identify m1.parquet m2.parquet w1.parquet p1.parquet p2.parquet jig.parquet -o id.toml
+  uhp identify pots.parquet --what potentiometers -o identified.toml
 """
 
 
@@ -52,6 +55,7 @@ def cmd_identify(args: argparse.Namespace) -> int:
         geometry_logs,
         identify_logs,
         is_locked,
+        is_pot_sweep,
         stages,
     )
     from ..identify.scales import is_tension_log, is_weight_log
@@ -67,11 +71,16 @@ def cmd_identify(args: argparse.Namespace) -> int:
     from ..logs import files as uhp_io
 
     logs = [(str(path), uhp_io.read_log(path, logmap, p)) for path in args.logs]
-    geometry = "geometry" in stages(args.what, logs)
+    kinds = stages(args.what, logs, p)
+    geometry = "geometry" in kinds
     with_reference = {n for n, _ in geometry_logs(logs, p)} if geometry else set()
     for name, log in logs:
         check_plausible(log, p, logmap or LogMap(), name)
         if is_weight_log(log) or is_tension_log(log) or is_unhooked_log(log):
+            continue
+        if is_pot_sweep(log, p):
+            if "potentiometers" not in kinds:
+                print(f"note: {name}: not used: a potentiometer sweep (--what potentiometers)")
             continue
         forced = {"F_Cn_x", "F_Cn_y", "F_Cn_z"} <= set(log.columns)
         if not is_locked(log, p) and not forced and name not in with_reference:
@@ -85,6 +94,8 @@ def cmd_identify(args: argparse.Namespace) -> int:
     except IdentificationError as exc:
         raise BadInput(f"cannot identify: {exc}") from exc
     print(f"starting parameters: {p_source}")
+    if res.potentiometers is not None:
+        _print_potentiometers(res.potentiometers)
     if res.scales is not None:
         print("\nabsolute scales (known weights, tension meter): estimate ± standard error")
         for name, v, se in zip(res.scales.names, res.scales.values, res.scales.std, strict=True):
@@ -159,6 +170,22 @@ def cmd_identify(args: argparse.Namespace) -> int:
     return 0
 
 
+def _print_potentiometers(maps) -> None:
+    """Each potentiometer's map: its order, residual, nonlinearity and calibrated range."""
+    print("\npotentiometers (static nonlinearity against the encoders, Pantograph locked):")
+    for name, fit in maps:
+        lo, hi = fit.x_range
+        gap = ""
+        if len(fit.offsets) == 2:  # the two flanks of the gear: the backlash at the drum
+            a = sorted(fit.offsets.values())
+            gap = f", backlash branches {(a[1] - a[0]) * 1e6:.1f} µm apart"
+        print(
+            f"  {name}: order {fit.order}, residual RMS {fit.residual_rms * 1e6:.1f} µm, "
+            f"nonlinearity {fit.map.nonlinearity() * 1e6:.1f} µm over x in [{lo:.2f}, {hi:.2f}]"
+            f" ({lo * fit.map.R * 1e3:.1f} to {hi * fit.map.R * 1e3:.1f} mm){gap}"
+        )
+
+
 def _print_geometry(cal) -> None:
     """The geometry calibration's estimates and its identifiability analysis."""
     print("\ngeometry (lengths and pulley radii): estimate ± standard error (tolerance)")
@@ -193,9 +220,10 @@ def add_parser(verbs: argparse._SubParsersAction) -> None:
         help=f"logs ({formats.extension_list(sep='/')})",
     )  # fmt: skip
     ide.add_argument(
-        "--what", choices=("motor", "geometry", "pantograph", "all"), default="all",
-        help="what to identify (all: motor and pantograph, and geometry when a calibration-jig "
-        "log is given)",
+        "--what", choices=("potentiometers", "motor", "geometry", "pantograph", "all"),
+        default="all",
+        help="what to identify (all: motor and pantograph, geometry when a calibration-jig "
+        "log is given, potentiometers when a pot-sweep log is)",
     )  # fmt: skip
     ide.add_argument("-o", "--output", type=Path, required=True, metavar="PARAMS.toml")
     ide.add_argument("--params", type=Path, metavar="FILE", help="starting parameter set")

@@ -8,6 +8,8 @@
   ``T0``) from known-weights and tension-meter logs, which the two fits above cannot separate.
 * :mod:`uhp.identify.unhooked`: the Pantograph's gravity and inertia from logs with the
   drive's cables unhooked (no pretension), the pose from the inclinometer.
+* :mod:`uhp.identify.potentiometer`: each potentiometer's static nonlinearity (its pinned map)
+  from a slow sweep of each drum in turn with the Pantograph locked, against the encoders.
 * :mod:`uhp.identify.geometry`: the lengths and pulley radii that ``P_Cn`` is sensitive to,
   from logs with a position reference (the inclinometer over a sweep, a calibration jig).
 * :func:`identify_logs`: all of them, from a list of logs sorted by kind, each validated on a
@@ -41,6 +43,7 @@ from .pantograph import (
     identify_pantograph,
     validate_pantograph,
 )
+from .potentiometer import PotentiometerMaps, is_pot_sweep, potentiometer_maps
 from .scales import (
     ScaleIdentification,
     apply_scales,
@@ -60,17 +63,19 @@ __all__ = [
     "IdentifyResult",
     "MotorIdentification",
     "PantographIdentification",
+    "PotentiometerMaps",
     "ScaleIdentification",
     "UnhookedIdentification",
     "annex",
     "geometry_logs",
     "identify_logs",
     "is_locked",
+    "is_pot_sweep",
     "stages",
 ]
 
 #: What :func:`identify_logs` can identify, in the order it does.
-KINDS = ("motor", "geometry", "pantograph")
+KINDS = ("potentiometers", "motor", "geometry", "pantograph")
 
 #: Fraction of a single log used for fitting when no second log of its kind is given; the
 #: rest validates.
@@ -89,6 +94,9 @@ class IdentifyResult:
     T0: float = math.nan  #: [N] the set's pretension when a procedure measured it
     T0_se: float = math.nan  #: [N] its standard error
     geometry: GeometryCalibration | None = None
+    #: the potentiometers' maps from a sweep (:func:`~uhp.identify.potentiometer.
+    #: potentiometer_maps`), not (yet) in ``params``
+    potentiometers: PotentiometerMaps | None = None
     validation: dict[str, dict[str, float]] = field(default_factory=dict)
     notes: list[str] = field(default_factory=list)
 
@@ -130,12 +138,21 @@ def geometry_logs(
     ]
 
 
-def stages(what: str | Collection[str], logs: list[tuple[str, pd.DataFrame]]) -> set[str]:
+def stages(
+    what: str | Collection[str], logs: list[tuple[str, pd.DataFrame]], p: Params
+) -> set[str]:
     """The stages of :data:`KINDS` that :func:`identify_logs` runs for ``what`` on ``logs``:
-    ``"all"`` is the motors and the Pantograph, and the geometry when a jig log is given."""
+    ``"all"`` is the motors and the Pantograph, the geometry when a jig log is given and the
+    potentiometers when a sweep log is (:func:`~uhp.identify.potentiometer.is_pot_sweep`,
+    with the prior set ``p``)."""
     if isinstance(what, str) and what == "all":
         jig = any(is_jig_log(g) for _, g in logs)
-        return {"motor", "pantograph"} | ({"geometry"} if jig else set())
+        sweep = any(is_pot_sweep(g, p) for _, g in logs)
+        return (
+            {"motor", "pantograph"}
+            | ({"geometry"} if jig else set())
+            | ({"potentiometers"} if sweep else set())
+        )
     kinds = {what} if isinstance(what, str) else set(what)
     if not kinds or not kinds <= set(KINDS):
         raise ValueError(f"what must be all or some of {', '.join(KINDS)}, got {what!r}")
@@ -148,7 +165,11 @@ def _procedure(log: pd.DataFrame) -> bool:
 
 def _sort(logs: list[tuple[str, pd.DataFrame]], p: Params) -> tuple[list, ...]:
     """The logs by kind: locked, with the force sensor, known weights, tension meter, cables
-    unhooked."""
+    unhooked, potentiometer sweeps.  A sweep is locked too, but is no motor excitation (slow,
+    one drum at a time: no inertia, one speed) and stays out of the locked logs: the motor fit
+    and its validation are those of the motor logs alone."""
+    sweeps = [(n, g) for n, g in logs if is_pot_sweep(g, p)]
+    logs = [(n, g) for n, g in logs if not any(g is s for _, s in sweeps)]  # (by identity)
     weights = [(n, g) for n, g in logs if is_weight_log(g)]
     tension = [(n, g) for n, g in logs if is_tension_log(g) and not is_weight_log(g)]
     unhooked = [(n, g) for n, g in logs if is_unhooked_log(g) and not is_weight_log(g)]
@@ -160,7 +181,25 @@ def _sort(logs: list[tuple[str, pd.DataFrame]], p: Params) -> tuple[list, ...]:
         for n, g in forced_ok
         if not is_locked(g, p) and {"F_Cn_x", "F_Cn_y", "F_Cn_z"} <= set(g.columns)
     ]
-    return locked, forced, weights, tension, unhooked
+    return locked, forced, weights, tension, unhooked, sweeps
+
+
+def _potentiometer_stage(res: IdentifyResult, sweeps: list, p: Params) -> None:
+    """Both potentiometers' maps from the first sweep log (the others are noted, unused)."""
+    if not sweeps:
+        raise IdentificationError(
+            "potentiometer calibration needs a sweep log: the Pantograph locked at P0, each "
+            "drum in turn across its potentiometer's range (e.g. `uhp simulate pot-sweep`)"
+        )
+    name, log = sweeps[0]
+    try:
+        res.potentiometers = potentiometer_maps(log, p)
+    except IdentificationError as exc:
+        raise IdentificationError(f"{name}: {exc}") from None
+    if len(sweeps) > 1:
+        res.notes.append(
+            "potentiometers: " + ", ".join(n for n, _ in sweeps[1:]) + " not used (one sweep)"
+        )
 
 
 def _scales_stage(res: IdentifyResult, weights: list, tension: list) -> None:
@@ -329,9 +368,14 @@ def identify_logs(
       prior in the Pantograph's fit;
     * logs with a position reference serve the geometry calibration (:func:`geometry_logs`:
       calibration-jig logs, which carry the columns ``jig_x, jig_y``, and logs with the
-      inclinometer; the locked logs too, whose reference is ``P_Tr = 0``).
+      inclinometer; the locked logs too, whose reference is ``P_Tr = 0``);
+    * potentiometer sweeps (:func:`~uhp.identify.potentiometer.is_pot_sweep`: locked, each
+      drum in turn across its potentiometer's range) give both potentiometers' maps
+      (:func:`~uhp.identify.potentiometer.potentiometer_maps`, ``IdentifyResult.
+      potentiometers``); they are locked logs but serve neither the motors nor the geometry.
 
-    The stages run in the order of :data:`KINDS` after the scales: the motors, then the
+    The stages run in the order of :data:`KINDS` after the scales: the potentiometers first
+    (from their sweep alone, against the encoders), the motors, then the
     geometry (which refines the motors' drum radius with the other logs), then the Pantograph
     (``P_Tr`` and ``F_Tr`` of its fit depend on the geometry).  The motor fit uses the first
     locked log and is validated on the second; the Pantograph fit uses every log with the force
@@ -342,20 +386,25 @@ def identify_logs(
     Parameters
     ----------
     what : "all", one of :data:`KINDS`, or a collection of them
-        ``"all"``: the motors and the Pantograph, and the geometry when a jig log is given.
+        ``"all"``: the motors and the Pantograph, the geometry when a jig log is given and
+        the potentiometers when a sweep log is.
 
     Raises
     ------
     IdentificationError
         No log of a kind that ``what`` needs, or a fit fails (its message says why).
     """
-    kinds = stages(what, logs)
-    locked, forced, weights, tension, unhooked = _sort(logs, p)
+    kinds = stages(what, logs, p)
+    locked, forced, weights, tension, unhooked, sweeps = _sort(logs, p)
     res = IdentifyResult(params=p)
+    if "potentiometers" in kinds:
+        _potentiometer_stage(res, sweeps, p)
     if "motor" in kinds:
         _motor_stage(res, locked, p)
     if "geometry" in kinds:
-        _geometry_stage(res, [(n, g) for n, g in logs if not _procedure(g)], locked)
+        sweep_ids = {id(g) for _, g in sweeps}
+        rest = [(n, g) for n, g in logs if not _procedure(g) and id(g) not in sweep_ids]
+        _geometry_stage(res, rest, locked)
     if weights or tension:
         _scales_stage(res, weights, tension)
     if unhooked and "pantograph" in kinds:
