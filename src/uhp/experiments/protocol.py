@@ -6,10 +6,11 @@ the Grey-box procedure".  :func:`run_protocol` does the same on a truth robot of
 
 1. the identification and calibration logs a lab records (:data:`PROCEDURES`: known weights
    pulling the handle with the drums held, a tension meter on a cable at rest, the motors with
-   the Pantograph locked, the Pantograph moved by hand with the cables unhooked, the handle
-   clamped to a calibration jig's points, a sweep of the workspace by the drums, the Pantograph
-   moved through its force sensor), simulated on the truth robot through one physical set of
-   sensors, each log with its own noise;
+   the Pantograph locked and, on the same lock, a slow sweep of each potentiometer, the
+   Pantograph moved by hand with the cables unhooked, the handle clamped to a calibration
+   jig's points, a sweep of the workspace by the drums, the Pantograph moved through its force
+   sensor), simulated on the truth robot through one physical set of sensors, each log with
+   its own noise;
 2. :func:`uhp.identify.identify_logs` on them, starting from the prior set (the nominal one);
 3. the four experiments (:mod:`uhp.experiments.validation`), each log simulated once and estimated
 with the
@@ -41,12 +42,14 @@ from ..twin.scenarios import (
     calibration_jig,
     motor_excitation,
     pantograph_excitation,
+    pot_sweep,
     workspace_excitation,
 )
 from ..twin.truth import TruthRobot, truth_params
 from .validation import DURATION, ExperimentResult, run_all_sets
 
 __all__ = [
+    "POT_SWEEP_DURATION",
     "PROCEDURES",
     "Procedure",
     "ProtocolResult",
@@ -55,6 +58,15 @@ __all__ = [
     "protocol_logs",
     "run_protocol",
 ]
+
+
+#: [s] The potentiometers' sweep (:func:`uhp.twin.scenarios.pot_sweep`, designed with the prior
+#: set): 1.5 times the slowest the prior set allows (38.8 s nominal, the inertial torque
+#: ``I_m |q̈|`` within a tenth of ``F_c``), for a robot whose ``I_m`` and ``F_c`` are off their
+#: nominal values.  The maps are no better at 120 s: over 5 truth seeds, 0.3° of backlash,
+#: the fitted nonlinear part is within 0.56 µm (40 s), 0.87 µm (60 s), 0.47 µm (120 s) of the
+#: twin's, the noise's floor (docs/identification.md, "Potentiometers").
+POT_SWEEP_DURATION = 60.0
 
 
 @dataclass(frozen=True)
@@ -109,7 +121,8 @@ def _lab_log(name: str, duration: float) -> Callable[..., pd.DataFrame]:
 
 #: The procedures of the protocol, in the order a lab carries them out (docs/identification.md):
 #: the absolute scales (known weights with the drums held, a tension meter at rest), the
-#: motors with the Pantograph locked, the cables unhooked and the Pantograph moved by hand, the
+#: motors with the Pantograph locked, the potentiometers' sweep on the same lock, the cables
+#: unhooked and the Pantograph moved by hand, the
 #: handle clamped to a calibration jig's points, the drums sweeping the workspace, and the
 #: Pantograph moved through its force sensor.
 PROCEDURES: tuple[Procedure, ...] = (
@@ -117,6 +130,10 @@ PROCEDURES: tuple[Procedure, ...] = (
     Procedure("tension-meter", _lab_log("tension-meter", 5.0)),
     Procedure(
         "motor", _scenario_log(lambda p, r, s: motor_excitation(p, duration=20.0, seed=s)), 2
+    ),
+    Procedure(
+        "pot-sweep",
+        _scenario_log(lambda p, r, s: pot_sweep(p, duration=POT_SWEEP_DURATION, seed=s)),
     ),
     Procedure("cables-unhooked", _lab_log("cables-unhooked", 40.0)),
     # the jig's pins fix the handle's x, y and leave its height free: the twin's clamp (a stiff
