@@ -116,6 +116,19 @@ def test_each_potentiometer_is_fitted_on_its_own_drums_sweep():
         assert sum(fit.n_samples.values()) + maps.n_transition[name] == stop - start
 
 
+def test_each_row_fitted_is_on_the_flank_its_branch_says():
+    """With 0.3° of backlash, on every row kept the encoder reads the drum ``branch · b/2`` off
+    (the twin's true angle says so), to its count: the rows where the gear crosses its play
+    (the torque near zero) are left out, and the torque's sign is the flank."""
+    log, _ = _sweep(SEEDS[1], B, lab=False)
+    step = SPEC_SENSORS.encoder_step
+    for j in (1, 2):
+        rows, branch = IP.flank_rows(_lab(log), j)
+        d = (log[f"q_m{j}"] - log[f"true_q_m{j}"]).to_numpy()[rows]
+        assert np.max(np.abs(d - branch * B / 2)) <= step, j
+        assert {-1.0, 1.0} == set(branch)
+
+
 def test_only_the_sweep_is_a_sweep(sweeps):
     """Of the protocol's logs only the sweep is recognised (the motor logs are locked too, but
     move both drums at once); a sweep of part of the range is not one; bad logs: one line."""

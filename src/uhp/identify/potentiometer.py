@@ -82,6 +82,7 @@ __all__ = [
     "TORQUE_BAND",
     "PotentiometerIdentification",
     "PotentiometerMaps",
+    "flank_rows",
     "identify_potentiometer",
     "is_pot_sweep",
     "potentiometer_maps",
@@ -397,6 +398,19 @@ def sweep_rows(log: pd.DataFrame, drum: int) -> slice:
     return best
 
 
+def flank_rows(log: pd.DataFrame, drum: int) -> tuple[np.ndarray, np.ndarray]:
+    """``(rows, branch)``: the rows of ``drum``'s sweep (:func:`sweep_rows`) whose reported
+    torque ``tau_mj`` is at least :data:`TORQUE_BAND` off zero, and the sign of that torque,
+    the flank its gear bears on (the encoder reads the drum through the gear,
+    :func:`uhp.model.sensors.gear_play`).  The rows left out are where the gear crosses its
+    play: each leg once, where the torque ``K q ± F_c`` changes sign, and at the sweep's start
+    and end (a NaN torque is left out too)."""
+    sl = sweep_rows(log, drum)
+    tau = log[_POTS[drum - 1][2]].to_numpy(float)[sl]
+    flank = np.abs(tau) >= TORQUE_BAND
+    return sl.start + np.flatnonzero(flank), np.sign(tau[flank])
+
+
 def _sweep_span(log: pd.DataFrame, drum: int, R: float) -> tuple[float, float]:
     """``(x_lo, x_hi)`` of ``drum``'s potentiometer over its sweep rows (NaN if none)."""
     x = log[_POTS[drum - 1][0]].to_numpy(float)[sweep_rows(log, drum)] / R
@@ -455,14 +469,11 @@ def potentiometer_maps(
 ) -> PotentiometerMaps:
     """Both potentiometers' maps from a sweep log (:func:`is_pot_sweep`).
 
-    For each drum, the rows of its own sweep (:func:`sweep_rows`: the other drum holding; the
-    holding drum's data is not used, its gear sits mid-play at zero torque), less the rows
-    whose reported torque ``tau_mj`` is within :data:`TORQUE_BAND` of zero: the gear crosses
-    its play there (each leg once, where the torque ``K q ± F_c`` changes sign, and at the
-    sweep's start and end at rest).  The backlash branch of each row is the sign of that
-    torque, the flank the gear bears on: the encoder reads the drum through the gear
-    (:func:`uhp.model.sensors.gear_play`).  Then :func:`identify_potentiometer` on
-    ``(n_S, q_m, branch)``; a drive without backlash gets two equal offsets.
+    For each drum, the rows of its own sweep with its gear on a flank, and which
+    (:func:`flank_rows`: the other drum holding, whose data is not used, its gear mid-play at
+    zero torque; the rows with the torque near zero dropped; the branch the sign of the
+    torque), then :func:`identify_potentiometer` on ``(n_S, q_m, branch)``; a drive without
+    backlash gets two equal offsets.
 
     Parameters
     ----------
@@ -498,17 +509,16 @@ def potentiometer_maps(
             "`uhp simulate pot-sweep`)"
         )
     fits, rows, transition = {}, {}, {}
-    for drum, (n_col, q_col, tau_col, _) in enumerate(_POTS, start=1):
+    for drum, (n_col, q_col, _, _) in enumerate(_POTS, start=1):
         sl = sweep_rows(log, drum)
-        tau = log[tau_col].to_numpy(float)[sl]
-        flank = np.abs(tau) >= TORQUE_BAND  # NaN torques fail it: dropped with the band
+        used, branch = flank_rows(log, drum)
         try:
             fits[n_col] = identify_potentiometer(
-                log[n_col].to_numpy(float)[sl][flank], log[q_col].to_numpy(float)[sl][flank],
-                np.sign(tau[flank]), R=R, **options,
+                log[n_col].to_numpy(float)[used], log[q_col].to_numpy(float)[used], branch,
+                R=R, **options,
             )  # fmt: skip
         except IdentificationError as exc:
             raise IdentificationError(f"{n_col} (drum {drum}): {exc}") from None
         rows[n_col] = (sl.start, sl.stop)
-        transition[n_col] = int(np.count_nonzero(~flank))
+        transition[n_col] = (sl.stop - sl.start) - used.size
     return PotentiometerMaps(fits["n_SA"], fits["n_SB"], rows, transition)
