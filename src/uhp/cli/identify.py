@@ -49,18 +49,7 @@ def cmd_identify(args: argparse.Namespace) -> int:
     """``uhp identify LOG... -o PARAMS.toml``: identify, print the estimates and their
     validation, write the set; return the exit status (0; bad input raises
     :class:`~uhp.cli.common.BadInput`)."""
-    from ..identify import (
-        IdentificationError,
-        annex,
-        geometry_logs,
-        identify_logs,
-        is_locked,
-        is_pot_sweep,
-        stages,
-    )
-    from ..identify.scales import is_tension_log, is_weight_log
-    from ..identify.unhooked import is_unhooked_log
-    from ..logs.logmap import check_plausible
+    from ..identify import IdentificationError, annex, identify_logs
     from ..model.params import dump_params
 
     if args.output.suffix.lower() != ".toml":
@@ -71,24 +60,7 @@ def cmd_identify(args: argparse.Namespace) -> int:
     from ..logs import files as uhp_io
 
     logs = [(str(path), uhp_io.read_log(path, logmap, p)) for path in args.logs]
-    kinds = stages(args.what, logs, p)
-    geometry = "geometry" in kinds
-    with_reference = {n for n, _ in geometry_logs(logs, p)} if geometry else set()
-    for name, log in logs:
-        check_plausible(log, p, logmap or LogMap(), name)
-        if is_weight_log(log) or is_tension_log(log) or is_unhooked_log(log):
-            continue
-        if is_pot_sweep(log, p):
-            if "potentiometers" not in kinds:
-                print(f"note: {name}: not used: a potentiometer sweep (--what potentiometers)")
-            continue
-        forced = {"F_Cn_x", "F_Cn_y", "F_Cn_z"} <= set(log.columns)
-        if not is_locked(log, p) and not forced and name not in with_reference:
-            print(
-                f"note: {name}: not used: neither taken with the Pantograph locked at P0 (motor "
-                "identification) nor carrying F_Cn_x/y/z (Pantograph identification) nor a "
-                "position reference (geometry)"
-            )
+    _check_logs(logs, p, logmap, args.what)
     try:
         res = identify_logs(logs, p, args.what)
     except IdentificationError as exc:
@@ -168,6 +140,32 @@ def cmd_identify(args: argparse.Namespace) -> int:
         path.write_text(dump_params(res.params, annex(res)), encoding="utf-8")
     print(f"\nwrote {args.output} (a complete, valid parameter set)")
     return 0
+
+
+def _check_logs(logs, p, logmap, what) -> None:
+    """Each log's plausibility (raises), and a note for each log no stage of ``what`` uses."""
+    from ..identify import geometry_logs, is_locked, is_pot_sweep, stages
+    from ..identify.scales import is_tension_log, is_weight_log
+    from ..identify.unhooked import is_unhooked_log
+    from ..logs.logmap import check_plausible
+
+    kinds = stages(what, logs, p)
+    with_reference = {n for n, _ in geometry_logs(logs, p)} if "geometry" in kinds else set()
+    for name, log in logs:
+        check_plausible(log, p, logmap or LogMap(), name)
+        if is_weight_log(log) or is_tension_log(log) or is_unhooked_log(log):
+            continue
+        if is_pot_sweep(log, p):
+            if "potentiometers" not in kinds:
+                print(f"note: {name}: not used: a potentiometer sweep (--what potentiometers)")
+            continue
+        forced = {"F_Cn_x", "F_Cn_y", "F_Cn_z"} <= set(log.columns)
+        if not is_locked(log, p) and not forced and name not in with_reference:
+            print(
+                f"note: {name}: not used: neither taken with the Pantograph locked at P0 (motor "
+                "identification) nor carrying F_Cn_x/y/z (Pantograph identification) nor a "
+                "position reference (geometry)"
+            )
 
 
 def _print_potentiometers(maps) -> None:
