@@ -12,7 +12,6 @@ uhp.identify.potentiometer), far inside the 5 µm asked.
 from __future__ import annotations
 
 import dataclasses
-
 import math
 
 import numpy as np
