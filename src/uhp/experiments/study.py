@@ -394,7 +394,24 @@ def open_client(scheduler: str | None = None, workers: int | None = None) -> Ite
             dashboard_address=None, silence_logs=logging.ERROR,
         )  # fmt: skip
     with cluster, Client(cluster) as client:
+        client.run(_quiet_dask_logs)  # in the workers' processes
+        client.run(_quiet_dask_logs, nanny=True)  # and their nannies'
         yield client
+
+
+def _quiet_dask_logs() -> None:
+    """Dask's loggers in this process at CRITICAL only (a local cluster's workers and nannies).
+
+    A task's error reaches the client with its future (a failed seed is reported, "Failures"),
+    while a worker logs, as an ERROR with its traceback on the command's stderr, a heartbeat cut
+    by the scheduler closing first, as after a Ctrl-C (seen once in a clean clone's CI run of
+    tests/test_interrupt.py).  ``LocalCluster(silence_logs=)`` sets the client's side only.
+    """
+    import logging
+
+    for name in ["distributed", *logging.root.manager.loggerDict]:
+        if name == "distributed" or name.startswith("distributed."):
+            logging.getLogger(name).setLevel(logging.CRITICAL)
 
 
 @contextlib.contextmanager
