@@ -63,17 +63,17 @@ def logs():
     }
 
 
-def batch(p, log, a=None, b=None):
-    a = log["n_SA"].to_numpy() if a is None else a
-    b = log["n_SB"].to_numpy() if b is None else b
-    return estimate_kinematics(p, log[["q_m1", "q_m2"]].to_numpy(), a, b)
+def batch(p, log):
+    q_m, n_SA, n_SB = (
+        log[["q_m1", "q_m2"]].to_numpy(),
+        log["n_SA"].to_numpy(),
+        log["n_SB"].to_numpy(),
+    )
+    return estimate_kinematics(p, q_m, n_SA, n_SB)
 
 
-def online(p, log, a=None, b=None):
-    cols = [log[c].to_numpy() for c in INPUTS]
-    cols[3] = cols[3] if a is None else a
-    cols[4] = cols[4] if b is None else b
-    return OnlineEstimator(p).step_many(*cols)
+def online(p, log):
+    return OnlineEstimator(p).step_many(*(log[c].to_numpy() for c in INPUTS))
 
 
 def rms_error(P_Cn, log):

@@ -75,9 +75,9 @@ __all__ = [
     "BLOCKS_PER_FOLD",
     "FOLDS",
     "HOLD_ANGLE",
+    "MID_RANGE_MARGIN",
     "MIN_BRANCH_SAMPLES",
     "MIN_SPAN",
-    "PIN_MARGIN",
     "RESIDUAL_RMS_MAX",
     "SATURATION_X",
     "SWEEP_SHARE",
@@ -100,7 +100,7 @@ BLOCKS_PER_FOLD = 4
 MIN_SPAN = 1.0
 #: The sweep must reach this far [-] past mid-range on each side: a sweep of one half of the
 #: range extrapolates the map over the other half, to the far terminal.
-PIN_MARGIN = 0.1
+MID_RANGE_MARGIN = 0.1
 #: Fewest samples per branch: its offset then has a standard error of 20 µm/√500 < 1 µm.
 MIN_BRANCH_SAMPLES = 500
 #: Readings at ``|x| >= SATURATION_X`` are at the ADC's rail (clipped, they carry no map):
@@ -246,10 +246,10 @@ def _check_sweep(x: np.ndarray, codes: np.ndarray, labels: list) -> None:
     if x.size == 0:
         raise IdentificationError("the sweep has no finite, unsaturated samples")
     lo, hi = float(x.min()), float(x.max())
-    if hi - lo < MIN_SPAN or lo > -PIN_MARGIN or hi < PIN_MARGIN:
+    if hi - lo < MIN_SPAN or lo > -MID_RANGE_MARGIN or hi < MID_RANGE_MARGIN:
         raise IdentificationError(
             f"the sweep covers x in [{lo:.2f}, {hi:.2f}] of the potentiometer's range: need a "
-            f"span >= {MIN_SPAN} reaching {PIN_MARGIN} past mid-range on both sides"
+            f"span >= {MIN_SPAN} reaching {MID_RANGE_MARGIN} past mid-range on both sides"
         )
     counts = np.bincount(codes, minlength=len(labels))
     for label, n in zip(labels, counts, strict=True):
@@ -424,7 +424,7 @@ def is_pot_sweep(log: pd.DataFrame, p: Params, *, R: float = POT_RANGE) -> bool:
     The rule: the Pantograph is locked at ``P0`` (:func:`uhp.identify.is_locked`), and each
     drum in turn, while the other holds at home (:data:`HOLD_ANGLE`), moves its
     potentiometer (``n_SA`` for drum 1, ``n_SB`` for drum 2) across ``2 SWEEP_SHARE`` of its
-    range and past :data:`PIN_MARGIN` on both sides of mid-range.  A motor excitation moves
+    range and past :data:`MID_RANGE_MARGIN` on both sides of mid-range.  A motor excitation moves
     both drums at once, never holding one for long: it is not a sweep, nor is a log where a
     drum covers a small part of its potentiometer.  A log without the columns is not one.
     """
@@ -434,7 +434,7 @@ def is_pot_sweep(log: pd.DataFrame, p: Params, *, R: float = POT_RANGE) -> bool:
         return False
     for drum in (1, 2):
         lo, hi = _sweep_span(log, drum, R)
-        if not (hi - lo >= 2.0 * SWEEP_SHARE and lo < -PIN_MARGIN and hi > PIN_MARGIN):
+        if not (hi - lo >= 2.0 * SWEEP_SHARE and lo < -MID_RANGE_MARGIN and hi > MID_RANGE_MARGIN):
             return False
     return True
 

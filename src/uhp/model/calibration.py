@@ -217,15 +217,13 @@ class PotentiometerMap:
         if self.is_linear:
             return 0.0
         lo, hi = self.x_lo, self.x_hi
-        h_lo, h_hi = self.h(lo), self.h(hi)
-        slope = (h_hi - h_lo) / (hi - lo)
-        c = self.c
-        full = [-sum(c[0::2]), -sum(c[1::2]), *c]  # ψ's chord terms: x⁰ from even k, x¹ odd
-        dpoly = np.polynomial.Polynomial(full).deriv() - slope
-        roots = dpoly.roots()
+        # h without its pin's affine terms: the deviation from a chord does not see them
+        poly = np.polynomial.Polynomial([0.0, 0.0, *self.c])
+        slope = (poly(hi) - poly(lo)) / (hi - lo)
+        roots = (poly.deriv() - slope).roots()
         real = roots.real[(np.abs(roots.imag) < 1e-9) & (roots.real > lo) & (roots.real < hi)]
         x = np.concatenate([np.linspace(lo, hi, 1001), real])
-        return float(np.max(np.abs(self.h(x) - h_lo - slope * (x - lo))))
+        return float(np.max(np.abs(poly(x) - poly(lo) - slope * (x - lo))))
 
     def to_dict(self) -> dict[str, object]:
         """TOML-able form (lists of floats) that :meth:`from_dict` reads back to an equal map."""
