@@ -233,16 +233,24 @@ STUDY = ["study", "--seeds", "0:2", "--duration", "2", "--workers", "1", "--chec
          "--no-identify"]  # fmt: skip
 
 
-@pytest.mark.parametrize("verb", sorted(FAST))
-def test_a_fast_verb_interrupted_mid_write_writes_nothing(verb, inputs, tmp_path):
-    """SIGINT with no OUT yet, SIGTERM over an earlier OUT: the one line, the exit status, and
-    the directory as it was before the run (no OUT, the earlier one unchanged, no temporary)."""
-    argv, out, directory, needs, k = FAST[verb]
+def _sigint_mid_write_then_an_earlier_out(case, inputs, tmp_path) -> tuple[Path, list, str, int]:
+    """SIGINT in the middle of writing the ``k``-th file with no OUT yet: the one line, the exit
+    status, the directory as it was; then an earlier OUT put in place.  Return ``cwd, argv,
+    out, k``."""
+    argv, out, directory, needs, k = case
     cwd = _workdir(tmp_path, inputs, *needs)
     before = snapshot(cwd)
     assert_interrupted(_paused(cwd, argv, signal.SIGINT, k), signal.SIGINT, out)
     assert snapshot(cwd) == before
     _old(cwd, out, directory)
+    return cwd, argv, out, k
+
+
+@pytest.mark.parametrize("verb", sorted(FAST))
+def test_a_fast_verb_interrupted_mid_write_writes_nothing(verb, inputs, tmp_path):
+    """SIGINT with no OUT yet, SIGTERM over an earlier OUT: the one line, the exit status, and
+    the directory as it was before the run (no OUT, the earlier one unchanged, no temporary)."""
+    cwd, argv, out, k = _sigint_mid_write_then_an_earlier_out(FAST[verb], inputs, tmp_path)
     before = snapshot(cwd)
     assert_interrupted(_paused(cwd, argv, signal.SIGTERM, k), signal.SIGTERM, out)
     assert snapshot(cwd) == before
@@ -287,12 +295,7 @@ def test_estimate_interrupted_mid_run_in_compiled_code(inputs, tmp_path):
 @pytest.mark.parametrize("verb", sorted(SLOW))
 def test_validate_and_control_interrupted_mid_write_and_mid_run(verb, inputs, tmp_path):
     """Mid-write (SIGINT, no OUT yet), and while the twin runs (SIGTERM over an earlier OUT)."""
-    argv, out, directory, needs, k = SLOW[verb]
-    cwd = _workdir(tmp_path, inputs, *needs)
-    before = snapshot(cwd)
-    assert_interrupted(_paused(cwd, argv, signal.SIGINT, k), signal.SIGINT, out)
-    assert snapshot(cwd) == before
-    _old(cwd, out, directory)
+    cwd, argv, out, _ = _sigint_mid_write_then_an_earlier_out(SLOW[verb], inputs, tmp_path)
     before = snapshot(cwd)
     stderr = cwd.parent / f"{cwd.name}.stderr"
     running = lambda: "[" in stderr.read_text()  # noqa: E731  (the progress bar is drawn)
